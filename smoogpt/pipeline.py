@@ -289,17 +289,24 @@ class SMooGPT:
     def num_tokens(self, seconds: float) -> int:
         return max(1, int(round(check_seconds(seconds) * sk.FPS / self.frames_per_token)))
 
-    def generate(self, parts: dict, seconds: float = 6.0, seed: int = 0, global_text: str | None = None,
+    def generate(self, parts: dict | None, seconds: float = 6.0, seed: int = 0, global_text: str | None = None,
                  keep_tokens: dict | None = None, regenerate: list[str] | tuple[str, ...] | None = None,
                  use_diffusion: bool = True, temperature: float = 0.0, top_k: int = 0,
                  style_motion=None, style_guidance: float = 1.0) -> Generation:
         """Part texts → motion. With keep_tokens and regenerate, only the listed parts are
-        generated again; the others keep exactly the given tokens."""
+        generated again; the others keep exactly the given tokens. parts=None with a
+        global_text generates from the global sentence alone (every part text masked), the
+        task the global-text baseline runs."""
         from smoogpt.lm.decoding import generate_motion
         from smoogpt.lm.prompts import generate_prompt
 
         timings: dict[str, float] = {}
-        parts = check_parts(parts)
+        if parts is None:   # whole-body generation from the global sentence alone (the baseline)
+            if global_text is None:
+                raise InputError("generate needs part texts, or a global text when parts is None")
+            parts = {p: None for p in sk.PART_NAMES}
+        else:
+            parts = check_parts(parts)
         if global_text is not None:
             global_text = check_text(global_text, "the global text")
         fixed = None

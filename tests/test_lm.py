@@ -215,8 +215,11 @@ def test_examples_resolve_windows_and_masking(corpus):
     for parts, global_text in masked:
         hidden = sum(v is None for v in parts.values())
         kinds.add("global" if global_text is None else hidden)
-        assert (global_text is None and hidden == 0) or (global_text == "g" and hidden in (1, 2))
-    assert kinds == {"global", 1, 2}
+        assert (global_text is None and hidden == 0) or (global_text == "g" and hidden in (1, 2, 6))
+    assert kinds == {"global", 1, 2, 6}
+    without_global = [mask_generate_inputs(record["parts"], None, np.random.default_rng(s), 1.0)
+                      for s in range(40)]
+    assert {sum(v is None for v in parts.values()) for parts, _ in without_global} == {1, 2}
     assert mask_generate_inputs(record["parts"], "g", np.random.default_rng(0), 0.0) == \
         (record["parts"], "g")
 
@@ -488,7 +491,9 @@ def test_train_lm_resumes_where_it_stopped_and_exports(tmp_path, corpus):
 def test_shipped_recipe_matches_the_defaults():
     recipe = train_lm_module.load_lm_recipe(REPO / "configs" / "lm.json")
     assert recipe.model == LMConfig()
-    assert recipe.pretrain.lr == 2e-4 and recipe.instruct.lr == 1e-4   # the paper's rates
+    # instruction tuning at half the pre-training rate, as in the paper (2e-4 → 1e-4); the
+    # shipped recipe doubles both for its ~10x shorter schedule
+    assert recipe.instruct.lr == pytest.approx(recipe.pretrain.lr / 2)
     assert set(recipe.pretrain.mix) == {"part_to_text", "text_to_part"}
     with pytest.raises(InputError, match="unknown LM train config keys"):
         train_lm_module.LMTrainConfig.from_dict({"stepz": 3})

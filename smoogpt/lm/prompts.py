@@ -367,14 +367,18 @@ def example_tasks(record: dict) -> tuple[str, ...]:
 
 def mask_generate_inputs(parts: dict, global_text: str | None, rng: np.random.Generator,
                          mask_prob: float) -> tuple[dict, str | None]:
-    """With probability mask_prob, drop the global text or mask one or two part texts
-    (chosen uniformly among the options that exist); else return the inputs unchanged."""
+    """With probability mask_prob, drop the global text, mask one or two part texts, or mask
+    all six part texts and keep only the global text (chosen uniformly among the options that
+    exist); else return the inputs unchanged. The global-only inputs teach the same network
+    the whole-body "global sentence → motion" task that the global-text baseline is run on."""
     if mask_prob <= 0 or rng.random() >= mask_prob:
         return parts, global_text
-    options = (["global"] if global_text is not None else []) + ["one", "two"]
+    options = (["global", "all"] if global_text is not None else []) + ["one", "two"]
     choice = options[int(rng.integers(len(options)))]
     if choice == "global":
         return parts, None
+    if choice == "all":
+        return {p: None for p in PART_NAMES}, global_text
     count = 1 if choice == "one" else 2
     masked = set(rng.choice(len(PART_NAMES), size=count, replace=False).tolist())
     return {p: (None if i in masked else parts[p]) for i, p in enumerate(PART_NAMES)}, global_text

@@ -709,6 +709,53 @@ def says_bowing(backbone_text: str) -> bool:
     return bool(re.search(r"\bbow", backbone_text))
 
 
+# What a content label implies about its part texts: (property, contents it applies to,
+# check(content, texts) → bool). Used on the describer's own texts (agreement_table) and on
+# texts a model wrote or motions it generated (text_agreement_rows).
+PROPERTY_CHECKS: list[tuple[str, tuple[str, ...], Callable]] = [
+    ("raised arm", ("raise-up-left-hand", "raise-up-right-hand", "raise-up-both-hands"),
+     lambda content, t: all(says_raised(t["parts"][f"{side}_arm"]) for side in _sides(content))),
+    ("other arm not raised", ("raise-up-left-hand", "raise-up-right-hand"),
+     lambda content, t: not says_raised(t["parts"][f"{_other(content)}_arm"])),
+    ("waving arm", ("wave-left-hand", "wave-right-hand", "wave-both-hands"),
+     lambda content, t: all(says_waving(t["parts"][f"{side}_arm"]) for side in _sides(content))),
+    ("other arm not waving", ("wave-left-hand", "wave-right-hand"),
+     lambda content, t: not says_waving(t["parts"][f"{_other(content)}_arm"])),
+    ("no waving when raising", ("raise-up-left-hand", "raise-up-right-hand", "raise-up-both-hands"),
+     lambda content, t: not any(says_waving(t["parts"][p]) for p in ARM_PARTS.values())),
+    ("stays in place", ("raise-up-left-hand", "raise-up-right-hand", "raise-up-both-hands", "wave-left-hand",
+                        "wave-right-hand", "wave-both-hands", "bow"),
+     lambda content, t: not says_moving(t["parts"]["root"])),
+    ("backward", ("walk-back",), lambda content, t: says_direction(t["parts"]["root"], "backward")),
+    ("left", ("walk-left",), lambda content, t: says_direction(t["parts"]["root"], "left")),
+    ("right", ("walk-right",), lambda content, t: says_direction(t["parts"]["root"], "right")),
+    ("turning left", ("walk-turn-left",), lambda content, t: says_turning(t["parts"]["root"], "left")),
+    ("turning right", ("walk-turn-right",), lambda content, t: says_turning(t["parts"]["root"], "right")),
+    ("moving forward", ("walk", "run", "dash"), lambda content, t: says_direction(t["parts"]["root"], "forward")),
+    ("running", ("run", "dash"), lambda content, t: bool(re.search(r"\b(runs|sprints)\b", t.get("global") or ""))),
+    ("walking, not running", ("walk",), lambda content, t: bool(re.search(r"\bwalks\b", t.get("global") or ""))),
+    ("bow", ("bow",), lambda content, t: says_bowing(t["parts"]["backbone"])),
+]
+
+
+def text_agreement_rows(items: Iterable[tuple[str, dict]], with_global: bool = True) -> list[dict]:
+    """Agreement of texts with their content labels: items are (content label, texts) with
+    texts {"global": str | None, "parts": {part: text}}. One row per property that has
+    items: {"property", "contents", "takes", "agree", "share"}. with_global=False skips the
+    properties read from the global sentence (for answers that have none)."""
+    items = list(items)
+    rows = []
+    for name, contents, check in PROPERTY_CHECKS:
+        if not with_global and name in ("running", "walking, not running"):
+            continue
+        subset = [(content, texts) for content, texts in items if content in contents]
+        if subset:
+            agree = sum(1 for content, texts in subset if check(content, texts))
+            rows.append({"property": name, "contents": ", ".join(contents), "takes": len(subset),
+                         "agree": agree, "share": agree / len(subset)})
+    return rows
+
+
 def agreement_table(takes: Iterable, seed: int = 0, thresholds: Thresholds = THRESHOLDS) -> list[dict]:
     """How often the texts agree with what a take's content label implies.
 
@@ -721,37 +768,7 @@ def agreement_table(takes: Iterable, seed: int = 0, thresholds: Thresholds = THR
         stats = measure(take.joints, thresholds)
         described.append((take, stats, describe_stats(stats, seed, thresholds)))
 
-    checks: list[tuple[str, tuple[str, ...], Callable]] = [
-        ("raised arm", ("raise-up-left-hand", "raise-up-right-hand", "raise-up-both-hands"),
-         lambda take, s, t: all(says_raised(t["parts"][f"{side}_arm"]) for side in _sides(take.content))),
-        ("other arm not raised", ("raise-up-left-hand", "raise-up-right-hand"),
-         lambda take, s, t: not says_raised(t["parts"][f"{_other(take.content)}_arm"])),
-        ("waving arm", ("wave-left-hand", "wave-right-hand", "wave-both-hands"),
-         lambda take, s, t: all(says_waving(t["parts"][f"{side}_arm"]) for side in _sides(take.content))),
-        ("other arm not waving", ("wave-left-hand", "wave-right-hand"),
-         lambda take, s, t: not says_waving(t["parts"][f"{_other(take.content)}_arm"])),
-        ("no waving when raising", ("raise-up-left-hand", "raise-up-right-hand", "raise-up-both-hands"),
-         lambda take, s, t: not any(says_waving(t["parts"][p]) for p in ARM_PARTS.values())),
-        ("stays in place", ("raise-up-left-hand", "raise-up-right-hand", "raise-up-both-hands", "wave-left-hand",
-                            "wave-right-hand", "wave-both-hands", "bow"),
-         lambda take, s, t: not says_moving(t["parts"]["root"])),
-        ("backward", ("walk-back",), lambda take, s, t: says_direction(t["parts"]["root"], "backward")),
-        ("left", ("walk-left",), lambda take, s, t: says_direction(t["parts"]["root"], "left")),
-        ("right", ("walk-right",), lambda take, s, t: says_direction(t["parts"]["root"], "right")),
-        ("turning left", ("walk-turn-left",), lambda take, s, t: says_turning(t["parts"]["root"], "left")),
-        ("turning right", ("walk-turn-right",), lambda take, s, t: says_turning(t["parts"]["root"], "right")),
-        ("moving forward", ("walk", "run", "dash"), lambda take, s, t: says_direction(t["parts"]["root"], "forward")),
-        ("running", ("run", "dash"), lambda take, s, t: bool(re.search(r"\b(runs|sprints)\b", t["global"]))),
-        ("walking, not running", ("walk",), lambda take, s, t: bool(re.search(r"\bwalks\b", t["global"]))),
-        ("bow", ("bow",), lambda take, s, t: says_bowing(t["parts"]["backbone"])),
-    ]
-    rows = []
-    for name, contents, check in checks:
-        subset = [(take, s, t) for take, s, t in described if take.content in contents]
-        if subset:
-            agree = sum(1 for item in subset if check(*item))
-            rows.append({"property": name, "contents": ", ".join(contents), "takes": len(subset),
-                         "agree": agree, "share": agree / len(subset)})
+    rows = text_agreement_rows([(take.content, texts) for take, _, texts in described])
     # Speed ordering: within a dataset and style, every run/dash take faster than every walk.
     pairs = agree = 0
     for take, s, _ in described:

@@ -1,0 +1,120 @@
+"""The methods a benchmark or a user study compares, behind one call.
+
+    result = run_method("smoogpt", pipeline, content="a person walks forward", style="old",
+                        seconds=4.0, seed=0)
+    result.features  # (T, 263);  result.joints  # (T, 22, 3);  result.parts  # texts used
+
+Names (kept stable: the results tables and study files use them):
+- `smoogpt`: the full chain (reason → compose → generate → diffusion head when shipped).
+- `smoogpt-no-diffusion`: the same without the diffusion head ("w/o DF").
+- `smoogpt-no-compose`: content and style part texts concatenated per part instead of
+  composed by the model ("w/o composition").
+- `global-text`: content and style merged into one sentence by a fixed template and the
+  generator asked for all six streams from that sentence alone, every part text masked
+  ("ChatGPT + text-to-motion" / "w/o BP" of the paper). It shares the network with smoogpt:
+  instruction tuning masks all part texts in a share of the generate examples, so the same
+  weights learned the whole-body task; a separately trained baseline was not affordable.
+Other modules may add methods with `register_method` (e.g. the retrieval baseline).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from smoogpt import skeleton as sk
+from smoogpt.errors import InputError
+
+_ADVERBIAL_STARTS = {"like", "as", "in", "with", "while", "without", "very", "quite"}
+
+
+@dataclass
+class MethodResult:
+    """What one method produced for one (content, style) prompt."""
+
+    method: str
+    features: np.ndarray            # (T, 263)
+    joints: np.ndarray              # (T, 22, 3)
+    parts: dict | None              # the part texts the motion was generated from (None: none)
+    global_text: str | None = None  # the sentence used, for global-text methods
+    timings: dict = field(default_factory=dict)
+
+
+MethodFn = Callable[..., MethodResult]
+_METHODS: dict[str, MethodFn] = {}
+
+
+def register_method(name: str, fn: MethodFn) -> None:
+    """Add a method: fn(pipeline, content, style, style_motion, seconds, seed) → MethodResult."""
+    _METHODS[name] = fn
+
+
+def method_names() -> list[str]:
+    return sorted(_METHODS)
+
+
+def run_method(name: str, pipeline, content: str, style: str | None = None, style_motion=None,
+               seconds: float = 6.0, seed: int = 0) -> MethodResult:
+    """Run method `name` on a content text and a style text or style motion (exactly one)."""
+    if name not in _METHODS:
+        raise InputError(f"unknown method {name!r}; methods are {method_names()}")
+    if (style is None) == (style_motion is None):
+        raise InputError("give the style as text or as a motion (exactly one)")
+    return _METHODS[name](pipeline, content, style, style_motion, seconds, seed)
+
+
+def global_sentence(content: str, style: str) -> str:
+    """The template that merges a content and a style into one sentence:
+    ("a person walks forward", "old") → "a person walks forward in an old way";
+    adverbs and phrases ("sadly", "like a zombie") are appended as they are."""
+    content, style = " ".join(content.split()).rstrip("."), " ".join(style.split())
+    first = style.split()[0].lower() if style else ""
+    if not style:
+        return content
+    if first in _ADVERBIAL_STARTS or (len(style.split()) == 1 and first.endswith("ly")):
+        return f"{content} {style}"
+    article = "an" if first[0] in "aeiou" else "a"
+    return f"{content} in {article} {style} way"
+
+
+def _stylize(use_diffusion: bool):
+    def run(pipeline, content, style, style_motion, seconds, seed) -> MethodResult:
+        result = pipeline.stylize(content=content, style=style, style_motion=style_motion,
+                                  seconds=seconds, seed=seed, use_diffusion=use_diffusion)
+        g = result.generation
+        return MethodResult("", g.features, g.joints, dict(result.composed), None, dict(result.timings))
+    return run
+
+
+def _no_compose(pipeline, content, style, style_motion, seconds, seed) -> MethodResult:
+    content_texts = pipeline.reason_content(content, seed=seed)
+    style_texts = (pipeline.reason_style(style, seed=seed) if style is not None
+                   else pipeline.reason(motion=style_motion, seed=seed))
+    parts = {p: f"{content_texts.parts[p]}; {style_texts.parts[p]}" for p in sk.PART_NAMES}
+    g = pipeline.generate(parts, seconds=seconds, seed=seed, style_motion=style_motion)
+    return MethodResult("", g.features, g.joints, parts, None, dict(g.timings))
+
+
+def _global_text(pipeline, content, style, style_motion, seconds, seed) -> MethodResult:
+    if style is None:
+        raise InputError("the global-text method needs a style text (it cannot read a style motion)")
+    sentence = global_sentence(content, style)
+    g = pipeline.generate(None, seconds=seconds, seed=seed, global_text=sentence, use_diffusion=False)
+    return MethodResult("", g.features, g.joints, None, sentence, dict(g.timings))
+
+
+def _named(name: str, fn: MethodFn) -> MethodFn:
+    def run(*args) -> MethodResult:
+        result = fn(*args)
+        result.method = name
+        return result
+    return run
+
+
+for _name, _fn in {"smoogpt": _stylize(True), "smoogpt-no-diffusion": _stylize(False),
+                   "smoogpt-no-compose": _no_compose, "global-text": _global_text}.items():
+    register_method(_name, _named(_name, _fn))
+
+__all__ = ["MethodResult", "register_method", "method_names", "run_method", "global_sentence"]
