@@ -505,8 +505,10 @@ def test_cli_registers_train_and_bench_lm():
     args = build_parser().parse_args(["train", "lm", "--stage", "instruct", "--corpus", "c",
                                       "--max-steps", "3"])
     assert args.stage == "instruct" and args.max_steps == 3 and args.func.__name__ == "run_train"
-    args = build_parser().parse_args(["bench", "lm", "--checkpoint", "x"])
+    args = build_parser().parse_args(["bench", "lm-decoding", "--checkpoint", "x"])
     assert args.func.__name__ == "run_bench"
+    args = build_parser().parse_args(["bench", "lm", "--json", "x.json", "--per-task", "2"])
+    assert args.func.__name__ == "run_quality_bench" and args.per_task == 2
 
 
 def test_token_source_from_a_saved_part_tokenizer(tmp_path, monkeypatch):

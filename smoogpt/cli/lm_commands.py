@@ -4,7 +4,8 @@
     python -m smoogpt train lm --stage instruct --corpus corpus/ --tokenizer-checkpoint assets/tokenizer \
         --init runs/lm/pretrain/export
     torchrun --nproc_per_node=2 -m smoogpt train lm ...          # the same on 2 processes
-    python -m smoogpt bench lm --checkpoint assets/lm --json bench.json
+    python -m smoogpt bench lm --json docs/lm.json --markdown docs/lm_tables.md   # quality + speed
+    python -m smoogpt bench lm-decoding --checkpoint assets/lm --json bench.json     # ms per token only
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import time
 from pathlib import Path
 
 log = logging.getLogger(__name__)
@@ -55,7 +57,22 @@ def register(commands, train, bench) -> None:
                    help="where the takes' part codes are cached (default .cache/smoogpt-lm-tokens)")
     p.set_defaults(func=run_train)
 
-    b = bench.add_parser("lm", help="parameters and decoding speed of the language model",
+    q = bench.add_parser("lm", help="reasoning/composition/generation quality and end-to-end speed",
+                         description="Quality of the shipped model on the test and held-out-style "
+                         "corpus records, combinations never seen together, and the per-stage speed "
+                         "of stylize() for 6-second clips (see smoogpt.eval.lm_bench).")
+    q.add_argument("--assets", type=Path, default=None, help="checkpoint folder (default: shipped assets/)")
+    q.add_argument("--corpus", type=Path, default=Path("runs/corpus"),
+                   help="built corpus folder with test.jsonl and heldout_test.jsonl (default runs/corpus)")
+    q.add_argument("--per-task", type=_positive_int, default=24, help="records per reasoning/composition task and split")
+    q.add_argument("--generate", type=_positive_int, default=12, help="generation records per split")
+    q.add_argument("--speed-repeats", type=_positive_int, default=3, help="rounds of the 3 speed prompts")
+    q.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default 1)")
+    q.add_argument("--json", type=Path, required=True, help="write the results as JSON here")
+    q.add_argument("--markdown", type=Path, default=None, help="also write the tables as markdown")
+    q.set_defaults(func=run_quality_bench)
+
+    b = bench.add_parser("lm-decoding", help="parameters and decoding speed of the language model alone",
                          description="Greedy cached decoding speed (ms per generated token) of a "
                          "saved model, or of a randomly initialised one of --config with a saved "
                          "LM tokenizer.")
@@ -87,6 +104,34 @@ def run_train(args) -> int:
     steps = recipe.stage(args.stage).steps
     if result.export_dir is None and result.step < steps:
         log.info("stopped at step %d of %d; rerun the same command to resume", result.step, steps)
+    return 0
+
+
+def run_quality_bench(args) -> int:
+    import torch
+
+    from smoogpt.eval.lm_bench import benchmark_lm, to_markdown
+    from smoogpt.pipeline import SMooGPT
+
+    torch.set_num_threads(args.threads)
+    try:
+        start = time.perf_counter()
+        pipeline = SMooGPT.from_pretrained(args.assets)
+        load_seconds = time.perf_counter() - start
+    except FileNotFoundError as error:
+        from smoogpt.cli import CommandError
+        raise CommandError(str(error)) from None
+    results = benchmark_lm(pipeline, args.corpus, per_task=args.per_task, generate_count=args.generate,
+                           speed_repeats=args.speed_repeats,
+                           tokenizer_dir=(args.assets / "tokenizer") if args.assets else None)
+    results["load_models_seconds"] = load_seconds
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(results, indent=2) + "\n")
+    markdown = to_markdown(results)
+    if args.markdown:
+        args.markdown.parent.mkdir(parents=True, exist_ok=True)
+        args.markdown.write_text(markdown)
+    print(markdown)
     return 0
 
 

@@ -1,0 +1,312 @@
+"""`bench lm`: what the language model gets right, and how fast the whole chain runs.
+
+    results = benchmark_lm(SMooGPT.from_pretrained(), "runs/corpus", per_task=24)
+    print(to_markdown(results))
+
+On the corpus records of `test` and `heldout_test` (the held-out styles never trained on):
+- reasoning and composition (reason from text, reason from motion, compose): chrF per part
+  (sacrebleu, corpus level) and exact-match share of the generated part texts against the
+  describer's texts of the real take, plus the describer-property agreement
+  (`text_agreement_rows`) of the generated texts with the take's content label, next to
+  the same agreement of the targets themselves (the ceiling);
+- generation from the real take's part texts: token accuracy per part, root-aligned MPJPE of
+  the decoded motion against the real take (and, as the floor the tokenizer sets, of the
+  decoded real tokens), and the property agreement of the describer's reading of the
+  generated motion (does it do the content?);
+- combinations the data never shows together ("walks with both arms raised" etc., part texts
+  spliced from two takes): share of generated motions whose measured texts show both halves;
+- speed on this CPU: per-stage seconds and end-to-end for 6-second clips, the ratio
+  end-to-end / clip duration, models kept in memory (loading timed separately).
+Greedy decoding throughout; the diffusion head is left out of the quality rows (its own
+benchmark measures it) and included in the speed rows when shipped.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from smoogpt import skeleton as sk
+from smoogpt.errors import InputError
+
+PART_TEXT_TASKS = ("reason_text", "reason_motion", "compose")
+SPEED_PROMPTS = (("a person walks forward", "old"), ("a person waves with the right hand", "like a zombie"),
+                 ("a person runs forward", "happily"))
+# Combination probes: (name, locomotion content, arm content, checks on the measured texts)
+COMBINATIONS = (("walks with both arms raised", "walk", "raise-up-both-hands"),
+                ("walks while waving the right hand", "walk", "wave-right-hand"),
+                ("walks backward with the left hand raised", "walk-back", "raise-up-left-hand"))
+TARGETS = {"end_to_end_ratio_6s": 0.33}
+
+
+def _chrf(hypotheses: list[str], references: list[str]) -> float:
+    from sacrebleu.metrics import CHRF
+
+    return float(CHRF().corpus_score(hypotheses, [references]).score)
+
+
+def _root_aligned_mpjpe_mm(a: np.ndarray, b: np.ndarray) -> float:
+    n = min(len(a), len(b))
+    a, b = a[:n] - a[:n, :1], b[:n] - b[:n, :1]
+    return float(np.linalg.norm(a - b, axis=-1).mean() * 1000.0)
+
+
+def _share_rows(rows: list[dict]) -> dict:
+    agree, takes = sum(r["agree"] for r in rows), sum(r["takes"] for r in rows)
+    return {"agree": agree, "checks": takes, "share": agree / takes if takes else None,
+            "per_property": {r["property"]: round(r["share"], 4) for r in rows}}
+
+
+def _batches(items: list, size: int):
+    for start in range(0, len(items), size):
+        yield items[start:start + size]
+
+
+def _sample(records: list[dict], count: int, rng: np.random.Generator) -> list[dict]:
+    if len(records) <= count:
+        return records
+    return [records[i] for i in sorted(rng.choice(len(records), size=count, replace=False))]
+
+
+def part_text_quality(lm, records: list[dict], source, batch_size: int = 8, progress: bool = True,
+                      desc: str = "") -> dict:
+    """Generated vs target part texts for reason/compose records (one task)."""
+    from smoogpt.lm.decoding import generate_part_texts
+    from smoogpt.lm.prompts import examples_from_record, parse_part_texts
+    from smoogpt.pipeline import MAX_PART_TOKENS
+    from smoogpt.text.describer import text_agreement_rows
+
+    examples = [examples_from_record(r, source, lm.vocab)[0] for r in records]
+    predictions = []
+    start = time.perf_counter()
+    for chunk in tqdm(list(_batches(examples, batch_size)), desc=desc, disable=not progress, dynamic_ncols=True):
+        predictions += generate_part_texts(lm, [e.input for e in chunk], max_part_tokens=MAX_PART_TOKENS)
+    seconds = time.perf_counter() - start
+    targets = [parse_part_texts(e.target) for e in examples]
+    contents = [r["meta"]["content"] for r in records]
+    return {
+        "n": len(records),
+        "chrf": {p: _chrf([x[p] for x in predictions], [t[p] for t in targets]) for p in sk.PART_NAMES},
+        "chrf_mean": float(np.mean([_chrf([x[p] for x in predictions], [t[p] for t in targets])
+                                    for p in sk.PART_NAMES])),
+        "exact_match": {p: float(np.mean([x[p] == t[p] for x, t in zip(predictions, targets)]))
+                        for p in sk.PART_NAMES},
+        "property_agreement": _share_rows(text_agreement_rows(
+            [(c, {"global": None, "parts": x}) for c, x in zip(contents, predictions)], with_global=False)),
+        "property_agreement_targets": _share_rows(text_agreement_rows(
+            [(c, {"global": None, "parts": t}) for c, t in zip(contents, targets)], with_global=False)),
+        "seconds_per_answer": seconds / max(1, len(records)),
+        "examples": [{"input": e.input[:300], "target": t, "generated": x}
+                     for e, t, x in list(zip(examples, targets, predictions))[:3]],
+    }
+
+
+def _decode(pipeline, tokens: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    from smoogpt.motion.representation import joints_from_features
+
+    with torch.no_grad():
+        latents = pipeline.tokenizer.latents({p: torch.as_tensor(t) for p, t in tokens.items()})
+        features = pipeline.tokenizer.decode_latents(latents).cpu().numpy().astype(np.float32)
+    return features, joints_from_features(features)
+
+
+def generation_quality(pipeline, records: list[dict], source, takes: dict, batch_size: int = 4,
+                       progress: bool = True, desc: str = "") -> dict:
+    """Tokens generated from a real take's part texts vs that take's tokens and motion."""
+    from smoogpt.lm.decoding import generate_motion
+    from smoogpt.lm.prompts import generate_prompt, window_tokens
+    from smoogpt.text.describer import describe, text_agreement_rows
+
+    lm = pipeline.lm
+    by_length: dict[int, list[dict]] = {}
+    for record in records:
+        real = window_tokens(record, source, lm.vocab)
+        by_length.setdefault(len(real[sk.PART_NAMES[0]]), []).append((record, real))
+    accuracy = {p: [] for p in sk.PART_NAMES}
+    mpjpe, floor, generated_texts, contents = [], [], [], []
+    tokens_out, start = 0, time.perf_counter()
+    chunks = [(n, chunk) for n, items in sorted(by_length.items()) for chunk in _batches(items, batch_size)]
+    for length, chunk in tqdm(chunks, desc=desc, disable=not progress, dynamic_ncols=True):
+        prompts = [generate_prompt(record["parts"], length) for record, _ in chunk]
+        streams = generate_motion(lm, prompts, length)
+        tokens_out += len(chunk) * length * len(sk.PART_NAMES)
+        for b, (record, real) in enumerate(chunk):
+            generated = {p: streams[p][b].cpu().numpy().astype(np.int64) for p in sk.PART_NAMES}
+            for p in sk.PART_NAMES:
+                accuracy[p].append(float(np.mean(generated[p] == real[p])))
+            take = takes[record["meta"]["take_id"]]
+            first, end = record["window"]
+            real_joints = take.joints[first:end]
+            features, joints = _decode(pipeline, generated)
+            mpjpe.append(_root_aligned_mpjpe_mm(joints, real_joints))
+            floor.append(_root_aligned_mpjpe_mm(_decode(pipeline, real)[1], real_joints))
+            generated_texts.append(describe(features))
+            contents.append(record["meta"]["content"])
+    seconds = time.perf_counter() - start
+    return {
+        "n": len(records),
+        "token_accuracy": {p: float(np.mean(v)) for p, v in accuracy.items()},
+        "token_accuracy_mean": float(np.mean([np.mean(v) for v in accuracy.values()])),
+        "mpjpe_root_aligned_mm": float(np.mean(mpjpe)),
+        "mpjpe_root_aligned_mm_tokenizer_floor": float(np.mean(floor)),
+        "motion_property_agreement": _share_rows(text_agreement_rows(zip(contents, generated_texts))),
+        "ms_per_motion_token": 1000.0 * seconds / max(1, tokens_out),
+    }
+
+
+def combination_probe(pipeline, takes: list, seconds: float = 4.0, per_combination: int = 3,
+                      progress: bool = True) -> list[dict]:
+    """Part texts of a locomotion take and an arm take spliced; does the generated motion show both?"""
+    from smoogpt.text.describer import PROPERTY_CHECKS, describe
+
+    checks = {name: (contents, fn) for name, contents, fn in PROPERTY_CHECKS}
+    frames = int(seconds * sk.FPS)
+    rows = []
+    for name, walk_content, arm_content in tqdm(COMBINATIONS, desc="combinations", disable=not progress,
+                                                dynamic_ncols=True):
+        walks = [t for t in takes if t.content == walk_content and t.style == "normal" and len(t.joints) >= frames]
+        arms = [t for t in takes if t.content == arm_content and t.style == "normal" and len(t.joints) >= frames]
+        ok = {"locomotion": 0, "arms": 0, "both": 0}
+        count = 0
+        for k in range(min(per_combination, len(walks), len(arms))):
+            walk_texts, arm_texts = describe(walks[k].features[:frames]), describe(arms[k].features[:frames])
+            parts = {**walk_texts["parts"], "left_arm": arm_texts["parts"]["left_arm"],
+                     "right_arm": arm_texts["parts"]["right_arm"]}
+            generation = pipeline.generate(parts, seconds=seconds, seed=k, use_diffusion=False)
+            measured = describe(generation.features)
+            loco = all(fn(walk_content, measured) for prop, (contents, fn) in checks.items()
+                       if walk_content in contents and prop not in ("running", "walking, not running"))
+            arm = all(fn(arm_content, measured) for prop, (contents, fn) in checks.items()
+                      if arm_content in contents and prop not in ("stays in place",))
+            ok["locomotion"] += loco
+            ok["arms"] += arm
+            ok["both"] += loco and arm
+            count += 1
+        rows.append({"combination": name, "n": count, **{f"{k}_share": (v / count if count else None)
+                                                         for k, v in ok.items()}})
+    return rows
+
+
+def speed(pipeline, repeats: int = 3, seconds: float = 6.0) -> dict:
+    """Per-stage and end-to-end seconds of stylize() for 6-s clips (models in memory)."""
+    pipeline.stylize(content=SPEED_PROMPTS[0][0], style=SPEED_PROMPTS[0][1], seconds=seconds, seed=0)  # warm-up
+    runs = []
+    for r in range(repeats):
+        for content, style in SPEED_PROMPTS:
+            result = pipeline.stylize(content=content, style=style, seconds=seconds, seed=r)
+            runs.append(dict(result.timings))
+    stages = sorted({k for run in runs for k in run})
+    median = {k: float(np.median([run.get(k, 0.0) for run in runs])) for k in stages}
+    return {"clip_seconds": seconds, "runs": len(runs), "median_seconds": median,
+            "end_to_end_median_seconds": median["total"],
+            "end_to_end_ratio": median["total"] / seconds,
+            "end_to_end_max_seconds": float(max(run["total"] for run in runs)),
+            "used_diffusion": pipeline.diffusion is not None}
+
+
+def benchmark_lm(pipeline, corpus_dir: str | Path, splits: tuple[str, ...] = ("test", "heldout_test"),
+                 per_task: int = 24, generate_count: int = 12, speed_repeats: int = 3,
+                 tokenizer_dir: str | Path | None = None, data_cache: str | Path | None = None,
+                 seed: int = 0, progress: bool = True) -> dict:
+    """Every measurement of the module docstring → a JSON-ready dict."""
+    from smoogpt.data import load_takes
+    from smoogpt.lm.prompts import load_corpus
+    from smoogpt.pipeline import DEFAULT_ASSETS
+    from smoogpt.train.lm import token_source_from_tokenizer
+
+    torch.manual_seed(seed)
+    corpus_dir = Path(corpus_dir)
+    source = token_source_from_tokenizer(tokenizer_dir or DEFAULT_ASSETS / "tokenizer", data_cache)
+    results: dict = {"benchmark": "lm", "splits": {}, "targets": TARGETS}
+    for split in splits:
+        path = corpus_dir / f"{split}.jsonl"
+        if not path.is_file():
+            raise InputError(f"{path} not found: build the corpus first (python -m smoogpt corpus build --out {corpus_dir})")
+        records = load_corpus([path])
+        rng = np.random.default_rng(seed)
+        takes = {t.take_id: t for t in load_takes(split, cache_dir=data_cache)}
+        real = [r for r in records if r.get("meta", {}).get("take_id") in takes]
+        by_task = {
+            "reason_text": [r for r in real if r["task"] == "reason" and r.get("source") == "text"],
+            "reason_motion": [r for r in real if r["task"] == "reason" and r.get("source") == "motion"],
+            "compose": [r for r in real if r["task"] == "compose"],
+            "generate": [r for r in real if r["task"] == "generate" and r["meta"].get("kind") == "take"],
+        }
+        split_results = {}
+        for task in PART_TEXT_TASKS:
+            chosen = _sample(by_task[task], per_task, rng)
+            if chosen:
+                split_results[task] = part_text_quality(pipeline.lm, chosen, source, progress=progress,
+                                                        desc=f"{split} {task}")
+        chosen = _sample(by_task["generate"], generate_count, rng)
+        if chosen:
+            split_results["generate"] = generation_quality(pipeline, chosen, source, takes, progress=progress,
+                                                           desc=f"{split} generate")
+        results["splits"][split] = split_results
+    results["combinations"] = combination_probe(pipeline, load_takes("test", cache_dir=data_cache),
+                                                progress=progress)
+    results["speed"] = speed(pipeline, repeats=speed_repeats)
+    results["machine"] = {"cpu_count": os.cpu_count(), "load_average_1min": os.getloadavg()[0],
+                          "torch_threads": torch.get_num_threads(), "machine": platform.machine()}
+    return results
+
+
+def to_markdown(results: dict) -> str:
+    """The benchmark's tables (the text of docs/lm.md's measurement section)."""
+    lines = ["| split | task | n | chrF (mean of parts) | exact match (mean) | property agreement | "
+             "targets' agreement |", "|---|---|---|---|---|---|---|"]
+    for split, tasks in results["splits"].items():
+        for task in PART_TEXT_TASKS:
+            if task in tasks:
+                r = tasks[task]
+                agree, ceiling = r["property_agreement"], r["property_agreement_targets"]
+                lines.append(f"| {split} | {task} | {r['n']} | {r['chrf_mean']:.1f} | "
+                             f"{np.mean(list(r['exact_match'].values())):.2f} | "
+                             f"{_fmt_share(agree)} | {_fmt_share(ceiling)} |")
+    lines += ["", "chrF per part:", "", "| split | task | " + " | ".join(sk.PART_LABELS[p] for p in sk.PART_NAMES) + " |",
+              "|---|---|" + "---|" * len(sk.PART_NAMES)]
+    for split, tasks in results["splits"].items():
+        for task in PART_TEXT_TASKS:
+            if task in tasks:
+                lines.append(f"| {split} | {task} | " + " | ".join(f"{tasks[task]['chrf'][p]:.1f}"
+                                                                 for p in sk.PART_NAMES) + " |")
+    lines += ["", "Generation from the real take's part texts (greedy, no diffusion head):", "",
+              "| split | n | token accuracy (mean) | MPJPE root-aligned (mm) | tokenizer floor (mm) | "
+              "motion does the content | ms / motion token |", "|---|---|---|---|---|---|---|"]
+    for split, tasks in results["splits"].items():
+        if "generate" in tasks:
+            g = tasks["generate"]
+            lines.append(f"| {split} | {g['n']} | {g['token_accuracy_mean']:.3f} | {g['mpjpe_root_aligned_mm']:.1f} | "
+                         f"{g['mpjpe_root_aligned_mm_tokenizer_floor']:.1f} | "
+                         f"{_fmt_share(g['motion_property_agreement'])} | {g['ms_per_motion_token']:.1f} |")
+    lines += ["", "Combinations never seen together (part texts spliced from two takes, 4-s clips):", "",
+              "| combination | n | locomotion shown | arms shown | both |", "|---|---|---|---|---|"]
+    for row in results["combinations"]:
+        lines.append(f"| {row['combination']} | {row['n']} | {_pct(row['locomotion_share'])} | "
+                     f"{_pct(row['arms_share'])} | {_pct(row['both_share'])} |")
+    s = results["speed"]
+    lines += ["", f"Speed, {s['runs']} clips of {s['clip_seconds']:g} s (median seconds per stage; "
+              f"diffusion head {'on' if s['used_diffusion'] else 'not shipped'}):", "",
+              "| " + " | ".join(s["median_seconds"]) + " |", "|" + "---|" * len(s["median_seconds"]),
+              "| " + " | ".join(f"{v:.3f}" for v in s["median_seconds"].values()) + " |", "",
+              f"End to end (text → motion, no rendering): median {s['end_to_end_median_seconds']:.2f} s "
+              f"for a {s['clip_seconds']:g}-s clip, ratio {s['end_to_end_ratio']:.2f} "
+              f"(target ≤ {TARGETS['end_to_end_ratio_6s']}); slowest {s['end_to_end_max_seconds']:.2f} s."]
+    return "\n".join(lines) + "\n"
+
+
+def _fmt_share(row: dict) -> str:
+    return "–" if row["share"] is None else f"{row['share']:.2f} ({row['agree']}/{row['checks']})"
+
+
+def _pct(value) -> str:
+    return "–" if value is None else f"{100 * value:.0f}%"
+
+
+__all__ = ["benchmark_lm", "part_text_quality", "generation_quality", "combination_probe", "speed", "to_markdown"]

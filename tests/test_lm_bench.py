@@ -1,0 +1,75 @@
+"""The LM benchmark's measurements on a tiny untrained pipeline and a synthetic walk: the
+numbers are what their definitions say (targets agree with themselves, the tokenizer floor
+is the error of decoding the real tokens, token accuracy of the real tokens is 1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smoogpt import skeleton as sk
+from smoogpt.data import Take
+from smoogpt.eval import lm_bench
+from smoogpt.lm.prompts import InMemoryTokenSource
+from smoogpt.motion.representation import features_from_joints, joints_from_features
+from smoogpt.render.synthetic import synthetic_walk
+from smoogpt.text.describer import describe
+from tests.test_pipeline import pipeline  # noqa: F401  (module-scoped tiny pipeline fixture)
+
+
+@pytest.fixture(scope="module")
+def walk(pipeline):  # noqa: F811
+    features = features_from_joints(synthetic_walk(161)).astype(np.float32)[:160]
+    take = Take("synthetic_walk", 1, "walk", "normal", "test", features, joints_from_features(features))
+    tokens = {p: c.cpu().numpy() for p, c in pipeline.tokenizer.encode(features).items()}
+    source = InMemoryTokenSource({take.take_id: tokens})
+    texts = describe(features[:80])
+    sources = {p: take.take_id for p in sk.PART_NAMES}
+    meta = {"take_id": take.take_id, "content": "walk", "style": "normal", "kind": "take"}
+    records = {
+        "reason_motion": {"task": "reason", "source": "motion", "token_sources": sources, "window": [0, 80],
+                          "target_parts": texts["parts"], "split": "test", "meta": meta},
+        "compose": {"task": "compose", "content_parts": texts["parts"], "style_parts": texts["parts"],
+                    "target_parts": texts["parts"], "split": "test", "meta": meta},
+        "generate": {"task": "generate", "global": None, "parts": texts["parts"], "token_sources": sources,
+                     "window": [0, 80], "split": "test", "meta": meta},
+    }
+    return take, source, records, texts
+
+
+def test_part_text_quality_of_an_untrained_model(pipeline, walk):  # noqa: F811
+    take, source, records, texts = walk
+    result = lm_bench.part_text_quality(pipeline.lm, [records["reason_motion"], records["compose"]], source,
+                                        progress=False)
+    assert result["n"] == 2 and set(result["chrf"]) == set(sk.PART_NAMES)
+    assert all(0.0 <= v <= 100.0 for v in result["chrf"].values())
+    # the describer's texts of a walk say it moves forward: the targets pass their own check
+    assert result["property_agreement_targets"]["share"] == 1.0
+    assert result["property_agreement_targets"]["per_property"] == {"moving forward": 1.0}
+
+
+def test_generation_quality_floor_is_the_tokenizer_error(pipeline, walk):  # noqa: F811
+    take, source, records, _ = walk
+    result = lm_bench.generation_quality(pipeline, [records["generate"]], source, {take.take_id: take},
+                                         progress=False)
+    assert result["n"] == 1 and 0.0 <= result["token_accuracy_mean"] <= 1.0
+    real = source.tokens(take.take_id)
+    _, joints = lm_bench._decode(pipeline, {p: real[p][:20] for p in sk.PART_NAMES})
+    floor = lm_bench._root_aligned_mpjpe_mm(joints, take.joints[:80])
+    assert result["mpjpe_root_aligned_mm_tokenizer_floor"] == pytest.approx(floor)
+    assert result["mpjpe_root_aligned_mm"] > 0
+
+
+def test_root_aligned_mpjpe_ignores_translation():
+    joints = synthetic_walk(30)
+    assert lm_bench._root_aligned_mpjpe_mm(joints, joints + np.array([1.0, 0.0, 2.0])) == pytest.approx(0.0)
+    shifted = joints.copy()
+    shifted[:, 5] += np.array([0.0, 0.01, 0.0])
+    assert lm_bench._root_aligned_mpjpe_mm(joints, shifted) == pytest.approx(10.0 / sk.NUM_JOINTS)
+
+
+def test_speed_reports_every_stage(pipeline):  # noqa: F811
+    result = lm_bench.speed(pipeline, repeats=1, seconds=1.0)
+    assert result["runs"] == len(lm_bench.SPEED_PROMPTS)
+    assert {"reason", "compose", "generate_tokens", "decode", "total"} <= set(result["median_seconds"])
+    assert result["end_to_end_ratio"] == pytest.approx(result["end_to_end_median_seconds"] / 1.0)
