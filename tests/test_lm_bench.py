@@ -73,3 +73,13 @@ def test_speed_reports_every_stage(pipeline):  # noqa: F811
     assert result["runs"] == len(lm_bench.SPEED_PROMPTS)
     assert {"reason", "compose", "generate_tokens", "decode", "total"} <= set(result["median_seconds"])
     assert result["end_to_end_ratio"] == pytest.approx(result["end_to_end_median_seconds"] / 1.0)
+
+
+def test_examples_are_drawn_and_tabulated(pipeline, tmp_path):  # noqa: F811
+    examples = lm_bench.write_examples(pipeline, tmp_path, seconds=1.0,
+                                       prompts=(("a person walks forward", "old"),))
+    assert (tmp_path / examples[0]["strip"]).stat().st_size > 1000
+    assert examples[0]["style_source"] == "lexicon" and examples[0]["grounded_to"] == "Old"
+    markdown = lm_bench.examples_markdown(examples, image_prefix="lm_examples/")
+    assert "![example 1](lm_examples/example_1.png)" in markdown
+    assert markdown.count("\n| ") == 1 + len(sk.PART_NAMES)   # header + one row per part

@@ -301,6 +301,48 @@ def to_markdown(results: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+# Five examples for docs/lm.md: seen and held-out styles, a lexicon style, free text and an
+# arm content, so that both what works and what does not are shown.
+EXAMPLE_PROMPTS = (("a person walks forward", "old"), ("a person walks forward", "happily"),
+                   ("a person waves with the right hand", "like a zombie"),
+                   ("a person raises both hands", "sadly"), ("a person runs forward", "like a giant"))
+
+
+def write_examples(pipeline, out_dir: str | Path, seconds: float = 4.0, prompts=EXAMPLE_PROMPTS) -> list[dict]:
+    """stylize() each prompt; write a filmstrip PNG of each result into out_dir and return
+    the texts of every stage (for docs/lm.md). Only generated motion is drawn."""
+    from smoogpt.render import filmstrip_png
+    from smoogpt.text.describer import describe
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    examples = []
+    for index, (content, style) in enumerate(prompts):
+        result = pipeline.stylize(content=content, style=style, seconds=seconds, seed=0)
+        strip = filmstrip_png(result.generation.joints, out_dir / f"example_{index + 1}.png", n=6, size=(240, 320))
+        examples.append({"content": content, "style": style, "content_parts": result.content.parts,
+                         "style_parts": result.style.parts, "style_source": result.style.source,
+                         "grounded_to": result.style.grounded_to, "composed": result.composed,
+                         "measured": describe(result.generation.features)["parts"],
+                         "strip": strip.name, "seconds": seconds})
+    return examples
+
+
+def examples_markdown(examples: list[dict], image_prefix: str = "") -> str:
+    """The examples as markdown tables with their strips."""
+    lines = []
+    for i, ex in enumerate(examples, 1):
+        source = ex["style_source"] + (f", grounded to {ex['grounded_to']}" if ex.get("grounded_to") else "")
+        lines += [f"### {i}. \"{ex['content']}\" × \"{ex['style']}\"", "",
+                  f"Style texts from: {source}.", "",
+                  "| part | content | style | composed | measured on the result |", "|---|---|---|---|---|"]
+        for part in sk.PART_NAMES:
+            lines.append(f"| {sk.PART_LABELS[part]} | {ex['content_parts'][part]} | {ex['style_parts'][part]} | "
+                         f"{ex['composed'][part]} | {ex['measured'][part]} |")
+        lines += ["", f"![example {i}]({image_prefix}{ex['strip']})", ""]
+    return "\n".join(lines)
+
+
 def _fmt_share(row: dict) -> str:
     return "–" if row["share"] is None else f"{row['share']:.2f} ({row['agree']}/{row['checks']})"
 
@@ -309,4 +351,4 @@ def _pct(value) -> str:
     return "–" if value is None else f"{100 * value:.0f}%"
 
 
-__all__ = ["benchmark_lm", "part_text_quality", "generation_quality", "combination_probe", "speed", "to_markdown"]
+__all__ = ["write_examples", "examples_markdown", "benchmark_lm", "part_text_quality", "generation_quality", "combination_probe", "speed", "to_markdown"]
