@@ -1,0 +1,229 @@
+"""The results of a study: who is excluded, win rates with 95% intervals and tests, a chart.
+
+    report = build_report(study, store.answer_rows(study.id), store.participant_rows(study.id))
+    report.rates[0]   # {"comparison": "smoogpt vs global", "criterion": "style", "wins": 40, "n": 63,
+                      #  "win_rate": 0.635, "ci_low": ..., "ci_high": ..., "p_value": ...}
+    write_report(report, "out/study-report")   # answers.csv, win_rates.csv, report.json, report.md, preferences.png
+
+Attention checks: a check is passed when the intact clip is chosen on every criterion.
+A participant who failed more than `max_attention_failures` checks is excluded from the
+win rates (their answers stay in answers.csv, flagged). By default only participants who
+finished all their pairs count; `include_incomplete=True` also counts partial ones.
+
+Statistics, per comparison (first method vs second) and criterion: the win rate is the
+share of judgements choosing the first method; the 95% interval is Wilson's score interval
+and the p-value a two-sided exact binomial test against 50% (both scipy.stats.binomtest).
+Both treat every judgement as independent, as the paper's analysis does; judgements of one
+participant are correlated, so the intervals are somewhat too narrow when participants
+differ a lot (docs/user_study.md says so).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from smoogpt.study.definition import Study
+
+ANSWER_COLUMNS = ("participant", "sequence", "group", "position", "kind", "prompt_id", "left_method",
+                  "right_method", "broken_side", "criterion", "choice", "chosen_method", "check_passed",
+                  "participant_excluded", "participant_completed", "comment", "answered_at")
+RATE_COLUMNS = ("comparison", "method", "other", "criterion", "wins", "n", "win_rate", "ci_low", "ci_high",
+                "p_value")
+
+
+@dataclass
+class Report:
+    study_id: str
+    title: str
+    rates: list[dict]
+    answer_table: list[dict]            # one row per answer and criterion (ANSWER_COLUMNS)
+    participants: dict = field(default_factory=dict)  # counts: started, completed, excluded, included
+    excluded: list[str] = field(default_factory=list)  # tokens of excluded participants
+
+
+def wilson_interval(wins: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    from scipy.stats import binomtest
+
+    interval = binomtest(wins, n).proportion_ci(confidence_level=confidence, method="wilson")
+    return float(interval.low), float(interval.high)
+
+
+def binomial_p_value(wins: int, n: int) -> float:
+    from scipy.stats import binomtest
+
+    return float(binomtest(wins, n, 0.5, alternative="two-sided").pvalue)
+
+
+def _check_passed(row: dict) -> bool:
+    intact = "B" if row["broken_side"] == "A" else "A"
+    return all(choice == intact for choice in row["choices"].values())
+
+
+def attention_failures(answer_rows: list[dict]) -> dict[str, int]:
+    """participant → number of failed attention checks among those answered."""
+    failures: dict[str, int] = {}
+    for row in answer_rows:
+        if row["kind"] == "check":
+            failures.setdefault(row["participant"], 0)
+            if not _check_passed(row):
+                failures[row["participant"]] += 1
+    return failures
+
+
+def _orient(study: Study, left: str, right: str) -> tuple[str, str]:
+    for first, second in study.comparisons:
+        if {first, second} == {left, right}:
+            return first, second
+    raise ValueError(f"the stored pair {left} / {right} is not a comparison of this study")
+
+
+def build_report(study: Study, answer_rows: list[dict], participant_rows: list[dict],
+                 include_incomplete: bool = False) -> Report:
+    """Exclusions, the answers table and the win-rate statistics (see the module docstring)."""
+    failures = attention_failures(answer_rows)
+    excluded = sorted(p for p, n in failures.items() if n > study.max_attention_failures)
+    completed = {r["participant"] for r in participant_rows if r["total"] and r["answered"] >= r["total"]}
+    included = {r["participant"] for r in participant_rows
+                if r["participant"] not in excluded and (include_incomplete or r["participant"] in completed)}
+
+    table, tallies = [], {}
+    for row in answer_rows:
+        passed = _check_passed(row) if row["kind"] == "check" else None
+        for criterion in study.criterion_ids:
+            choice = row["choices"].get(criterion)
+            chosen = row["left_method"] if choice == "A" else row["right_method"]
+            if row["kind"] == "check":
+                chosen = "broken" if choice == row["broken_side"] else row["left_method"]
+            table.append({
+                "participant": row["participant"], "sequence": row["sequence"], "group": row["group_index"],
+                "position": row["position"] + 1, "kind": row["kind"], "prompt_id": row["prompt_id"],
+                "left_method": row["left_method"], "right_method": row["right_method"],
+                "broken_side": row["broken_side"] or "", "criterion": criterion, "choice": choice,
+                "chosen_method": chosen, "check_passed": "" if passed is None else int(passed),
+                "participant_excluded": int(row["participant"] in excluded),
+                "participant_completed": int(row["participant"] in completed),
+                "comment": row["comment"] or "", "answered_at": _iso(row["created_at"]),
+            })
+            if row["kind"] != "pair" or row["participant"] not in included:
+                continue
+            first, second = _orient(study, row["left_method"], row["right_method"])
+            wins, n = tallies.get((first, second, criterion), (0, 0))
+            tallies[(first, second, criterion)] = (wins + (chosen == first), n + 1)
+
+    rates = []
+    for first, second in study.comparisons:
+        for criterion in study.criterion_ids:
+            wins, n = tallies.get((first, second, criterion), (0, 0))
+            low, high = wilson_interval(wins, n) if n else (float("nan"), float("nan"))
+            rates.append({
+                "comparison": f"{study.label(first)} vs {study.label(second)}", "method": first, "other": second,
+                "criterion": criterion, "wins": wins, "n": n, "win_rate": wins / n if n else float("nan"),
+                "ci_low": low, "ci_high": high, "p_value": binomial_p_value(wins, n) if n else float("nan"),
+            })
+    counts = {"started": len(participant_rows), "completed": len(completed), "excluded": len(excluded),
+              "included": len(included), "answers": len(answer_rows),
+              "attention_checks_answered": sum(1 for r in answer_rows if r["kind"] == "check"),
+              "include_incomplete": include_incomplete}
+    return Report(study.id, study.title, rates, table, counts, excluded)
+
+
+def _iso(value) -> str:
+    return value.isoformat() if hasattr(value, "isoformat") else str(value or "")
+
+
+def answers_csv(report: Report) -> str:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=ANSWER_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(report.answer_table)
+    return buffer.getvalue()
+
+
+def write_report(report: Report, study: Study, out_dir: str | Path) -> dict[str, Path]:
+    """answers.csv, win_rates.csv, report.json, report.md and preferences.png in out_dir."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {name: out / name for name in ("answers.csv", "win_rates.csv", "report.json", "report.md",
+                                           "preferences.png")}
+    paths["answers.csv"].write_text(answers_csv(report))
+    with paths["win_rates.csv"].open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=RATE_COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(report.rates)
+    paths["report.json"].write_text(json.dumps({
+        "study": report.study_id, "title": report.title, "participants": report.participants,
+        "excluded_participants": report.excluded, "win_rates": report.rates,
+        "statistics": "win rate = share of judgements preferring `method`; 95% Wilson interval; two-sided exact "
+                      "binomial test against 0.5 (scipy.stats.binomtest); participants failing more than "
+                      f"{study.max_attention_failures} attention check(s) excluded",
+    }, indent=2, allow_nan=True) + "\n")
+    paths["report.md"].write_text(report_markdown(report, study))
+    preference_chart(report, study, paths["preferences.png"])
+    return paths
+
+
+def report_markdown(report: Report, study: Study) -> str:
+    c = report.participants
+    lines = [f"# {report.title}", "",
+             f"{c['started']} participants started, {c['completed']} completed, {c['excluded']} excluded by attention "
+             f"checks, {c['included']} counted"
+             + (" (including incomplete ones)." if c["include_incomplete"] else " (completed only)."), "",
+             "| comparison | criterion | preferred first | 95% CI (Wilson) | n | p (binomial vs 50%) |",
+             "|---|---|---|---|---|---|"]
+    for r in report.rates:
+        if r["n"]:
+            lines.append(f"| {r['comparison']} | {r['criterion']} | {100 * r['win_rate']:.1f}% | "
+                         f"{100 * r['ci_low']:.1f}–{100 * r['ci_high']:.1f}% | {r['n']} | {r['p_value']:.3g} |")
+        else:
+            lines.append(f"| {r['comparison']} | {r['criterion']} | — | — | 0 | — |")
+    return "\n".join(lines) + "\n"
+
+
+def preference_chart(report: Report, study: Study, path: str | Path) -> Path:
+    """Horizontal stacked bars like the paper's user-study figure: per comparison and
+    criterion, the share preferring each method, with the 95% interval and the 50% line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    comparisons = study.comparisons
+    criteria = study.criteria
+    fig, axes = plt.subplots(len(comparisons), 1, figsize=(8.0, 0.6 + 0.55 * len(criteria) * len(comparisons)
+                                                           + 0.5 * len(comparisons)), squeeze=False)
+    by_key = {(r["method"], r["other"], r["criterion"]): r for r in report.rates}
+    for ax, (first, second) in zip(axes[:, 0], comparisons):
+        labels, shares, lows, highs, ns = [], [], [], [], []
+        for criterion in criteria:
+            r = by_key[(first, second, criterion.id)]
+            labels.append(criterion.id)
+            shares.append(r["win_rate"] if r["n"] else 0.5)
+            lows.append(r["ci_low"] if r["n"] else 0.5)
+            highs.append(r["ci_high"] if r["n"] else 0.5)
+            ns.append(r["n"])
+        y = list(range(len(criteria)))[::-1]
+        ax.barh(y, [100 * s for s in shares], color="#2f6db3", label=study.label(first))
+        ax.barh(y, [100 * (1 - s) for s in shares], left=[100 * s for s in shares], color="#c9c9c9",
+                label=study.label(second))
+        ax.errorbar([100 * s for s in shares], y, xerr=[[100 * (s - lo) for s, lo in zip(shares, lows)],
+                                                        [100 * (hi - s) for s, hi in zip(shares, highs)]],
+                    fmt="none", ecolor="black", capsize=4, lw=1)
+        for yy, s, n, criterion in zip(y, shares, ns, criteria):
+            r = by_key[(first, second, criterion.id)]
+            text = f"{100 * s:.0f}%  (n={n}, p={r['p_value']:.2g})" if n else "no answers"
+            ax.text(2, yy, text, va="center", ha="left", color="white" if n and s > 0.35 else "black", fontsize=8)
+        ax.axvline(50, color="black", ls="--", lw=0.8)
+        ax.set_yticks(y, labels)
+        ax.set_xlim(0, 100)
+        ax.set_xlabel("preference (%)")
+        ax.set_title(f"{study.label(first)} vs {study.label(second)}", fontsize=10)
+        ax.legend(loc="lower right", fontsize=7, framealpha=0.9)
+    fig.suptitle(f"{report.title}: {report.participants['included']} participants", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
