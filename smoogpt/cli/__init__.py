@@ -18,14 +18,18 @@ COMMAND_MODULES = (
     "smoogpt.cli.data_commands",
     "smoogpt.cli.motion_commands",
     "smoogpt.cli.tokenizer_commands",
+    "smoogpt.cli.diffusion_commands",
     "smoogpt.cli.corpus_commands",
     "smoogpt.cli.demo_commands",
     "smoogpt.cli.lm_commands",
     "smoogpt.cli.eval_commands",
+    "smoogpt.cli.bench_all_commands",
     "smoogpt.cli.render_commands",
     "smoogpt.cli.text_commands",
     "smoogpt.cli.text_space_commands",
+    "smoogpt.cli.examples_commands",
     "smoogpt.cli.pipeline_commands",
+    "smoogpt.cli.study_commands",
 )
 
 

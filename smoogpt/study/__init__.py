@@ -5,25 +5,32 @@
     manifest, _ = prepare_clips(study, cache_dir, pipeline, digest) # clips.py: render once, cached
     store = StudyStore.open("sqlite:///runs/studies/example/study.sqlite")  # storage.py (+ migrations/)
     report = build_report(study, store.answer_rows(study.id), store.participant_rows(study.id))  # report.py
+    write_report(report, study, "out/study-report")
 
 The participant and admin pages are in `ui/study.py`; the commands in
 `smoogpt/cli/study_commands.py` (`python -m smoogpt study prepare|serve|report`); the
 researcher's guide is docs/user_study.md.
 """
 
-from smoogpt.study.clips import ClipManifest, ClipsNotPreparedError, checkpoint_digest, load_manifest, prepare_clips
-from smoogpt.study.definition import Criterion, MethodSpec, Prompt, Study, StudyDefinitionError, load_study, parse_study
-from smoogpt.study.planning import PlannedPair, plan_participant, williams_design
-from smoogpt.study.storage import StudyStore
+import importlib
+
+# Imported on first use (PEP 562): `python -m smoogpt --help` should not pay for
+# SQLAlchemy, scipy and matplotlib.
+_EXPORTS = {
+    "ClipManifest": "clips", "ClipsNotPreparedError": "clips", "checkpoint_digest": "clips",
+    "load_manifest": "clips", "prepare_clips": "clips",
+    "Criterion": "definition", "MethodSpec": "definition", "Prompt": "definition", "Study": "definition",
+    "StudyDefinitionError": "definition", "load_study": "definition", "parse_study": "definition",
+    "PlannedPair": "planning", "plan_participant": "planning", "williams_design": "planning",
+    "StudyStore": "storage",
+    "build_report": "report", "write_report": "report",
+}
 
 
-def build_report(*args, **kwargs):
-    """See smoogpt.study.report.build_report (imported lazily: it pulls in scipy and matplotlib)."""
-    from smoogpt.study.report import build_report as build
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'smoogpt.study' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"smoogpt.study.{_EXPORTS[name]}"), name)
 
-    return build(*args, **kwargs)
 
-
-__all__ = ["ClipManifest", "ClipsNotPreparedError", "Criterion", "MethodSpec", "PlannedPair", "Prompt", "Study",
-           "StudyDefinitionError", "StudyStore", "build_report", "checkpoint_digest", "load_manifest", "load_study",
-           "parse_study", "plan_participant", "prepare_clips", "williams_design"]
+__all__ = sorted(_EXPORTS)

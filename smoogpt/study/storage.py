@@ -347,15 +347,18 @@ class StudyStore:
             raise UnknownPairError("unknown pair id")
         try:
             with self.engine.begin() as db:
-                receipt = self._record(db, token, public_id, key, clean_choices, clean_comment)
-        except IntegrityError:
-            # A concurrent request with the same key or for the same pair won the race;
-            # what it stored decides the outcome.
+                return self._record(db, token, public_id, key, clean_choices, clean_comment)
+        except (IntegrityError, AnswerConflictError) as error:
+            # A concurrent request with the same key may have committed between this
+            # transaction's reads (PostgreSQL reads committed data per statement): if its
+            # answer carries our key, this request is a retry of it.
             with self.engine.begin() as db:
                 receipt = self._replay(db, token, public_id, key)
-                if receipt is None:
-                    raise AnswerConflictError("this pair was answered by another submission at the same time") from None
-        return receipt
+            if receipt is not None:
+                return receipt
+            if isinstance(error, AnswerConflictError):
+                raise
+            raise AnswerConflictError("this pair was answered by another submission at the same time") from None
 
     def _record(self, db, token, public_id, key, choices, comment) -> AnswerReceipt:
         participant = self._participant(db, token)
