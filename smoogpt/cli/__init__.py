@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "smoogpt.cli.render_commands",
     "smoogpt.cli.text_commands",
     "smoogpt.cli.text_space_commands",
+    "smoogpt.cli.examples_commands",
     "smoogpt.cli.pipeline_commands",
     "smoogpt.cli.study_commands",
 )

@@ -1,0 +1,285 @@
+"""The app's named API endpoints through gradio_client, 8 simultaneous calls, and the
+handlers, workspace, examples gallery and `examples build` command underneath — all on a
+tiny untrained pipeline (tests/tiny_pipeline.py) and 127.0.0.1 only."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("GRADIO_ANALYTICS_ENABLED", "False")
+os.environ.setdefault("NO_PROXY", "127.0.0.1,localhost")
+
+import gradio as gr  # noqa: E402
+
+from smoogpt import skeleton as sk  # noqa: E402
+from smoogpt.motion.bvh import write_bvh  # noqa: E402
+from smoogpt.motion.io import load_motion_file  # noqa: E402
+from smoogpt.render import synthetic_walk  # noqa: E402
+from tests.tiny_pipeline import serve, tiny_pipeline  # noqa: E402
+from ui.handlers import AppHandlers, changed_parts, new_session  # noqa: E402
+from ui.workspace import Workspace  # noqa: E402
+
+PARTS = list(sk.PART_NAMES)
+ENDPOINTS = {"/reason", "/compose", "/generate", "/regenerate", "/do_it_all", "/stylize"}
+CLIENTS = 8
+
+
+@pytest.fixture(scope="module")
+def pipeline(tmp_path_factory):
+    return tiny_pipeline(tmp_path_factory.mktemp("tiny_text_tokenizer"))
+
+
+@pytest.fixture(scope="module")
+def url(pipeline, tmp_path_factory):
+    examples = tmp_path_factory.mktemp("no_examples")   # text examples only: the tests do not need the index
+    with serve(pipeline, examples) as address:
+        yield address
+
+
+def client(url):
+    from gradio_client import Client
+
+    return Client(url, verbose=False)
+
+
+def stylize(c, content="a person walks forward", style="old", seconds=1.0, seed=0, content_motion=None,
+            style_motion=None, variations=1, temperature=0.0):
+    from gradio_client import handle_file
+
+    return c.predict(
+        content_from="motion file" if content_motion else "text", content_text=content,
+        content_motion=handle_file(str(content_motion)) if content_motion else None,
+        style_from="motion file" if style_motion else "text", style_text=style,
+        style_motion=handle_file(str(style_motion)) if style_motion else None,
+        seconds=seconds, seed=seed, temperature=temperature, variations=variations, style_strength=1.0,
+        api_name="/stylize")
+
+
+def video_path(value) -> Path:
+    return Path(value["video"] if isinstance(value, dict) else value)
+
+
+def assert_h264_mp4(path: Path, frames: int, width: int = 640) -> None:
+    import imageio_ffmpeg
+
+    data = path.read_bytes()
+    assert data[4:8] == b"ftyp" and b"avc1" in data[:4096]
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = reader.__next__()
+    assert meta["size"][0] == width and meta["codec"].startswith("h264")
+    assert sum(1 for _ in reader) == frames
+
+
+def frames_for(seconds: float, pipeline) -> int:
+    return pipeline.num_tokens(seconds) * pipeline.frames_per_token
+
+
+@pytest.fixture(scope="module")
+def walk_bvh(tmp_path_factory) -> Path:
+    """A synthetic (procedural) walk as BVH: an uploadable motion that is not a recorded take."""
+    path = tmp_path_factory.mktemp("motion") / "synthetic_walk.bvh"
+    write_bvh(path, synthetic_walk(frames=60))
+    return path
+
+
+# --- the API -------------------------------------------------------------------------------------
+def test_endpoints_are_named_with_readable_parameters(url):
+    api = client(url).view_api(return_format="dict", print_info=False)
+    named = set(api["named_endpoints"])
+    assert ENDPOINTS <= named and "/load_example" not in named
+    generate = [p["parameter_name"] for p in api["named_endpoints"]["/generate"]["parameters"]]
+    assert generate == [f"composed_{p}" for p in PARTS] + ["seconds", "seed", "temperature", "variations",
+                                                            "style_strength"]
+
+
+def test_stylize_returns_a_video_a_bvh_and_the_texts(url, pipeline):
+    video, bvh, texts = stylize(client(url), seconds=1.5)
+    frames = frames_for(1.5, pipeline)
+    assert_h264_mp4(video_path(video), frames)
+    motion = load_motion_file(bvh)
+    assert motion.kind == "bvh" and len(motion.joints) == frames
+    assert texts["style"]["source"] == "lexicon" and texts["style"]["grounded_to"] == "Old"
+    assert set(texts["used"]) == set(PARTS) and all(texts["used"].values())
+    assert {len(t) for t in texts["results"][0]["tokens"].values()} == {pipeline.num_tokens(1.5)}
+
+
+def test_step_by_step_and_regenerate_keeps_other_parts(url):
+    c = client(url)   # one client = one session: gr.State carries the tokens between calls
+    reasoned = c.predict("text", "a person walks forward", None, "text", "zombie", None, 0, api_name="/reason")
+    content_parts, style_parts, grounding = reasoned[1:7], reasoned[7:13], reasoned[13]
+    assert all(content_parts) and all(style_parts) and "Zombie" in grounding
+    composed = c.predict(*content_parts, *style_parts, *[""] * 6, *[False] * 6, 0, api_name="/compose")[:6]
+    first = c.predict(*composed, 1.0, 0, 0.0, 1, 1.0, api_name="/generate")
+    first_texts = json.loads(Path(next(f for f in first[2] if f.endswith(".json"))).read_text())
+    edited = list(composed)
+    edited[PARTS.index("left_arm")] = "raised above the head, held still"
+    second = c.predict(*edited, 0.0, 1.0, api_name="/regenerate")
+    texts = json.loads(Path(next(f for f in second[2] if f.endswith(".json"))).read_text())
+    assert texts["results"][0]["regenerated"] == ["left_arm"] and texts["edited_by_user"] == ["left_arm"]
+    for part in PARTS:
+        if part != "left_arm":
+            assert texts["results"][0]["tokens"][part] == first_texts["results"][0]["tokens"][part]
+    assert "motion kept" in second[3] and "Left Arm" in second[3]
+
+
+def test_compose_keeps_ticked_parts(url):
+    c = client(url)
+    parts = ["moves as the content needs"] * 6
+    mine = "my own root text"
+    composed = c.predict(*parts, *parts, mine, *[""] * 5, True, *[False] * 5, 0, api_name="/compose")
+    assert composed[0] == mine and all(composed[1:6])
+
+
+def test_uploaded_content_motion_is_restyled(url, pipeline, walk_bvh, tmp_path):
+    features = tmp_path / "walk_features.npy"
+    np.save(features, load_motion_file(walk_bvh).features)
+    video, _, texts = stylize(client(url), content_motion=features, style="zombie", seconds=1.0)
+    assert texts["content"]["motion"] == "walk_features.npy" and texts["content"]["global"]
+    # the uploaded motion is drawn beside the result: two panels of the side-by-side size
+    assert_h264_mp4(video_path(video), frames_for(1.0, pipeline), width=2 * 384)
+
+
+def test_uploaded_style_motion_step_by_step(url, pipeline, walk_bvh):
+    from gradio_client import handle_file
+
+    c = client(url)
+    reasoned = c.predict("text", "a person walks forward", None, "motion file", "", handle_file(str(walk_bvh)), 0,
+                         api_name="/reason")
+    assert "synthetic_walk.bvh" in reasoned[13] and all(reasoned[7:13])
+    # The tiny model writes every part text at full length; twelve of them overflow its input,
+    # which Compose reports in words. Shortened texts (as a user would edit them) go through.
+    from gradio_client.exceptions import AppError
+    with pytest.raises(AppError, match="too long together"):
+        c.predict(*reasoned[1:13], *[""] * 6, *[False] * 6, 0, api_name="/compose")
+    short = [" ".join(t.split()[:4]) for t in reasoned[1:13]]
+    composed = c.predict(*short, *[""] * 6, *[False] * 6, 0, api_name="/compose")[:6]
+    result = c.predict(*composed, 1.0, 0, 0.0, 1, 1.0, api_name="/generate")
+    assert_h264_mp4(video_path(result[0]), frames_for(1.0, pipeline), width=2 * 384)   # style motion | result
+
+
+def test_variations_are_side_by_side(url, pipeline):
+    video, _, texts = stylize(client(url), variations=2, temperature=1.0, seed=5, seconds=1.0)
+    assert [r["seed"] for r in texts["results"]] == [5, 6]
+    assert_h264_mp4(video_path(video), frames_for(1.0, pipeline), width=2 * 384)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"content": ""}, "the content text is empty"),
+    ({"style": "x" * 1001}, "at most 1000"),
+])
+def test_bad_input_is_a_readable_error(url, kwargs, message):
+    from gradio_client.exceptions import AppError
+
+    with pytest.raises(AppError, match=message) as raised:
+        stylize(client(url), **kwargs)
+    assert "Traceback" not in str(raised.value)
+
+
+def test_malformed_bvh_upload_is_a_readable_error(url, tmp_path):
+    from gradio_client.exceptions import AppError
+
+    broken = tmp_path / "broken.bvh"
+    broken.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition\n")
+    with pytest.raises(AppError, match="broken.bvh"):
+        stylize(client(url), style_motion=broken)
+    renamed = tmp_path / "picture.bvh"
+    renamed.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(100))
+    with pytest.raises(AppError, match="not a motion file"):
+        stylize(client(url), style_motion=renamed)
+
+
+def test_regenerate_before_generate_is_refused(url):
+    from gradio_client.exceptions import AppError
+
+    with pytest.raises(AppError, match="nothing to regenerate yet"):
+        client(url).predict(*["stands still"] * 6, 0.0, 1.0, api_name="/regenerate")
+
+
+def test_eight_simultaneous_calls_all_complete(url, pipeline):
+    def call(seed):
+        return stylize(client(url), seed=seed, seconds=1.0, temperature=1.0)
+
+    with ThreadPoolExecutor(CLIENTS) as pool:
+        results = list(pool.map(call, range(CLIENTS)))
+    frames = frames_for(1.0, pipeline)
+    for seed, (video, bvh, texts) in enumerate(results):
+        assert texts["results"][0]["seed"] == seed
+        assert_h264_mp4(video_path(video), frames)
+        assert len(load_motion_file(bvh).joints) == frames
+    # each caller got its own result (an untrained decoder can draw identical videos, so tokens are compared)
+    assert len({json.dumps(texts["results"][0]["tokens"]) for _, _, texts in results}) > 1
+    assert stylize(client(url), seconds=1.0)[2]["used"]                  # the server is still up
+
+
+# --- underneath: handlers, workspace, examples -----------------------------------------------------
+def test_changed_parts_ignores_whitespace_only():
+    before = {p: "stands still" for p in PARTS}
+    now = {**before, "backbone": "  stands   still ", "right_leg": "kicks forward"}
+    assert changed_parts(before, now) == ["right_leg"]
+
+
+def test_handlers_never_touch_the_shared_pipeline(pipeline, tmp_path):
+    handlers = AppHandlers(pipeline, Workspace(tmp_path / "ws"))
+    state = {name: param.detach().clone() for name, param in pipeline.lm.state_dict().items()}
+    session = new_session()
+    handlers.reason(session, "text", "a person walks forward", None, "text", "old", None, 0)
+    outputs = handlers.generate(session, session["style"]["parts"], 1.0, 0)
+    assert Path(outputs.video).is_file() and len(outputs.files) == 5
+    assert all(p.equal(state[n]) for n, p in pipeline.lm.state_dict().items())
+    assert new_session()["results"] == []
+
+
+def test_bad_upload_changes_nothing(pipeline, tmp_path):
+    handlers = AppHandlers(pipeline, Workspace(tmp_path / "ws"))
+    session = new_session()
+    handlers.reason(session, "text", "a person walks forward", None, "text", "old", None, 0)
+    before = json.dumps(session["style"])
+    broken = tmp_path / "broken.bvh"
+    broken.write_text("HIERARCHY\nnonsense")
+    with pytest.raises(Exception, match="broken.bvh"):
+        handlers.reason(session, "text", "a person walks", None, "motion file", "", str(broken), 0)
+    assert json.dumps(session["style"]) == before
+
+
+def test_workspace_prunes_old_request_folders(tmp_path):
+    workspace = Workspace(tmp_path / "ws", max_age_s=60)
+    old = workspace.new_request_dir()
+    (old / "video.mp4").write_bytes(b"x")
+    os.utime(old, (time.time() - 120, time.time() - 120))
+    fresh = workspace.new_request_dir()
+    assert not old.exists() and fresh.exists()
+
+
+def test_examples_build_and_gallery(pipeline, tmp_path):
+    from smoogpt.cli import build_parser
+    from smoogpt.cli.examples_commands import EXAMPLE_MOTIONS, build_examples
+    from ui.examples import TEXT_EXAMPLES, gallery, load_index
+
+    args = build_parser().parse_args(["examples", "build", "--out", str(tmp_path), "--seconds", "1"])
+    assert args.func.__name__ == "_build" and args.out == tmp_path
+    index = build_examples(pipeline, tmp_path, seconds=1.0, specs=EXAMPLE_MOTIONS[:2], model={"lm": "tiny"})
+    entries = load_index(tmp_path)
+    assert [e["file"] for e in entries] == ["walk_old.bvh", "walk_zombie.bvh"]
+    assert json.loads(index.read_text())["generated_by"]["lm"] == "tiny"
+    for entry in entries:
+        assert len(load_motion_file(entry["path"]).joints) == frames_for(1.0, pipeline)
+    rows = gallery(tmp_path)
+    assert len(TEXT_EXAMPLES) >= 8 and len(rows) == len(TEXT_EXAMPLES) + 2
+    assert [r.style_from for r in rows[len(TEXT_EXAMPLES):]] == ["motion file", "motion file"]
+    assert gallery(tmp_path / "absent") == list(TEXT_EXAMPLES)
+
+
+def test_gr_error_carries_the_input_message(pipeline, tmp_path):
+    from ui.handlers import user_facing_errors
+
+    handlers = AppHandlers(pipeline, Workspace(tmp_path / "ws"))
+    guarded = user_facing_errors("Generate")(handlers.generate)
+    with pytest.raises(gr.Error, match="Generate: seconds must lie in"):
+        guarded(new_session(), {p: "stands still" for p in PARTS}, 30, 0)

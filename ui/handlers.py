@@ -1,0 +1,494 @@
+"""What the app's buttons do: Reason, Compose, Generate, Regenerate edited parts, Do it all.
+
+`AppHandlers` holds the pipeline (loaded once per process; a request never changes it) and
+a `Workspace` for result files. Everything one browser session needs between clicks (the
+uploaded motions as arrays, what was reasoned and composed, the last generation's tokens)
+lives in a plain dict kept in `gr.State`, so sessions never share data.
+
+The core methods take structured values (part dicts) and are what the tests call; the
+`*_event` wrappers take the components' flat values in layout order. Bad input raises
+`gr.Error` with the `InputError`'s message; anything unexpected is logged with its traceback
+on the server and shown in the page as one line.
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import gradio as gr
+import numpy as np
+
+from smoogpt import skeleton as sk
+from smoogpt.errors import InputError
+from smoogpt.motion.io import LoadedMotion, load_motion_file
+from smoogpt.pipeline import LEXICON_ANSWER_SCORE, check_parts, check_seconds
+from ui.workspace import Workspace
+
+log = logging.getLogger(__name__)
+
+PARTS = sk.PART_NAMES
+CONTENT_FROM = ("text", "motion file")
+STYLE_FROM = ("text", "motion file")
+MAX_VARIATIONS = 4                 # render_side_by_side draws at most four panels
+MIN_TEMPERATURE, MAX_TEMPERATURE = 0.0, 1.5
+MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH = 0.0, 3.0
+SINGLE_VIDEO_SIZE = (640, 480)
+PANEL_SIZE = (384, 288)            # one panel of a side-by-side video (multiples of 16)
+FILMSTRIP_FRAMES = 8
+MAX_SEED = 2**31 - 1
+MIN_REASON_FRAMES = 8              # as smoogpt.motion.io.MIN_FRAMES: shorter pieces carry no style
+
+
+def new_session() -> dict:
+    """The per-browser-session state (gr.State copies it for every visitor)."""
+    return {"content": None, "style": None, "content_motion": None, "style_motion": None,
+            "composed_by_model": None, "results": [], "seconds": None}
+
+
+@dataclass
+class Outputs:
+    """One generation's files and the texts shown with it."""
+
+    video: str
+    filmstrip: str
+    files: list[str]
+    texts_markdown: str
+    texts_json: dict
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+# --- small checks and formatting ------------------------------------------------------------
+def check_seed(seed) -> int:
+    try:
+        value = float(seed)
+    except (TypeError, ValueError):
+        raise InputError(f"the seed must be a whole number, got {seed!r}") from None
+    if not value.is_integer() or not 0 <= value <= MAX_SEED:
+        raise InputError(f"the seed must be a whole number between 0 and {MAX_SEED}, got {seed!r}")
+    return int(value)
+
+
+def check_variations(variations) -> int:
+    try:
+        value = float(variations)
+    except (TypeError, ValueError):
+        raise InputError(f"variations must be a whole number, got {variations!r}") from None
+    if not value.is_integer() or not 1 <= value <= MAX_VARIATIONS:
+        raise InputError(f"variations must be a whole number from 1 to {MAX_VARIATIONS}, got {variations!r}")
+    return int(value)
+
+
+def check_range(value, name: str, low: float, high: float) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if not low <= value <= high:
+        raise InputError(f"{name} must lie in [{low:g}, {high:g}], got {value:g}")
+    return value
+
+
+def check_choice(value, choices: tuple[str, ...], name: str) -> str:
+    if value not in choices:
+        raise InputError(f"{name} must be one of {list(choices)}, got {value!r}")
+    return value
+
+
+def parts_from_values(values, what: str) -> dict[str, str]:
+    """Six box values in PART_NAMES order → {part: text} (None becomes "")."""
+    values = list(values)
+    if len(values) != len(PARTS):
+        raise InputError(f"{what}: expected {len(PARTS)} texts, got {len(values)}")
+    return {p: "" if v is None else str(v) for p, v in zip(PARTS, values)}
+
+
+def changed_parts(before: dict[str, str], now: dict[str, str]) -> list[str]:
+    """Parts whose text differs (whitespace-normalised) between two part dicts."""
+    def norm(text):
+        return " ".join(str(text or "").split())
+    return [p for p in PARTS if norm(before.get(p)) != norm(now.get(p))]
+
+
+def format_timings(timings: dict[str, float]) -> str:
+    if not timings:
+        return ""
+    total = sum(timings.values())
+    cells = " · ".join(f"{name.replace('_', ' ')} {seconds:.2f} s" for name, seconds in timings.items())
+    return f"**Timings:** {cells} · **total {total:.2f} s**"
+
+
+def _matches_text(matches) -> str:
+    return " · ".join(f"{name} {score:.2f}" for name, score in matches[:5])
+
+
+def _read(texts: dict) -> str:
+    seconds = texts.get("read_seconds")
+    return f" (its first {seconds:.1f} s)" if seconds else ""
+
+
+def describe_reasoning(content: dict, style: dict) -> str:
+    """Markdown: what each input was understood as (grounding with scores, who wrote the texts)."""
+    lines = []
+    if content.get("motion"):
+        lines.append(f"**Content** — part texts read from the uploaded motion *{content['motion']}*{_read(content)} "
+                     f"by the model's reasoner; the global sentence was measured from it by the kinematic describer.")
+    else:
+        matches = content.get("grounding") or []
+        nearest = f" Nearest known content: {_matches_text(matches)}." if matches else ""
+        lines.append(f"**Content** “{content['global']}” — part texts written by the model's reasoner.{nearest}")
+    if style.get("motion"):
+        lines.append(f"**Style** — part texts read from the uploaded style motion *{style['motion']}*{_read(style)} "
+                     f"by the model's reasoner.")
+    else:
+        matches = style.get("grounding") or []
+        grounded = f" Grounded to: {_matches_text(matches)}." if matches else " Not close to any lexicon style."
+        if style.get("source") == "lexicon":
+            how = f"part texts taken from the lexicon style **{style['grounded_to']}**."
+        else:
+            how = (f"no lexicon style scored {LEXICON_ANSWER_SCORE:.2f} or more, so the model's reasoner wrote "
+                   f"the part texts.")
+        lines.append(f"**Style** “{style['global']}” — {how}{grounded}")
+    return "\n\n".join(lines)
+
+
+def _loaded(motion: dict | None) -> LoadedMotion | None:
+    if motion is None:
+        return None
+    return LoadedMotion(np.asarray(motion["features"], dtype=np.float32),
+                        np.asarray(motion["joints"], dtype=np.float32), motion["kind"])
+
+
+def load_upload(path, what: str) -> dict:
+    """An uploaded motion file → {"name", "kind", "seconds", "features", "joints"} (checked by content)."""
+    if not path:
+        raise InputError(f"no {what} motion file: upload a BVH or .npy file, or switch the {what} to text")
+    loaded = load_motion_file(path)
+    return {"name": Path(path).name, "kind": loaded.kind, "seconds": round(loaded.seconds, 2),
+            "features": loaded.features, "joints": loaded.joints}
+
+
+def reasoning_window(pipeline, motion: dict) -> tuple[LoadedMotion, float]:
+    """The longest start of an uploaded motion whose reasoning prompt fits the language
+    model's input (a 60-second upload does not), and its length in seconds. The pipeline
+    takes whole motions, so the app crops them here."""
+    from smoogpt.lm.prompts import reason_motion_prompt
+
+    loaded = _loaded(motion)
+    tokens = pipeline.motion_tokens(loaded)
+    lm, step = pipeline.lm, pipeline.frames_per_token
+
+    def fits(n: int) -> bool:
+        prompt = reason_motion_prompt({p: t[:n] for p, t in tokens.items()}, lm.vocab)
+        return len(lm.tokenizer([prompt])["input_ids"][0]) <= lm.config.max_input_length
+
+    total = min(len(t) for t in tokens.values())
+    if fits(total):
+        return loaded, loaded.seconds
+    low, high = 0, total          # fits(low) is true for low = 0 by convention; fits(high) is false
+    while high - low > 1:
+        middle = (low + high) // 2
+        low, high = (middle, high) if fits(middle) else (low, middle)
+    # one token of margin: encoding the cropped clip can differ from the full clip's tokens at the cut
+    frames = max(low - 1, 1) * step
+    if frames < MIN_REASON_FRAMES:
+        raise InputError("the language model cannot read even a short piece of this motion")
+    cropped = LoadedMotion(loaded.features[:frames], loaded.joints[:frames], loaded.kind)
+    return cropped, cropped.seconds
+
+
+def user_facing_errors(step: str):
+    """Turn exceptions into one-line gr.Error messages (the traceback goes to the server log)."""
+    def decorate(fn):
+        @functools.wraps(fn)
+        def run(*args, **kwargs):
+            try:
+                return fn(*args, **kwargs)
+            except gr.Error:
+                raise
+            except InputError as error:
+                raise gr.Error(f"{step}: {error}", print_exception=False) from None
+            except Exception as error:  # a bug or a broken install: say so in one line, log the rest
+                log.exception("%s failed", step)
+                raise gr.Error(f"{step} failed unexpectedly ({type(error).__name__}: {error}). "
+                               f"The server log has the details.", print_exception=False) from None
+        return run
+    return decorate
+
+
+def named_inputs(fn, names: list[str]):
+    """A flat handler `fn(*values, progress)` whose signature names its inputs: Gradio names
+    the API parameters after the handler's signature, and 26 positional parameters written
+    out by hand would be unreadable."""
+    @functools.wraps(fn)
+    def handler(*values):
+        return fn(*values)
+    params = [inspect.Parameter(n, inspect.Parameter.POSITIONAL_OR_KEYWORD) for n in names]
+    params.append(inspect.Parameter("progress", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=gr.Progress()))
+    handler.__signature__ = inspect.Signature(params)
+    del handler.__wrapped__   # inspect.signature must see the names above, not fn's *values
+    return handler
+
+
+class _Clock:
+    """Adds the wall time of a `with` block to timings[name]."""
+
+    def __init__(self, timings: dict, name: str):
+        self.timings, self.name = timings, name
+
+    def __enter__(self):
+        self.start = time.perf_counter()
+
+    def __exit__(self, *exc):
+        self.timings[self.name] = round(self.timings.get(self.name, 0.0) + time.perf_counter() - self.start, 3)
+
+
+# --- the handlers -----------------------------------------------------------------------------
+class AppHandlers:
+    def __init__(self, pipeline, workspace: Workspace | None = None):
+        self.pipeline = pipeline
+        self.workspace = workspace or Workspace()
+
+    @property
+    def has_style_adapter(self) -> bool:
+        return getattr(self.pipeline, "diffusion", None) is not None
+
+    # Step 1 ---------------------------------------------------------------------------------
+    def reason(self, session: dict, content_from: str, content_text: str | None, content_motion,
+               style_from: str, style_text: str | None, style_motion, seed, progress=None) -> tuple[dict, dict, dict]:
+        """Content and style → their six part texts each. Returns (content, style, timings);
+        content/style: {"global", "parts", "source", "grounding", "grounded_to", "motion"}."""
+        progress = progress or (lambda *a, **k: None)
+        check_choice(content_from, CONTENT_FROM, "content from")
+        check_choice(style_from, STYLE_FROM, "style from")
+        seed = check_seed(seed)
+        timings: dict[str, float] = {}
+        # Load (and so check) every upload before any model call: a bad file changes nothing.
+        content_upload = load_upload(content_motion, "content") if content_from == "motion file" else None
+        style_upload = load_upload(style_motion, "style") if style_from == "motion file" else None
+        progress(0.1, desc="Reasoning the content into six part texts")
+        with _Clock(timings, "reason_content"):
+            if content_upload is None:
+                texts = self.pipeline.reason_content(content_text or "", seed=seed)
+                content = {**texts.to_json(), "motion": None}
+            else:
+                from smoogpt.text.describer import describe
+                window, read_seconds = self._window(content_upload, "content")
+                texts = self.pipeline.reason(motion=window, seed=seed)
+                measured = describe(window.features, seed=seed)["global"]
+                content = {**texts.to_json(), "global": measured, "motion": content_upload["name"],
+                           "read_seconds": read_seconds}
+        progress(0.55, desc="Reasoning the style into six part texts")
+        with _Clock(timings, "reason_style"):
+            if style_upload is None:
+                texts = self.pipeline.reason_style(style_text or "", seed=seed)
+                style = {**texts.to_json(), "motion": None}
+            else:
+                window, read_seconds = self._window(style_upload, "style")
+                texts = self.pipeline.reason(motion=window, seed=seed)
+                style = {**texts.to_json(), "motion": style_upload["name"], "read_seconds": read_seconds}
+        session.update(content=content, style=style, content_motion=content_upload, style_motion=style_upload)
+        progress(1.0, desc="Reasoned")
+        return content, style, timings
+
+    def _window(self, upload: dict, what: str) -> tuple[LoadedMotion, float]:
+        window, seconds = reasoning_window(self.pipeline, upload)
+        if seconds < upload["seconds"]:
+            gr.Info(f"The {what} motion is {upload['seconds']:.1f} s long; the model reads its first "
+                    f"{seconds:.1f} s (as much as fits its input).")
+        return window, seconds
+
+    # Step 2 ---------------------------------------------------------------------------------
+    def compose(self, session: dict, content_parts: dict, style_parts: dict, current: dict | None = None,
+                keep: dict | None = None, seed=0, progress=None) -> tuple[dict, dict]:
+        """Content + style part texts → six composed texts; parts with keep[p] keep current[p]."""
+        progress = progress or (lambda *a, **k: None)
+        seed = check_seed(seed)
+        current, keep = current or {}, keep or {}
+        kept = [p for p in PARTS if keep.get(p)]
+        empty_kept = [sk.PART_LABELS[p] for p in kept if not str(current.get(p) or "").strip()]
+        if empty_kept:
+            raise InputError(f"the kept part texts are empty: {', '.join(empty_kept)}; write a text or untick keep")
+        timings: dict[str, float] = {}
+        if len(kept) == len(PARTS):
+            gr.Warning("Every part is marked keep, so Compose changed nothing.")
+            return {p: current[p] for p in PARTS}, timings
+        check_parts(content_parts, "the content part texts (Step 1)")
+        check_parts(style_parts, "the style part texts (Step 1)")
+        self._check_compose_fits(content_parts, style_parts)
+        progress(0.1, desc="Composing content and style part texts")
+        with _Clock(timings, "compose"):
+            composed = self.pipeline.compose(content_parts, style_parts, seed=seed)
+        result = {p: (current[p] if p in kept else composed[p]) for p in PARTS}
+        session["composed_by_model"] = dict(composed)
+        session["composed_from"] = {"content": dict(content_parts), "style": dict(style_parts)}
+        progress(1.0, desc="Composed")
+        return result, timings
+
+    def _check_compose_fits(self, content_parts: dict, style_parts: dict) -> None:
+        """A readable error when twelve part texts together overflow the model's input."""
+        from smoogpt.lm.prompts import compose_prompt
+
+        lm = self.pipeline.lm
+        used = len(lm.tokenizer([compose_prompt(check_parts(content_parts), check_parts(style_parts))])["input_ids"][0])
+        if used > lm.config.max_input_length:
+            raise InputError(f"the content and style part texts are too long together for the model's input "
+                             f"({used} text pieces, at most {lm.config.max_input_length}): shorten some of the "
+                             f"twelve texts in Step 1, then press Compose")
+
+    # Step 3 ---------------------------------------------------------------------------------
+    def _sampling(self, temperature, variations) -> tuple[float, int]:
+        temperature = check_range(temperature, "the temperature", MIN_TEMPERATURE, MAX_TEMPERATURE)
+        variations = check_variations(variations)
+        if variations > 1 and temperature == 0:
+            gr.Warning("Temperature 0 decodes greedily, so every variation comes out the same; raise the "
+                       "temperature to see different results.")
+        return temperature, variations
+
+    def generate(self, session: dict, parts: dict, seconds, seed, temperature=0.0, variations=1,
+                 style_strength=1.0, progress=None) -> Outputs:
+        """Six part texts → N motions (seeds seed … seed+N−1), rendered and exported."""
+        progress = progress or (lambda *a, **k: None)
+        parts = check_parts(parts, "the composed part texts (Step 2)")
+        seconds = check_seconds(seconds)
+        seed = check_seed(seed)
+        temperature, variations = self._sampling(temperature, variations)
+        style_strength = check_range(style_strength, "the style strength", MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH)
+        timings: dict[str, float] = {}
+        results = []
+        for i in range(variations):
+            progress(0.05 + 0.5 * i / variations, desc=f"Generating motion {i + 1} of {variations}")
+            generation = self.pipeline.generate(parts, seconds=seconds, seed=seed + i, temperature=temperature,
+                                                style_motion=_loaded(session.get("style_motion")),
+                                                style_guidance=style_strength)
+            for name, value in generation.timings.items():
+                timings[name] = round(timings.get(name, 0.0) + value, 3)
+            results.append(generation)
+        session["results"] = [{"seed": g.seed, "parts": dict(g.parts), "tokens": {p: t.copy() for p, t in g.tokens.items()}}
+                              for g in results]
+        session["seconds"] = results[0].seconds
+        session["sampling"] = {"temperature": temperature, "style_strength": style_strength}
+        outputs = self._publish(session, results, progress)
+        outputs.timings = {**timings, **outputs.timings}
+        return outputs
+
+    def regenerate(self, session: dict, parts: dict, temperature=0.0, style_strength=1.0, progress=None) -> Outputs:
+        """Generate again only the parts whose text changed since the last generation; the
+        other parts keep exactly their motion tokens (for every variation shown)."""
+        progress = progress or (lambda *a, **k: None)
+        if not session.get("results"):
+            raise InputError("there is nothing to regenerate yet: press Generate (or Do it all) first")
+        parts = check_parts(parts, "the composed part texts (Step 2)")
+        temperature = check_range(temperature, "the temperature", MIN_TEMPERATURE, MAX_TEMPERATURE)
+        style_strength = check_range(style_strength, "the style strength", MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH)
+        changed = changed_parts(session["results"][0]["parts"], parts)
+        if not changed:
+            raise InputError("no part text changed since the last generation: edit a part text in Step 2 first "
+                             "(or press Generate for a fresh motion)")
+        timings: dict[str, float] = {}
+        results = []
+        for i, previous in enumerate(session["results"]):
+            progress(0.05 + 0.5 * i / len(session["results"]),
+                     desc=f"Regenerating {', '.join(sk.PART_LABELS[p] for p in changed)}")
+            generation = self.pipeline.generate(parts, seed=previous["seed"], keep_tokens=previous["tokens"],
+                                                regenerate=changed, temperature=temperature,
+                                                style_motion=_loaded(session.get("style_motion")),
+                                                style_guidance=style_strength)
+            for name, value in generation.timings.items():
+                timings[name] = round(timings.get(name, 0.0) + value, 3)
+            results.append(generation)
+        session["results"] = [{"seed": g.seed, "parts": dict(g.parts), "tokens": {p: t.copy() for p, t in g.tokens.items()}}
+                              for g in results]
+        session["sampling"] = {"temperature": temperature, "style_strength": style_strength}
+        outputs = self._publish(session, results, progress)
+        outputs.timings = {**timings, **outputs.timings}
+        return outputs
+
+    # Rendering and files ---------------------------------------------------------------------
+    def _publish(self, session: dict, results: list, progress) -> Outputs:
+        session["result_count"] = session.get("result_count", 0) + 1
+        from smoogpt.motion.bvh import write_bvh
+        from smoogpt.render import filmstrip_png, render_side_by_side, render_video
+
+        timings: dict[str, float] = {}
+        folder = self.workspace.new_request_dir()
+        frames = len(results[0].joints)
+        progress(0.6, desc="Rendering the skeleton video")
+        with _Clock(timings, "render_video"):
+            video = folder / "smoogpt_result.mp4"
+            if len(results) > 1:
+                render_side_by_side([g.joints for g in results], [f"seed {g.seed}" for g in results], video,
+                                    size=PANEL_SIZE)
+            else:
+                references = [(f"content: {m['name']}", m) for m in [session.get("content_motion")] if m]
+                references += [(f"style: {m['name']}", m) for m in [session.get("style_motion")] if m]
+                if references:   # the uploaded motions beside the result, cut to its length
+                    motions = [np.asarray(m["joints"])[:frames] for _, m in references] + [results[0].joints]
+                    render_side_by_side(motions, [label for label, _ in references] + ["result"], video,
+                                        size=PANEL_SIZE)
+                else:
+                    render_video(results[0].joints, video, size=SINGLE_VIDEO_SIZE)
+        progress(0.85, desc="Drawing the filmstrip")
+        with _Clock(timings, "filmstrip"):
+            filmstrip = filmstrip_png(results[0].joints, folder / "smoogpt_filmstrip.png", n=FILMSTRIP_FRAMES)
+        progress(0.92, desc="Writing BVH, .npy and JSON downloads")
+        with _Clock(timings, "export"):
+            files = [str(video)]
+            for g in results:
+                stem = "smoogpt_result" if len(results) == 1 else f"smoogpt_result_seed{g.seed}"
+                write_bvh(folder / f"{stem}.bvh", g.joints)
+                np.save(folder / f"{stem}_features{sk.FEATURE_DIM}.npy", g.features)
+                np.save(folder / f"{stem}_joints.npy", g.joints)
+                files += [str(folder / f"{stem}.bvh"), str(folder / f"{stem}_features{sk.FEATURE_DIM}.npy"),
+                          str(folder / f"{stem}_joints.npy")]
+            texts = self.texts_json(session, results)
+            texts_path = folder / "smoogpt_texts.json"
+            texts_path.write_text(json.dumps(texts, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+            files.append(str(texts_path))
+        progress(1.0, desc="Done")
+        return Outputs(str(video), str(filmstrip), files, self.texts_markdown(session, results), texts, timings)
+
+    def texts_json(self, session: dict, results: list) -> dict:
+        """Every text that produced the result, with seeds and tokens (for reproducing it)."""
+        by_model = session.get("composed_by_model") or {}
+        return {
+            "content": session.get("content"),
+            "style": session.get("style"),
+            "composed_from": session.get("composed_from"),
+            "composed_by_model": by_model or None,
+            "used": dict(results[0].parts),
+            "edited_by_user": changed_parts(by_model, results[0].parts) if by_model else [],
+            "seconds": results[0].seconds,
+            "sampling": session.get("sampling"),
+            "style_adapter_applied": bool(results[0].used_diffusion),
+            "results": [{"seed": g.seed, "regenerated": list(g.regenerated),
+                         "tokens": {p: [int(x) for x in g.tokens[p]] for p in PARTS}} for g in results],
+        }
+
+    def texts_markdown(self, session: dict, results: list) -> str:
+        """The six texts actually used, shown under the video, with what happened to each."""
+        first = results[0]
+        by_model = session.get("composed_by_model") or {}
+        partial = len(first.regenerated) < len(PARTS)
+        edited = changed_parts(by_model, first.parts) if by_model else []
+        rows = []
+        for p in PARTS:
+            notes = []
+            if p in edited:
+                notes.append("edited by you")
+            if partial:
+                notes.append("regenerated" if p in first.regenerated else "motion kept")
+            note = f" — *{', '.join(notes)}*" if notes else ""
+            rows.append(f"- **{sk.PART_LABELS[p]}**: {first.parts[p]}{note}")
+        seeds = ", ".join(str(g.seed) for g in results)
+        adapter = ("style adapter applied" if first.used_diffusion else
+                   "no style adapter (assets/diffusion is not shipped)" if not self.has_style_adapter else
+                   "style adapter not used")
+        what = ("regenerated " + ", ".join(sk.PART_LABELS[p] for p in first.regenerated)) if partial else "generated"
+        head = f"**Result {session.get('result_count', 1)}** ({what}) — texts used, {first.seconds:.1f} s, seed{'s' if len(results) > 1 else ''} {seeds}, {adapter}."
+        return head + "\n\n" + "\n".join(rows)

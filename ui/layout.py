@@ -1,0 +1,259 @@
+"""The page: inputs and "Do it all" with the result beside them, the examples gallery, then
+Step 1 (reason), Step 2 (compose, with keep toggles) and Step 3 (generate / regenerate).
+
+    demo = build_demo(SMooGPT.from_pretrained())
+    demo.queue(max_size=16).launch(server_name="127.0.0.1")
+
+API endpoints (gradio_client), named after the buttons: /reason, /compose, /generate,
+/regenerate, /do_it_all, and /stylize (inputs of /do_it_all, returns just the video, the
+BVH and the texts JSON). docs/app.md lists their parameters.
+"""
+
+from __future__ import annotations
+
+import gradio as gr
+
+from smoogpt import skeleton as sk
+from smoogpt.pipeline import MAX_SECONDS, MIN_SECONDS
+from ui.examples import EXAMPLES_DIR, gallery
+from ui.footer import FOOTER_MARKDOWN
+from ui.handlers import (CONTENT_FROM, MAX_STYLE_STRENGTH, MAX_TEMPERATURE, MAX_VARIATIONS, MIN_STYLE_STRENGTH,
+                         MIN_TEMPERATURE, PARTS, STYLE_FROM, AppHandlers, format_timings, named_inputs,
+                         new_session, parts_from_values, user_facing_errors, describe_reasoning)
+from ui.workspace import Workspace
+
+DEFAULT_SECONDS = 4.0
+DEFAULT_TEMPERATURE = 0.0
+DELETE_CACHE = (600, 1800)   # Gradio's copies of result files: checked every 10 min, removed after 30
+DEFINITION_CHARS = 70
+
+INTRO = f"""
+# SMooGPT — stylized motion through body-part text
+Say **what** the body should do (content) and **how** (style); SMooGPT writes one short text per body
+part, merges content and style part by part, and turns the texts into a skeleton motion.
+**New here?** Click an example below, then press **▶ Do it all**. Later, edit any body-part text in
+Step 2 and press **Regenerate edited parts only**: the other parts keep their motion exactly.
+"""
+
+STYLE_STRENGTH_ON = ("Scales the style adapter's guidance towards the uploaded **style motion**: 0 ignores it, 1 is the "
+                     "trained setting, higher pushes harder. Used only when the style comes from a motion file.")
+STYLE_STRENGTH_OFF = ("**Style strength has no effect here:** the style adapter (`assets/diffusion`) is not shipped, "
+                      "so motions come straight from the language model's tokens and the control is disabled. "
+                      "A style motion still works: it is read into style part texts in Step 1.")
+
+
+def _lexicon_choices(pipeline) -> list[tuple[str, str]]:
+    choices = []
+    for entry in pipeline.style_lexicon:
+        definition = entry.definition if len(entry.definition) <= DEFINITION_CHARS else \
+            entry.definition[:DEFINITION_CHARS - 1].rstrip() + "…"
+        choices.append((f"{entry.name} — {definition}", entry.name))
+    return sorted(choices, key=lambda c: c[0].lower())
+
+
+def _scaled(progress, low: float, high: float):
+    """A progress callback for one stage of a multi-stage handler."""
+    return lambda fraction, desc=None: progress(low + (high - low) * fraction, desc=desc)
+
+
+def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None = None) -> gr.Blocks:
+    """The Gradio app around a loaded SMooGPT pipeline (the model is shared, never changed)."""
+    handlers = AppHandlers(pipeline, workspace)
+    adapter = handlers.has_style_adapter
+    labels = sk.PART_LABELS
+
+    with gr.Blocks(title="SMooGPT — stylized motion", analytics_enabled=False, delete_cache=DELETE_CACHE) as demo:
+        session = gr.State(new_session)
+        gr.Markdown(INTRO, elem_id="intro")
+        with gr.Row(equal_height=False):
+            with gr.Column(scale=5):
+                with gr.Group():
+                    content_from = gr.Radio(list(CONTENT_FROM), value="text", label="Content from", elem_id="content-from")
+                    content_text = gr.Textbox(label="Content — what the body does", placeholder="a person walks forward",
+                                              max_lines=3, elem_id="content-text")
+                    content_motion = gr.File(label="Content motion: BVH, or .npy of features or (T, 22, 3) joints "
+                                             "(≤ 20 MB, ≤ 60 s)", type="filepath", visible=False,
+                                             elem_id="content-motion")
+                with gr.Group():
+                    style_from = gr.Radio(list(STYLE_FROM), value="text", label="Style from", elem_id="style-from")
+                    style_pick = gr.Dropdown(_lexicon_choices(pipeline), value=None, filterable=True,
+                                             label=f"Pick one of the {len(pipeline.style_lexicon)} named styles "
+                                                   f"(type to search; fills the style text)", elem_id="style-pick")
+                    style_text = gr.Textbox(label="Style — how it is done (a named style or any description)",
+                                            placeholder="old · like a zombie · as if drunk · like a tired robot",
+                                            max_lines=3, elem_id="style-text")
+                    style_motion = gr.File(label="Style motion: BVH, or .npy of features or (T, 22, 3) joints "
+                                           "(≤ 20 MB, ≤ 60 s)", type="filepath", visible=False, elem_id="style-motion")
+                with gr.Row():
+                    seconds = gr.Slider(MIN_SECONDS, MAX_SECONDS, value=DEFAULT_SECONDS, step=0.5,
+                                        label="Length (seconds)", elem_id="seconds")
+                    seed = gr.Number(value=0, precision=0, minimum=0, label="Seed",
+                                     info="matters when temperature > 0", elem_id="seed")
+                with gr.Accordion("Sampling, variations and style strength", open=False, elem_id="settings"):
+                    temperature = gr.Slider(MIN_TEMPERATURE, MAX_TEMPERATURE, value=DEFAULT_TEMPERATURE, step=0.05,
+                                            label="Temperature", elem_id="temperature",
+                                            info="0 = the most likely motion (same every time); higher = more varied")
+                    variations = gr.Slider(1, MAX_VARIATIONS, value=1, step=1, label="Variations", elem_id="variations",
+                                           info="N results for the same texts, seeds seed … seed+N−1, side by side")
+                    style_strength = gr.Slider(MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH, value=1.0, step=0.1,
+                                               label="Style strength (style adapter guidance)", interactive=adapter,
+                                               elem_id="style-strength")
+                    gr.Markdown(STYLE_STRENGTH_ON if adapter else STYLE_STRENGTH_OFF, elem_id="style-strength-note")
+                do_all = gr.Button("▶ Do it all  (reason → compose → generate)", variant="primary", size="lg",
+                                   elem_id="do-it-all")
+            with gr.Column(scale=6):
+                video = gr.Video(label="Result", interactive=False, autoplay=True, loop=True,
+                                 elem_id="result-video")
+                timings = gr.Markdown(label="timings", elem_id="timings")
+                texts_used = gr.Markdown(label="texts used", elem_id="texts-used")
+                filmstrip = gr.Image(label="Filmstrip", type="filepath", interactive=False, elem_id="filmstrip")
+                downloads = gr.File(label="Downloads", file_count="multiple", interactive=False, elem_id="downloads")
+                gr.Markdown(f"Downloads: the video (MP4), the motion as BVH (opens in Blender), its "
+                            f"{sk.FEATURE_DIM}-d HumanML3D features and ({sk.NUM_JOINTS}, 3) joints as .npy, and "
+                            f"every text, seed and token as JSON.", elem_id="downloads-note")
+
+        example_inputs = [content_from, content_text, content_motion, style_from, style_text, style_motion, seconds, seed]
+        rows = gallery(examples_dir)
+        gr.Examples([r.row() for r in rows], inputs=example_inputs, example_labels=[r.label for r in rows],
+                    label="Examples — click one to fill the inputs, then press ▶ Do it all",
+                    examples_per_page=len(rows), elem_id="examples", api_visibility="private")
+
+        with gr.Row():
+            gr.Markdown("## Step 1 · Reason\nEach input becomes six body-part texts. Edit any of them before "
+                        "composing.")
+            reason_button = gr.Button("1 · Reason", elem_id="reason")
+        grounding = gr.Markdown(label="grounding", elem_id="grounding")
+        content_global = gr.Textbox(label="Content — global sentence (what the content was understood as)",
+                                    interactive=False, elem_id="content-global")
+        with gr.Row():
+            with gr.Column():
+                gr.Markdown("**Content part texts**")
+                content_boxes = [gr.Textbox(label=labels[p], lines=2, elem_id=f"content-{p}") for p in PARTS]
+            with gr.Column():
+                gr.Markdown("**Style part texts**")
+                style_boxes = [gr.Textbox(label=labels[p], lines=2, elem_id=f"style-{p}") for p in PARTS]
+
+        with gr.Row():
+            gr.Markdown("## Step 2 · Compose\nContent and style merged part by part. Edit or paste your own texts; "
+                        "a ticked **keep** leaves that text as it is when you press Compose again.")
+            compose_button = gr.Button("2 · Compose", elem_id="compose")
+        composed_boxes, keep_boxes = [], []
+        for p in PARTS:
+            with gr.Row(equal_height=True):
+                composed_boxes.append(gr.Textbox(label=labels[p], lines=2, scale=9, elem_id=f"composed-{p}"))
+                keep_boxes.append(gr.Checkbox(label="keep", value=False, scale=1, min_width=80, elem_id=f"keep-{p}"))
+        with gr.Row():
+            generate_button = gr.Button("3 · Generate", variant="primary", elem_id="generate")
+            regenerate_button = gr.Button("Regenerate edited parts only", elem_id="regenerate")
+        gr.Markdown(FOOTER_MARKDOWN, elem_id="footer")
+
+        # API-only endpoint: the whole chain with a compact answer (hidden outputs).
+        stylize_button = gr.Button(visible=False)
+        api_video = gr.Video(visible=False)
+        api_bvh = gr.File(visible=False)
+        api_texts = gr.JSON(visible=False)
+
+        # --- events --------------------------------------------------------------------------
+        content_from.change(lambda source: (gr.update(visible=source == "text"), gr.update(visible=source != "text")),
+                            content_from, [content_text, content_motion], api_visibility="private")
+        style_from.change(lambda source: (gr.update(visible=source == "text"), gr.update(visible=source == "text"),
+                                          gr.update(visible=source != "text")),
+                          style_from, [style_pick, style_text, style_motion], api_visibility="private")
+        style_pick.change(lambda name: (gr.update(value=name), gr.update(value="text")) if name else
+                          (gr.update(), gr.update()), style_pick, [style_text, style_from], api_visibility="private")
+
+        part_names = list(PARTS)
+        source_names = ["content_from", "content_text", "content_motion", "style_from", "style_text", "style_motion"]
+
+        def reason_outputs(content, style):
+            return [content["global"] or "", *[content["parts"][p] for p in PARTS],
+                    *[style["parts"][p] for p in PARTS], describe_reasoning(content, style)]
+
+        @user_facing_errors("Reason")
+        def reason_event(*values):
+            (*sources, seed_value, state, progress) = values
+            content, style, spent = handlers.reason(state, *sources, seed_value, progress=progress)
+            return [*reason_outputs(content, style), format_timings(spent), state]
+
+        @user_facing_errors("Compose")
+        def compose_event(*values):
+            *texts, seed_value, state, progress = values
+            n = len(PARTS)
+            content, style, current = (parts_from_values(texts[i * n:(i + 1) * n], what) for i, what in
+                                       enumerate(("content part texts", "style part texts", "composed part texts")))
+            keep = {p: bool(v) for p, v in zip(PARTS, texts[3 * n:4 * n])}
+            composed, spent = handlers.compose(state, content, style, current, keep, seed_value, progress=progress)
+            return [*[composed[p] for p in PARTS], format_timings(spent), state]
+
+        def result_outputs(outputs, state):
+            return [outputs.video, outputs.filmstrip, outputs.files, outputs.texts_markdown,
+                    format_timings(outputs.timings), state]
+
+        @user_facing_errors("Generate")
+        def generate_event(*values):
+            *texts, seconds_value, seed_value, temperature_value, variations_value, strength, state, progress = values
+            outputs = handlers.generate(state, parts_from_values(texts, "composed part texts"), seconds_value,
+                                        seed_value, temperature_value, variations_value, strength, progress=progress)
+            return result_outputs(outputs, state)
+
+        @user_facing_errors("Regenerate")
+        def regenerate_event(*values):
+            *texts, temperature_value, strength, state, progress = values
+            outputs = handlers.regenerate(state, parts_from_values(texts, "composed part texts"), temperature_value,
+                                          strength, progress=progress)
+            return result_outputs(outputs, state)
+
+        def run_all(values):
+            *sources, seconds_value, seed_value, temperature_value, variations_value, strength, state, progress = values
+            content, style, spent = handlers.reason(state, *sources, seed_value, progress=_scaled(progress, 0, 0.3))
+            composed, compose_spent = handlers.compose(state, content["parts"], style["parts"], seed=seed_value,
+                                                       progress=_scaled(progress, 0.3, 0.5))
+            outputs = handlers.generate(state, composed, seconds_value, seed_value, temperature_value,
+                                        variations_value, strength, progress=_scaled(progress, 0.5, 1.0))
+            outputs.timings = {**spent, **compose_spent, **outputs.timings}
+            return content, style, composed, outputs
+
+        @user_facing_errors("Do it all")
+        def do_it_all_event(*values):
+            content, style, composed, outputs = run_all(values)
+            state = values[-2]
+            return [*reason_outputs(content, style), *[composed[p] for p in PARTS], *[False] * len(PARTS),
+                    *result_outputs(outputs, state)]
+
+        @user_facing_errors("Stylize")
+        def stylize_event(*values):
+            *rest, progress = values
+            _, _, _, outputs = run_all([*rest, new_session(), progress])
+            bvh = next(f for f in outputs.files if f.endswith(".bvh"))
+            return outputs.video, bvh, outputs.texts_json
+
+        settings_names = ["seconds", "seed", "temperature", "variations", "style_strength"]
+        settings = [seconds, seed, temperature, variations, style_strength]
+        result_components = [video, filmstrip, downloads, texts_used, timings, session]
+        reason_components = [content_global, *content_boxes, *style_boxes, grounding]
+        sources = [content_from, content_text, content_motion, style_from, style_text, style_motion]
+
+        reason_button.click(
+            named_inputs(reason_event, [*source_names, "seed", "session"]),
+            [*sources, seed, session], [*reason_components, timings, session], api_name="reason")
+        compose_button.click(
+            named_inputs(compose_event, [f"content_{p}" for p in part_names] + [f"style_{p}" for p in part_names]
+                         + [f"composed_{p}" for p in part_names] + [f"keep_{p}" for p in part_names]
+                         + ["seed", "session"]),
+            [*content_boxes, *style_boxes, *composed_boxes, *keep_boxes, seed, session],
+            [*composed_boxes, timings, session], api_name="compose")
+        generate_button.click(
+            named_inputs(generate_event, [f"composed_{p}" for p in part_names] + settings_names + ["session"]),
+            [*composed_boxes, *settings, session], result_components, api_name="generate")
+        regenerate_button.click(
+            named_inputs(regenerate_event, [f"composed_{p}" for p in part_names]
+                         + ["temperature", "style_strength", "session"]),
+            [*composed_boxes, temperature, style_strength, session], result_components, api_name="regenerate")
+        do_all.click(
+            named_inputs(do_it_all_event, [*source_names, *settings_names, "session"]),
+            [*sources, *settings, session],
+            [*reason_components, *composed_boxes, *keep_boxes, *result_components], api_name="do_it_all")
+        stylize_button.click(
+            named_inputs(stylize_event, [*source_names, *settings_names]),
+            [*sources, *settings], [api_video, api_bvh, api_texts], api_name="stylize")
+    return demo
