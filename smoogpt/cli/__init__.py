@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "smoogpt.cli.data_commands",
     "smoogpt.cli.motion_commands",
     "smoogpt.cli.tokenizer_commands",
+    "smoogpt.cli.diffusion_commands",
     "smoogpt.cli.corpus_commands",
     "smoogpt.cli.demo_commands",
     "smoogpt.cli.lm_commands",
