@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-APT_PACKAGES=(libosmesa6 libegl1 libegl-mesa0 libgl1-mesa-dri postgresql)  # postgresql: study storage tests
+APT_PACKAGES=(libosmesa6 libegl1 libegl-mesa0 libgl1-mesa-dri postgresql chromium)  # postgresql: study storage tests; chromium: browser tests
 missing=()
 for pkg in "${APT_PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
