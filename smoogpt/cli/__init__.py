@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "smoogpt.cli.demo_commands",
     "smoogpt.cli.lm_commands",
     "smoogpt.cli.eval_commands",
+    "smoogpt.cli.bench_all_commands",
     "smoogpt.cli.render_commands",
     "smoogpt.cli.text_commands",
     "smoogpt.cli.text_space_commands",

@@ -118,3 +118,5 @@ for _name, _fn in {"smoogpt": _stylize(True), "smoogpt-no-diffusion": _stylize(F
     register_method(_name, _named(_name, _fn))
 
 __all__ = ["MethodResult", "register_method", "method_names", "run_method", "global_sentence"]
+
+import smoogpt.eval.baselines  # noqa: E402,F401  (registers "retrieval"; it imports this module)
