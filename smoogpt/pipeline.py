@@ -191,6 +191,7 @@ class SMooGPT:
         if (root / "diffusion").is_dir():
             from smoogpt.refine.head import DiffusionHead
             diffusion = DiffusionHead.from_pretrained(root / "diffusion", device=device).eval()
+            diffusion.check_tokenizer(tokenizer)
         lexicon = load_style_lexicon()
         style_grounder = content_grounder = None
         if grounding:
