@@ -281,16 +281,27 @@ def test_quick_bench_on_a_tiny_pipeline(pipeline, takes, encoder, evaluators, tm
     assert set(written) >= {"json", "markdown", "figure_text", "figure_motion", "figure_ablations"}
 
 
-def test_no_pretrain_row_runs_when_a_second_model_is_given(pipeline, takes, encoder, evaluators):
+def test_ablation_rows_run_when_their_models_are_given(pipeline, takes, encoder, evaluators):
+    """With a diffusion head loaded and a second language model given, the
+    smoogpt-no-diffusion and smoogpt-no-pretrain rows are measured instead of missing."""
+    import copy
+
+    from tests.test_diffusion import tiny_head
+
     retrieval, classifier = evaluators
     retrieval.sentence_encoder = encoder
+    with_head = copy.copy(pipeline)
+    with_head.diffusion = tiny_head(pipeline.tokenizer)
+    with_head.diffusion.adapter_steps.fill_(1)   # as if its style adapter were trained (motion protocols)
     config = suite.BenchConfig(per_seed=1, seeds=(0, 1), latency_prompts=0, reference_seconds=2.0)
-    results = suite.run_benchmark(pipeline, retrieval, classifier, takes, config, encoder=encoder,
-                                  no_pretrain_pipeline=pipeline, progress=False)
+    results = suite.run_benchmark(with_head, retrieval, classifier, takes, config, encoder=encoder,
+                                  no_pretrain_pipeline=with_head, progress=False)
     rows = {(r["method"], r["protocol"]) for r in results["rows"]}
-    assert {("smoogpt-no-pretrain", p) for p in protocols.PROTOCOLS} <= rows
-    assert "smoogpt-no-pretrain" not in {m["method"] for m in results["missing"]}
-    # the same model twice answers identically: the paired differences are exactly zero
+    for method in ("smoogpt-no-pretrain", "smoogpt-no-diffusion"):
+        assert {(method, p) for p in protocols.PROTOCOLS} <= rows
+    assert not {"smoogpt-no-pretrain", "smoogpt-no-diffusion"} & {m["method"] for m in results["missing"]}
+    assert results["diffusion_head"] is True
+    # the same models twice answer identically: the paired differences are exactly zero
     same = [c for c in results["comparisons"] if c["baseline"] == "smoogpt-no-pretrain"]
     assert same and all(c["difference"] == 0 for c in same)
 
