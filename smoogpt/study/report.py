@@ -193,7 +193,7 @@ def preference_chart(report: Report, study: Study, path: str | Path) -> Path:
 
     comparisons = study.comparisons
     criteria = study.criteria
-    fig, axes = plt.subplots(len(comparisons), 1, figsize=(8.0, 0.6 + 0.55 * len(criteria) * len(comparisons)
+    fig, axes = plt.subplots(len(comparisons), 1, figsize=(9.5, 0.6 + 0.55 * len(criteria) * len(comparisons)
                                                            + 0.5 * len(comparisons)), squeeze=False)
     by_key = {(r["method"], r["other"], r["criterion"]): r for r in report.rates}
     for ax, (first, second) in zip(axes[:, 0], comparisons):
@@ -221,7 +221,7 @@ def preference_chart(report: Report, study: Study, path: str | Path) -> Path:
         ax.set_xlim(0, 100)
         ax.set_xlabel("preference (%)")
         ax.set_title(f"{study.label(first)} vs {study.label(second)}", fontsize=10)
-        ax.legend(loc="lower right", fontsize=7, framealpha=0.9)
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
     fig.suptitle(f"{report.title}: {report.participants['included']} participants", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -192,13 +192,13 @@ def make_engine(url: str) -> Engine:
 
 def migrate(engine: Engine) -> None:
     """Bring the schema to the newest migration (`alembic upgrade head`), in one transaction."""
+    for name in ("alembic.runtime.plugins", "alembic.runtime.migration"):  # chatty at INFO on every start
+        logging.getLogger(name).setLevel(logging.WARNING)
     from alembic import command
     from alembic.config import Config
 
     config = Config()
     config.set_main_option("script_location", str(MIGRATIONS))
-    for name in ("alembic.runtime.plugins", "alembic.runtime.migration"):  # chatty at INFO on every start
-        logging.getLogger(name).setLevel(logging.WARNING)
     before = schema_revision(engine)
     with engine.begin() as connection:
         if connection.dialect.name == "postgresql":
