@@ -70,6 +70,8 @@ def register(commands, train, bench) -> None:
     q.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default 1)")
     q.add_argument("--json", type=Path, required=True, help="write the results as JSON here")
     q.add_argument("--markdown", type=Path, default=None, help="also write the tables as markdown")
+    q.add_argument("--training-plot", type=Path, default=None,
+                   help="also plot the per-task loss curves of both stages from <assets>/lm/training.json")
     q.add_argument("--examples-dir", type=Path, default=None,
                    help="also stylize five example prompts and write their filmstrips and texts here")
     q.set_defaults(func=run_quality_bench)
@@ -130,6 +132,11 @@ def run_quality_bench(args) -> int:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(results, indent=2) + "\n")
     markdown = to_markdown(results)
+    if args.training_plot:
+        from smoogpt.eval.lm_bench import plot_training
+        from smoogpt.pipeline import DEFAULT_ASSETS
+        logs = json.loads(((args.assets or DEFAULT_ASSETS) / "lm" / "training.json").read_text())
+        plot_training(logs, args.training_plot)
     if args.examples_dir:
         from smoogpt.eval.lm_bench import examples_markdown, write_examples
         results["examples"] = write_examples(pipeline, args.examples_dir)

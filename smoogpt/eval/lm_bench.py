@@ -343,6 +343,40 @@ def examples_markdown(examples: list[dict], image_prefix: str = "") -> str:
     return "\n".join(lines)
 
 
+def plot_training(logs: dict[str, dict], path: str | Path) -> Path:
+    """Per-task training and validation loss of both stages, one panel per stage.
+
+    logs: {stage: the trainer's log.json}; the logged training losses are single batches of
+    one task each, so each task gets its own smoothed line."""
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(5.0 * len(logs), 3.6), dpi=110)
+    for index, (stage, log) in enumerate(logs.items()):
+        axis = figure.add_subplot(1, len(logs), index + 1)
+        history = log.get("history", [])
+        for n, task in enumerate(sorted({h["task"] for h in history})):
+            points = [(h["step"], h["loss"]) for h in history if h["task"] == task]
+            steps, losses = np.array(points).T
+            width = min(7, len(losses))
+            smooth = np.convolve(losses, np.ones(width) / width, mode="valid")
+            line, = axis.plot(steps[width - 1:], smooth, lw=1.4, label=f"{task} (train)")
+            val = [(v["step"], v["val_loss_by_task"][task]) for v in log.get("val_history", [])
+                   if task in v.get("val_loss_by_task", {})]
+            if val:
+                axis.plot(*np.array(val).T, "o--", color=line.get_color(), ms=4, lw=1, label=f"{task} (val)")
+        minutes = sum(h.get("step_time_s", 0.0) for h in history) * (log["step"] / max(1, len(history))) / 60
+        axis.set_title(f"{stage}: {log['step']} steps, about {minutes:.0f} min")
+        axis.set_xlabel("step")
+        axis.set_ylabel("answer cross-entropy (nats/token)")
+        axis.set_yscale("log")
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=7)
+    figure.tight_layout()
+    path = Path(path)
+    figure.savefig(path)
+    return path
+
+
 def _fmt_share(row: dict) -> str:
     return "–" if row["share"] is None else f"{row['share']:.2f} ({row['agree']}/{row['checks']})"
 
@@ -351,4 +385,4 @@ def _pct(value) -> str:
     return "–" if value is None else f"{100 * value:.0f}%"
 
 
-__all__ = ["write_examples", "examples_markdown", "benchmark_lm", "part_text_quality", "generation_quality", "combination_probe", "speed", "to_markdown"]
+__all__ = ["plot_training", "write_examples", "examples_markdown", "benchmark_lm", "part_text_quality", "generation_quality", "combination_probe", "speed", "to_markdown"]
