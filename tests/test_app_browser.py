@@ -219,7 +219,10 @@ def test_not_a_motion_file_is_refused_by_content(server, page):
 
 
 # --- screenshots from the real model --------------------------------------------------------------
-def take_screenshots(url: str, out: Path, example: str, seconds: float, style_motion: Path | None) -> list[Path]:
+def take_screenshots(url: str, out: Path, example: str, seconds: float) -> list[Path]:
+    """app_start.png (the page as a newcomer sees it), app_result.png (after Do it all),
+    app_steps.png (the whole page after editing the left arm and regenerating it) and
+    app_error.png (a malformed BVH upload)."""
     out.mkdir(parents=True, exist_ok=True)
     shots = []
     with chromium_page(1400, 1000) as page:
@@ -236,15 +239,16 @@ def take_screenshots(url: str, out: Path, example: str, seconds: float, style_mo
         page.locator("#composed-root").scroll_into_view_if_needed()
         shots.append(out / "app_steps.png")
         page.screenshot(path=shots[-1], full_page=True)
-        if style_motion is not None:
-            page.goto(url)
-            page.wait_for_selector("#do-it-all")
-            upload_style_motion(page, "broken.bvh", MALFORMED_BVH.encode())
-            textbox(page, "content-text").fill("a person walks forward")
-            page.click("#reason")
-            error_toast_text(page)
-            shots.append(out / "app_error.png")
-            page.screenshot(path=shots[-1], full_page=False)
+        page.goto(url)
+        page.wait_for_selector("#do-it-all")
+        textbox(page, "content-text").fill("a person walks forward")
+        upload_style_motion(page, "broken.bvh", MALFORMED_BVH.encode())
+        page.click("#reason")
+        error_toast_text(page)
+        page.evaluate("window.scrollTo(0, 0)")
+        page.wait_for_timeout(300)
+        shots.append(out / "app_error.png")
+        page.screenshot(path=shots[-1], full_page=False)
     return shots
 
 
@@ -259,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
 
     pipeline = SMooGPT.from_pretrained(args.assets)
     with serve(pipeline) as url:
-        for shot in take_screenshots(url, args.screenshots, args.example, args.seconds, style_motion=Path("x")):
+        for shot in take_screenshots(url, args.screenshots, args.example, args.seconds):
             print(shot)
     return 0
 

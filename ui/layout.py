@@ -105,7 +105,8 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                 video = gr.Video(label="Result", interactive=False, autoplay=True, loop=True,
                                  elem_id="result-video")
                 timings = gr.Markdown(label="timings", elem_id="timings")
-                texts_used = gr.Markdown(label="texts used", elem_id="texts-used")
+                texts_used = gr.Markdown("*Your motion appears here — pick an example below and press ▶ Do it all.*",
+                                         label="texts used", elem_id="texts-used")
                 filmstrip = gr.Image(label="Filmstrip", type="filepath", interactive=False, elem_id="filmstrip")
                 downloads = gr.File(label="Downloads", file_count="multiple", interactive=False, elem_id="downloads")
                 gr.Markdown(f"Downloads: the video (MP4), the motion as BVH (opens in Blender), its "
@@ -142,6 +143,9 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
             with gr.Row(equal_height=True):
                 composed_boxes.append(gr.Textbox(label=labels[p], lines=2, scale=9, elem_id=f"composed-{p}"))
                 keep_boxes.append(gr.Checkbox(label="keep", value=False, scale=1, min_width=80, elem_id=f"keep-{p}"))
+        gr.Markdown("## Step 3 · Generate\n**Generate** makes a new motion from the six texts above. **Regenerate "
+                    "edited parts only** makes again just the parts whose text you changed since the last result; "
+                    "the other parts keep exactly the same motion. The result appears at the top of the page.")
         with gr.Row():
             generate_button = gr.Button("3 · Generate", variant="primary", elem_id="generate")
             regenerate_button = gr.Button("Regenerate edited parts only", elem_id="regenerate")
@@ -235,24 +239,27 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
 
         reason_button.click(
             named_inputs(reason_event, [*source_names, "seed", "session"]),
-            [*sources, seed, session], [*reason_components, timings, session], api_name="reason")
+            [*sources, seed, session], [*reason_components, timings, session], api_name="reason",
+            show_progress_on=[grounding])
         compose_button.click(
             named_inputs(compose_event, [f"content_{p}" for p in part_names] + [f"style_{p}" for p in part_names]
                          + [f"composed_{p}" for p in part_names] + [f"keep_{p}" for p in part_names]
                          + ["seed", "session"]),
             [*content_boxes, *style_boxes, *composed_boxes, *keep_boxes, seed, session],
-            [*composed_boxes, timings, session], api_name="compose")
+            [*composed_boxes, timings, session], api_name="compose", show_progress_on=composed_boxes)
         generate_button.click(
             named_inputs(generate_event, [f"composed_{p}" for p in part_names] + settings_names + ["session"]),
-            [*composed_boxes, *settings, session], result_components, api_name="generate")
+            [*composed_boxes, *settings, session], result_components, api_name="generate", show_progress_on=[video])
         regenerate_button.click(
             named_inputs(regenerate_event, [f"composed_{p}" for p in part_names]
                          + ["temperature", "style_strength", "session"]),
-            [*composed_boxes, temperature, style_strength, session], result_components, api_name="regenerate")
+            [*composed_boxes, temperature, style_strength, session], result_components, api_name="regenerate",
+            show_progress_on=[video])
         do_all.click(
             named_inputs(do_it_all_event, [*source_names, *settings_names, "session"]),
             [*sources, *settings, session],
-            [*reason_components, *composed_boxes, *keep_boxes, *result_components], api_name="do_it_all")
+            [*reason_components, *composed_boxes, *keep_boxes, *result_components], api_name="do_it_all",
+            show_progress_on=[video])
         stylize_button.click(
             named_inputs(stylize_event, [*source_names, *settings_names]),
             [*sources, *settings], [api_video, api_bvh, api_texts], api_name="stylize")
