@@ -264,6 +264,7 @@ def test_quick_bench_on_a_tiny_pipeline(pipeline, takes, encoder, evaluators, tm
         assert row["n"] + row["failed"] == 2 * 3 and row["n_per_seed"] == 2
         assert 0 <= row["sra"] <= 1 and 0 <= row["r_precision_top3"] <= 1 and row["mm_dist"] >= 0
         assert len(row["per_seed"]["sra"]) == len(row["seeds"])
+        assert ("sra_heldout" in row) == row["protocol"].endswith("heldout")
     # no diffusion head and no stage-2-only LM here: both rows reported missing, with reasons
     missing = {m["method"]: m for m in data["missing"]}
     assert {"smoogpt-no-pretrain", "smoogpt-no-diffusion"} <= set(missing)

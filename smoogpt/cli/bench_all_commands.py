@@ -35,9 +35,9 @@ def register(commands, train, bench) -> None:
         "retrieval baseline) on the four protocols (text-seen, text-heldout, motion-seen, "
         "motion-heldout), score with the shipped evaluators, and write the paper's tables as "
         "JSON, markdown and bar charts. --quick takes about 10 minutes on 2 CPU cores, the full "
-        "run about an hour.")
+        "run under an hour (at most 90 minutes).")
     b.add_argument("--quick", action="store_true",
-                   help="3 labels per protocol and seed instead of 16 (a smoke test of the numbers)")
+                   help="3 labels per protocol and seed instead of 20 (a smoke test of the numbers)")
     b.add_argument("--json", type=Path, default=None, help="write the results JSON here")
     b.add_argument("--markdown", type=Path, default=None,
                    help="write the markdown report here (figures go beside it as <stem>_<table>.png)")
@@ -53,7 +53,7 @@ def register(commands, train, bench) -> None:
     b.add_argument("--classifier", type=Path, default=Path("assets/evaluators/style_classifier"),
                    help="a saved style classifier folder")
     b.add_argument("--prompts", type=_positive_int, default=None,
-                   help="labels per protocol and seed (default 3 with --quick, else 16)")
+                   help="labels per protocol and seed (default 3 with --quick, else 20)")
     b.add_argument("--seeds", type=int, nargs="+", default=None, help="seeds (default 0 1 2)")
     b.add_argument("--cache", type=Path, default=None, help="built dataset folder")
     b.set_defaults(func=run_bench_all)

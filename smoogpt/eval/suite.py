@@ -132,10 +132,16 @@ class BenchConfig:
             raise InputError(f"bench config needs distinct seeds, got {self.seeds}")
 
 
-# Sized for this machine (2 CPU cores) at about 2-4 s per generated clip: the quick run is
-# 4 protocols × 3 labels × 3 seeds, the full run 4 × 16 × 3 (48 clips per row).
-QUICK_CONFIG = BenchConfig(per_seed=3, latency_prompts=2)
-FULL_CONFIG = BenchConfig(per_seed=16, latency_prompts=6)
+# Sized for this machine (2 CPU cores). An untrained LM of the shipped size, which writes
+# every part text to its 48-piece cap (the worst case), took 8-10 s per smoogpt clip with a
+# style text (reason 3 s, compose 3-5 s, tokens 1.5-2.5 s) and 1.2 s per global-text clip
+# here, with another training run on the other core; one label costs about 12 s on a text
+# protocol (smoogpt, no-compose, global-text, retrieval) and 10 s on a motion protocol,
+# +1.5 s per clip with a diffusion head (the no-diffusion row). Quick: 4 protocols × 3
+# labels × 3 seeds, at worst about 8-9 minutes with loading and latency; full: 20 labels
+# (60 clips per row), at worst about 50 minutes. A trained model writes shorter texts.
+QUICK_CONFIG = BenchConfig(per_seed=3, latency_prompts=1)
+FULL_CONFIG = BenchConfig(per_seed=20, latency_prompts=5)
 
 
 @dataclass
@@ -368,6 +374,8 @@ def _row(method: str, protocol: str, clips: Sequence[Clip], scorer: Scorer, seed
         "seconds_per_clip": (round(float(np.mean([c.seconds for c in good])), 3) if method != "real" else None),
         "predicted_styles": dict(sorted(predicted.items())),
     })
+    if protocol.endswith("heldout"):   # the "SRA on held-out styles" column, by name
+        row["sra_heldout"], row["sra_heldout_ci"] = row["sra"], row["sra_ci"]
     errors = sorted({c.error for c in clips if c.error})
     if errors:
         row["errors"] = errors[:5]
