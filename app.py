@@ -29,6 +29,8 @@ DEFAULT_PORT = 7860
 DEFAULT_QUEUE_SIZE = 16
 CONCURRENCY = 2               # two cores: more parallel requests only queue inside torch
 MAX_UPLOAD = "21mb"           # the motion loader caps files at 20 MB; Gradio refuses bigger uploads first
+# A session keeps its uploaded motions (up to a few MB) in memory; the oldest go beyond this.
+STATE_SESSIONS = 500
 DEFAULT_ASSETS = Path(__file__).resolve().parent / "assets"
 
 log = logging.getLogger("smoogpt.app")
@@ -47,7 +49,7 @@ def create_demo(assets: str | Path | None = None, queue_size: int = DEFAULT_QUEU
 def launch(demo, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, **kwargs):
     """Start the server (share link off, API page on)."""
     return demo.launch(server_name=host, server_port=port, share=False, max_file_size=MAX_UPLOAD,
-                       footer_links=["api"], show_error=False, **kwargs)
+                       footer_links=["api"], show_error=False, state_session_capacity=STATE_SESSIONS, **kwargs)
 
 
 _demo = None

@@ -133,7 +133,7 @@ def upload_style_motion(page, name: str, content: bytes) -> None:
     page.locator("#style-from").get_by_text("motion file", exact=True).click()
     page.locator("#style-motion input[type=file]").set_input_files(
         {"name": name, "mimeType": "application/octet-stream", "buffer": content})
-    page.wait_for_selector(f"#style-motion :text('{name}')")
+    page.wait_for_selector(f"#style-motion [aria-label='{name}']")
 
 
 def error_toast_text(page) -> str:
@@ -147,7 +147,12 @@ def error_toast_text(page) -> str:
 def server(tmp_path_factory):
     if not CHROMIUM.exists():
         pytest.skip(f"{CHROMIUM} not found: `apt-get install chromium` (scripts/setup.sh does it as root)")
-    with serve(tiny_pipeline(tmp_path_factory.mktemp("tiny_text_tokenizer"))) as url:
+    from smoogpt.cli.examples_commands import EXAMPLE_MOTIONS, build_examples
+
+    pipeline = tiny_pipeline(tmp_path_factory.mktemp("tiny_text_tokenizer"))
+    examples = tmp_path_factory.mktemp("examples")   # one gallery motion, made by the tiny model
+    build_examples(pipeline, examples, seconds=1.0, specs=EXAMPLE_MOTIONS[:1], model={"lm": "tiny"})
+    with serve(pipeline, examples) as url:
         yield url
 
 
@@ -197,6 +202,17 @@ def test_example_do_it_all_then_regenerate_left_arm(server, page):
     outside = [u for u in requested if urlparse(u).hostname not in ("127.0.0.1", "localhost", None)
                and not u.startswith(("data:", "blob:"))]
     assert outside == []
+
+
+def test_style_motion_example_fills_the_file_input(server, page):
+    open_app(page, server)
+    assert not page.locator("#style-motion").is_visible()
+    click_example(page, "a person waves the right hand × style motion “old walk”")
+    page.wait_for_selector("#style-motion [aria-label='walk_old.bvh']")
+    assert not page.locator("#style-text").is_visible()
+    page.click("#reason")
+    page.wait_for_function("() => document.querySelector('#grounding').innerText.includes('walk_old.bvh')")
+    assert textbox(page, "style-right_leg").input_value()
 
 
 def test_malformed_bvh_shows_readable_error(server, page):

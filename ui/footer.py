@@ -6,7 +6,7 @@ FOOTER_MARKDOWN = """
 (datasets 1 and 2, © Bandai Namco Research Inc., licensed under
 [CC BY-NC 4.0](https://creativecommons.org/licenses/by-nc/4.0/)). Motion representation and
 reference clip: [HumanML3D](https://github.com/EricGuo5513/HumanML3D) (Guo et al., 2022).
-Method: *SMooGPT: Stylized Motion Generation using Large Language Models* by Lei Zhong, Yi Yang
+Sentence encoder for grounding: all-MiniLM-L6-v2 (Apache 2.0). Method: *SMooGPT: Stylized Motion Generation using Large Language Models* by Lei Zhong, Yi Yang
 and Changjian Li.
 
 **Non-commercial use only.** The shipped models (part tokenizer, language model, evaluators)

@@ -26,6 +26,7 @@ DEFAULT_SECONDS = 4.0
 DEFAULT_TEMPERATURE = 0.0
 DELETE_CACHE = (600, 1800)   # Gradio's copies of result files: checked every 10 min, removed after 30
 DEFINITION_CHARS = 70
+SESSION_TTL_S = 2 * 3600     # a session's uploaded motions and tokens are dropped after this
 
 INTRO = f"""
 # SMooGPT — stylized motion through body-part text
@@ -63,7 +64,7 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
     labels = sk.PART_LABELS
 
     with gr.Blocks(title="SMooGPT — stylized motion", analytics_enabled=False, delete_cache=DELETE_CACHE) as demo:
-        session = gr.State(new_session)
+        session = gr.State(new_session, time_to_live=SESSION_TTL_S)
         gr.Markdown(INTRO, elem_id="intro")
         with gr.Row(equal_height=False):
             with gr.Column(scale=5):
@@ -249,12 +250,13 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
             [*composed_boxes, timings, session], api_name="compose", show_progress_on=composed_boxes)
         generate_button.click(
             named_inputs(generate_event, [f"composed_{p}" for p in part_names] + settings_names + ["session"]),
-            [*composed_boxes, *settings, session], result_components, api_name="generate", show_progress_on=[video])
+            [*composed_boxes, *settings, session], result_components, api_name="generate", show_progress_on=[video],
+            scroll_to_output=True)
         regenerate_button.click(
             named_inputs(regenerate_event, [f"composed_{p}" for p in part_names]
                          + ["temperature", "style_strength", "session"]),
             [*composed_boxes, temperature, style_strength, session], result_components, api_name="regenerate",
-            show_progress_on=[video])
+            show_progress_on=[video], scroll_to_output=True)
         do_all.click(
             named_inputs(do_it_all_event, [*source_names, *settings_names, "session"]),
             [*sources, *settings, session],
