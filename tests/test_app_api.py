@@ -283,3 +283,15 @@ def test_gr_error_carries_the_input_message(pipeline, tmp_path):
     guarded = user_facing_errors("Generate")(handlers.generate)
     with pytest.raises(gr.Error, match="Generate: seconds must lie in"):
         guarded(new_session(), {p: "stands still" for p in PARTS}, 30, 0)
+
+
+def test_do_it_all_keeps_step_1_when_a_later_step_fails(url, walk_bvh):
+    from gradio_client import handle_file
+
+    # tiny-model texts overflow Compose (see above): Step 1 is still returned, with no result
+    out = client(url).predict("text", "a person walks forward", None, "motion file", "", handle_file(str(walk_bvh)),
+                              1.0, 0, 0.0, 1, 1.0, api_name="/do_it_all")
+    reason_outputs = 1 + 2 * len(PARTS) + 1
+    assert all(out[1:13]) and "synthetic_walk.bvh" in out[13]
+    video = out[reason_outputs + 2 * len(PARTS)]
+    assert video == {"__type__": "update"}      # left as it was: nothing generated

@@ -14,6 +14,7 @@ from __future__ import annotations
 import gradio as gr
 
 from smoogpt import skeleton as sk
+from smoogpt.errors import InputError
 from smoogpt.pipeline import MAX_SECONDS, MIN_SECONDS
 from ui.examples import EXAMPLES_DIR, gallery
 from ui.footer import FOOTER_MARKDOWN
@@ -208,20 +209,32 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                                           strength, progress=progress)
             return result_outputs(outputs, state)
 
-        def run_all(values):
+        def run_all(values, keep_going_after_reason: bool = False):
+            """Reason → compose → generate. With keep_going_after_reason, a later step's input
+            error becomes a warning and (content, style, None, None) is returned, so the page
+            still shows Step 1's texts to edit."""
             *sources, seconds_value, seed_value, temperature_value, variations_value, strength, state, progress = values
             content, style, spent = handlers.reason(state, *sources, seed_value, progress=_scaled(progress, 0, 0.3))
-            composed, compose_spent = handlers.compose(state, content["parts"], style["parts"], seed=seed_value,
-                                                       progress=_scaled(progress, 0.3, 0.5))
-            outputs = handlers.generate(state, composed, seconds_value, seed_value, temperature_value,
-                                        variations_value, strength, progress=_scaled(progress, 0.5, 1.0))
+            try:
+                composed, compose_spent = handlers.compose(state, content["parts"], style["parts"], seed=seed_value,
+                                                           progress=_scaled(progress, 0.3, 0.5))
+                outputs = handlers.generate(state, composed, seconds_value, seed_value, temperature_value,
+                                            variations_value, strength, progress=_scaled(progress, 0.5, 1.0))
+            except InputError as error:
+                if not keep_going_after_reason:
+                    raise
+                gr.Warning(f"Do it all stopped after Step 1: {error}")
+                return content, style, None, None
             outputs.timings = {**spent, **compose_spent, **outputs.timings}
             return content, style, composed, outputs
 
         @user_facing_errors("Do it all")
         def do_it_all_event(*values):
-            content, style, composed, outputs = run_all(values)
+            content, style, composed, outputs = run_all(values, keep_going_after_reason=True)
             state = values[-2]
+            if outputs is None:
+                unchanged = [gr.update()] * (2 * len(PARTS) + len(result_components) - 1)
+                return [*reason_outputs(content, style), *unchanged, state]
             return [*reason_outputs(content, style), *[composed[p] for p in PARTS], *[False] * len(PARTS),
                     *result_outputs(outputs, state)]
 
