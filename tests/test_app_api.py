@@ -295,3 +295,20 @@ def test_do_it_all_keeps_step_1_when_a_later_step_fails(url, walk_bvh):
     assert all(out[1:13]) and "synthetic_walk.bvh" in out[13]
     video = out[reason_outputs + 2 * len(PARTS)]
     assert video == {"__type__": "update"}      # left as it was: nothing generated
+
+
+def test_long_uploads_are_cut_to_what_the_model_reads(pipeline, tmp_path):
+    from smoogpt.lm.prompts import reason_motion_prompt
+    from ui.handlers import load_upload, reasoning_window
+
+    short, long = tmp_path / "short.bvh", tmp_path / "long.bvh"
+    write_bvh(short, synthetic_walk(frames=60))
+    write_bvh(long, synthetic_walk(frames=900))            # 45 s: more than the model's input holds
+    window, _ = reasoning_window(pipeline, load_upload(short, "style"))
+    assert len(window.features) == len(load_motion_file(short).features)
+    upload = load_upload(long, "style")
+    window, seconds = reasoning_window(pipeline, upload)
+    assert 1.0 <= seconds < upload["seconds"] and len(window.features) % pipeline.frames_per_token == 0
+    prompt = reason_motion_prompt(pipeline.motion_tokens(window), pipeline.lm.vocab)
+    assert len(pipeline.lm.tokenizer([prompt])["input_ids"][0]) <= pipeline.lm.config.max_input_length
+    assert set(pipeline.reason(motion=window).parts) == set(PARTS)

@@ -296,12 +296,14 @@ class AppHandlers:
         progress(1.0, desc="Reasoned")
         return content, style, timings
 
-    def _window(self, upload: dict, what: str) -> tuple[LoadedMotion, float]:
+    def _window(self, upload: dict, what: str) -> tuple[LoadedMotion, float | None]:
+        """The part of an upload the model reads, and its length when that is not all of it."""
         window, seconds = reasoning_window(self.pipeline, upload)
-        if seconds < upload["seconds"]:
-            gr.Info(f"The {what} motion is {upload['seconds']:.1f} s long; the model reads its first "
-                    f"{seconds:.1f} s (as much as fits its input).")
-        return window, seconds
+        if len(window.features) >= len(upload["features"]):
+            return window, None
+        gr.Info(f"The {what} motion is {upload['seconds']:.1f} s long; the model reads its first "
+                f"{seconds:.1f} s (as much as fits its input).")
+        return window, round(seconds, 2)
 
     # Step 2 ---------------------------------------------------------------------------------
     def compose(self, session: dict, content_parts: dict, style_parts: dict, current: dict | None = None,
