@@ -312,3 +312,29 @@ def test_long_uploads_are_cut_to_what_the_model_reads(pipeline, tmp_path):
     prompt = reason_motion_prompt(pipeline.motion_tokens(window), pipeline.lm.vocab)
     assert len(pipeline.lm.tokenizer([prompt])["input_ids"][0]) <= pipeline.lm.config.max_input_length
     assert set(pipeline.reason(motion=window).parts) == set(PARTS)
+
+
+def test_style_strength_steers_the_style_adapter(pipeline, walk_bvh, tmp_path):
+    import torch
+
+    from smoogpt.pipeline import SMooGPT
+    from tests.test_diffusion import tiny_head
+
+    head = tiny_head(pipeline.tokenizer)
+    with_head = SMooGPT(pipeline.lm, pipeline.tokenizer, pipeline.style_lexicon, diffusion=head)
+    handlers = AppHandlers(with_head, Workspace(tmp_path / "ws"))
+    session = new_session()
+    handlers.reason(session, "text", "a person walks forward", None, "motion file", "", str(walk_bvh), 0)
+    parts = {p: "moves as the content needs" for p in PARTS}
+    assert not handlers.has_style_adapter            # an untrained adapter: the style motion acts through texts only
+    plain = handlers.generate(session, parts, 1.0, 0)
+    assert plain.texts_json["diffusion_applied"] and not plain.texts_json["style_adapter_applied"]
+    head.adapter_steps.fill_(1)                      # as if the adapter had trained, with a live branch
+    with torch.no_grad():
+        for branch in head.adapter.branch:
+            branch.zero_out.weight.normal_(0, 0.5)
+    weak = handlers.generate(session, parts, 1.0, 0, style_strength=0.0)
+    strong = handlers.generate(session, parts, 1.0, 0, style_strength=2.0)
+    assert strong.texts_json["style_adapter_applied"] and "strength 2" in strong.texts_markdown
+    assert np.array_equal(np.load(plain.files[2]), np.load(weak.files[2]))       # strength 0 = no style steering
+    assert not np.allclose(np.load(weak.files[2]), np.load(strong.files[2]))

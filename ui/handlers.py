@@ -255,8 +255,17 @@ class AppHandlers:
         self.workspace = workspace or Workspace()
 
     @property
-    def has_style_adapter(self) -> bool:
+    def has_diffusion(self) -> bool:
         return getattr(self.pipeline, "diffusion", None) is not None
+
+    @property
+    def has_style_adapter(self) -> bool:
+        """Whether a style motion can steer generation (the diffusion head's style adapter)."""
+        return self.has_diffusion and bool(getattr(self.pipeline.diffusion, "has_style_adapter", False))
+
+    def _style_reference(self, session: dict) -> LoadedMotion | None:
+        # The head refuses a style motion without its adapter; then the motion only acts through its texts.
+        return _loaded(session.get("style_motion")) if self.has_style_adapter else None
 
     # Step 1 ---------------------------------------------------------------------------------
     def reason(self, session: dict, content_from: str, content_text: str | None, content_motion,
@@ -366,7 +375,7 @@ class AppHandlers:
         for i in range(variations):
             progress(0.05 + 0.5 * i / variations, desc=f"Generating motion {i + 1} of {variations}")
             generation = self.pipeline.generate(parts, seconds=seconds, seed=seed + i, temperature=temperature,
-                                                style_motion=_loaded(session.get("style_motion")),
+                                                style_motion=self._style_reference(session),
                                                 style_guidance=style_strength)
             for name, value in generation.timings.items():
                 timings[name] = round(timings.get(name, 0.0) + value, 3)
@@ -399,7 +408,7 @@ class AppHandlers:
                      desc=f"Regenerating {', '.join(sk.PART_LABELS[p] for p in changed)}")
             generation = self.pipeline.generate(parts, seed=previous["seed"], keep_tokens=previous["tokens"],
                                                 regenerate=changed, temperature=temperature,
-                                                style_motion=_loaded(session.get("style_motion")),
+                                                style_motion=self._style_reference(session),
                                                 style_guidance=style_strength)
             for name, value in generation.timings.items():
                 timings[name] = round(timings.get(name, 0.0) + value, 3)
@@ -467,7 +476,9 @@ class AppHandlers:
             "edited_by_user": changed_parts(by_model, results[0].parts) if by_model else [],
             "seconds": results[0].seconds,
             "sampling": session.get("sampling"),
-            "style_adapter_applied": bool(results[0].used_diffusion),
+            "diffusion_applied": bool(results[0].used_diffusion),
+            "style_adapter_applied": bool(results[0].used_diffusion and self.has_style_adapter
+                                          and session.get("style_motion")),
             "results": [{"seed": g.seed, "regenerated": list(g.regenerated),
                          "tokens": {p: [int(x) for x in g.tokens[p]] for p in PARTS}} for g in results],
         }
@@ -488,9 +499,13 @@ class AppHandlers:
             note = f" — *{', '.join(notes)}*" if notes else ""
             rows.append(f"- **{sk.PART_LABELS[p]}**: {first.parts[p]}{note}")
         seeds = ", ".join(str(g.seed) for g in results)
-        adapter = ("style adapter applied" if first.used_diffusion else
-                   "no style adapter (assets/diffusion is not shipped)" if not self.has_style_adapter else
-                   "style adapter not used")
+        strength = (session.get("sampling") or {}).get("style_strength")
+        if not first.used_diffusion:
+            adapter = "no diffusion head (assets/diffusion is not shipped)"
+        elif self.has_style_adapter and session.get("style_motion"):
+            adapter = f"diffusion head with the style adapter at strength {strength:g}"
+        else:
+            adapter = "diffusion head applied (no style motion steering it)"
         what = ("regenerated " + ", ".join(sk.PART_LABELS[p] for p in first.regenerated)) if partial else "generated"
         head = f"**Result {session.get('result_count', 1)}** ({what}) — texts used, {first.seconds:.1f} s, seed{'s' if len(results) > 1 else ''} {seeds}, {adapter}."
         return head + "\n\n" + "\n".join(rows)

@@ -39,6 +39,9 @@ Step 2 and press **Regenerate edited parts only**: the other parts keep their mo
 
 STYLE_STRENGTH_ON = ("Scales the style adapter's guidance towards the uploaded **style motion**: 0 ignores it, 1 is the "
                      "trained setting, higher pushes harder. Used only when the style comes from a motion file.")
+STYLE_STRENGTH_NO_ADAPTER = ("**Style strength has no effect here:** the shipped diffusion head (`assets/diffusion`) has "
+                             "no style adapter, so the control is disabled. A style motion still works: it is read "
+                             "into style part texts in Step 1.")
 STYLE_STRENGTH_OFF = ("**Style strength has no effect here:** the style adapter (`assets/diffusion`) is not shipped, "
                       "so motions come straight from the language model's tokens and the control is disabled. "
                       "A style motion still works: it is read into style part texts in Step 1.")
@@ -62,6 +65,8 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
     """The Gradio app around a loaded SMooGPT pipeline (the model is shared, never changed)."""
     handlers = AppHandlers(pipeline, workspace)
     adapter = handlers.has_style_adapter
+    strength_note = (STYLE_STRENGTH_ON if adapter else STYLE_STRENGTH_NO_ADAPTER if handlers.has_diffusion
+                     else STYLE_STRENGTH_OFF)
     labels = sk.PART_LABELS
 
     with gr.Blocks(title="SMooGPT — stylized motion", analytics_enabled=False, delete_cache=DELETE_CACHE) as demo:
@@ -100,7 +105,7 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                     style_strength = gr.Slider(MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH, value=1.0, step=0.1,
                                                label="Style strength (style adapter guidance)", interactive=adapter,
                                                elem_id="style-strength")
-                    gr.Markdown(STYLE_STRENGTH_ON if adapter else STYLE_STRENGTH_OFF, elem_id="style-strength-note")
+                    gr.Markdown(strength_note, elem_id="style-strength-note")
                 do_all = gr.Button("▶ Do it all  (reason → compose → generate)", variant="primary", size="lg",
                                    elem_id="do-it-all")
             with gr.Column(scale=6):
