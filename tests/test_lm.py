@@ -544,3 +544,35 @@ def test_token_source_from_a_saved_part_tokenizer(tmp_path, monkeypatch):
     cached = train_lm_module.token_source_from_tokenizer(tmp_path / "tok", token_cache=tmp_path / "c")
     assert np.array_equal(cached.tokens("val_1")["root"], source.tokens("val_1")["root"])
     assert MotionVocab.from_tokenizer_config(tmp_path / "tok").codebook_sizes["root"] == 32
+
+
+def test_decoder_dropout_masks_only_answer_positions(untrained):
+    labels = untrained.encode_targets(["Root: moves, Backbone: upright, Left Arm: hangs, Right Arm: hangs, "
+                                       "Left Leg: steps, Right Leg: steps", "Root: stays"])
+    clean = untrained.t5._shift_right(labels)
+    dropped = train_lm_module.drop_decoder_inputs(untrained, labels, 0.5, np.random.default_rng(0))
+    changed = dropped != clean
+    assert dropped[:, 0].eq(untrained.ids.decoder_start_id).all() and not changed[:, 0].any()
+    assert dropped[changed].eq(untrained.ids.mask_id).all()
+    answer_positions = labels.ne(-100).roll(1, dims=1)
+    answer_positions[:, 0] = False
+    assert not (changed & ~answer_positions).any()            # padding positions untouched
+    share = changed.sum().item() / answer_positions.sum().item()
+    assert 0.3 < share < 0.7
+    assert torch.equal(train_lm_module.drop_decoder_inputs(untrained, labels, 0.0, np.random.default_rng(0)), clean)
+    with pytest.raises(InputError, match="decoder_dropout"):
+        train_lm_module.LMTrainConfig(decoder_dropout=1.0)
+
+
+def test_shuffled_prompts_pair_answers_with_their_neighbours_prompts(corpus, untrained):
+    """With one example per batch the shuffle is the identity; with four, answers meet other
+    prompts and the (untrained, input-reading) model scores them differently."""
+    records, source = corpus
+    pool = train_lm_module.ExamplePool(records, ("part_to_text",), untrained, source)
+    items = np.arange(min(8, len(pool)))
+    own = train_lm_module.evaluate(untrained, pool, items, 4)
+    alone = train_lm_module.evaluate(untrained, pool, items, 1, shuffle_prompts=True)
+    assert alone["val_loss"] == pytest.approx(own["val_loss"], rel=1e-6)
+    shuffled = train_lm_module.evaluate(untrained, pool, items, 4, shuffle_prompts=True)
+    assert set(shuffled["val_loss_by_task"]) == {"part_to_text"}
+    assert shuffled["val_loss"] != pytest.approx(own["val_loss"], rel=1e-6)

@@ -88,6 +88,12 @@ class LMTrainConfig:
     grad_clip: float = 1.0        # max global gradient norm (0: off)
     mix: dict[str, float] = field(default_factory=dict)  # task → weight ({}: DEFAULT_MIX)
     mask_prob: float = 0.5        # share of generate examples with an input masked
+    # Share of the decoder's input tokens (the shifted answer) replaced by <mask> during
+    # training. Answers are long and formulaic, so a decoder can drive its loss down as an
+    # unconditional language model and stop reading the encoder (measured here: instruction
+    # tuning without it lost the prompt dependence pre-training had); hiding part of the
+    # history makes the prompt the more reliable source.
+    decoder_dropout: float = 0.0
     bucket_factor: int = 8        # a batch comes from bucket_factor·batch length neighbours
     val_every: int = 500
     checkpoint_every: int = 500
@@ -103,6 +109,8 @@ class LMTrainConfig:
                      "bucket_factor", "max_val_examples"):
             if getattr(self, name) <= 0:
                 raise InputError(f"LM train config {name} must be positive, got {getattr(self, name)}")
+        if not 0 <= self.decoder_dropout < 1:
+            raise InputError(f"decoder_dropout must lie in [0, 1), got {self.decoder_dropout}")
         if self.lr <= 0 or not 0 <= self.min_lr_ratio <= 1 or self.warmup_steps < 0:
             raise InputError("LM train config needs lr > 0, 0 <= min_lr_ratio <= 1, warmup_steps >= 0")
         if not 0 <= self.mask_prob <= 1:
@@ -337,6 +345,17 @@ def collate(pool: ExamplePool, items: np.ndarray, lm: SMooGPTLanguageModel,
             "labels": labels.to(device)}
 
 
+def drop_decoder_inputs(lm: SMooGPTLanguageModel, labels: torch.Tensor, share: float,
+                        rng: np.random.Generator) -> torch.Tensor:
+    """The teacher-forced decoder input (labels shifted right behind the start id) with
+    `share` of its answer tokens replaced by <mask>; the start position is kept."""
+    inputs = lm.t5._shift_right(labels)
+    drop = torch.from_numpy(rng.random(tuple(inputs.shape)) < share).to(inputs.device)
+    drop[:, 0] = False
+    drop &= labels.ne(-100).roll(1, dims=1)     # only positions that hold an answer token
+    return inputs.masked_fill(drop, lm.ids.mask_id)
+
+
 def lr_factor(step: int, cfg: LMTrainConfig) -> float:
     """Linear warmup over warmup_steps, then cosine from 1 to min_lr_ratio at `steps`."""
     if step < cfg.warmup_steps:
@@ -353,8 +372,11 @@ def _autocast(device: torch.device, amp: str):
 
 @torch.no_grad()
 def evaluate(lm: SMooGPTLanguageModel, pool: ExamplePool, items: np.ndarray, batch_size: int,
-             amp: str = "auto") -> dict:
-    """Token-weighted mean cross-entropy of the answers of `items`, overall and per task."""
+             amp: str = "auto", shuffle_prompts: bool = False) -> dict:
+    """Token-weighted mean cross-entropy of the answers of `items`, overall and per task.
+
+    shuffle_prompts: pair each answer with the prompt of its neighbour in the batch instead
+    (a model that ignores its prompt scores the same both ways)."""
     was_training = lm.training
     lm.eval()
     sums: dict[str, float] = {}
@@ -363,6 +385,9 @@ def evaluate(lm: SMooGPTLanguageModel, pool: ExamplePool, items: np.ndarray, bat
     for start in range(0, len(order), batch_size):
         chunk = np.asarray(order[start:start + batch_size])
         batch = collate(pool, chunk, lm, None, None, 0.0)
+        if shuffle_prompts:
+            batch["input_ids"] = batch["input_ids"].roll(1, dims=0)
+            batch["attention_mask"] = batch["attention_mask"].roll(1, dims=0)
         with _autocast(lm.device, amp):
             logits = lm(batch["input_ids"], batch["attention_mask"], labels=batch["labels"]).logits
         labels = batch["labels"]
@@ -590,9 +615,13 @@ def _train(ctx, stage, recipe, train_cfg, corpus_paths, source, out_dir, init, r
         validated_at[0] = step
         if ctx.is_main and len(val_items):
             metrics = evaluate(lm, val_pool, val_items, local_batch, train_cfg.amp)
-            val_history.append({"step": step, **metrics})
-            log.info("step %d: val loss %.4f %s", step, metrics["val_loss"],
-                     {t: round(v, 4) for t, v in metrics["val_loss_by_task"].items()})
+            shuffled = evaluate(lm, val_pool, val_items, local_batch, train_cfg.amp, shuffle_prompts=True)
+            # nats/token the prompt is worth: ~0 means the decoder ignores its input
+            gain = {t: shuffled["val_loss_by_task"][t] - v for t, v in metrics["val_loss_by_task"].items()}
+            val_history.append({"step": step, **metrics, "val_prompt_gain_by_task": gain})
+            log.info("step %d: val loss %.4f %s; prompt gain %s", step, metrics["val_loss"],
+                     {t: round(v, 4) for t, v in metrics["val_loss_by_task"].items()},
+                     {t: round(v, 3) for t, v in gain.items()})
         ddp.barrier(ctx)
 
     progress = tqdm(total=stop, initial=step, desc=f"lm {stage}", disable=not ctx.is_main,
@@ -601,9 +630,12 @@ def _train(ctx, stage, recipe, train_cfg, corpus_paths, source, out_dir, init, r
         t0 = time.perf_counter()
         task, items, rng = sampler.batch(step, ctx.rank, local_batch)
         batch = collate(pool, items, lm, source, rng, train_cfg.mask_prob)
+        extra = {}
+        if train_cfg.decoder_dropout > 0:
+            extra["decoder_input_ids"] = drop_decoder_inputs(lm, batch["labels"], train_cfg.decoder_dropout, rng)
         with _autocast(ctx.device, train_cfg.amp):
             loss = net(input_ids=batch["input_ids"], attention_mask=batch["attention_mask"],
-                       labels=batch["labels"]).loss
+                       labels=batch["labels"], **extra).loss
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if train_cfg.grad_clip:
