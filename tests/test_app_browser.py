@@ -248,6 +248,7 @@ def take_screenshots(url: str, out: Path, example: str, seconds: float) -> list[
         do_it_all(page, example, seconds)
         video_plays(page)
         page.evaluate("() => { const v = document.querySelector('#result-video video'); v.pause(); v.currentTime = v.duration / 2; }")
+        page.evaluate("window.scrollTo(0, 0)")
         page.wait_for_timeout(500)
         shots.append(out / "app_result.png")
         page.screenshot(path=shots[-1], full_page=False)
@@ -272,13 +273,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Screenshots of the app (real model) with the browser-test flow")
     parser.add_argument("--screenshots", type=Path, required=True, help="folder for app_*.png")
     parser.add_argument("--assets", default=None, help="checkpoints folder (default assets/)")
+    parser.add_argument("--examples", default=None, help="gallery motions folder (default assets/examples)")
     parser.add_argument("--example", default="walk × old")
     parser.add_argument("--seconds", type=float, default=4.0)
     args = parser.parse_args(argv)
     from smoogpt.pipeline import SMooGPT
 
     pipeline = SMooGPT.from_pretrained(args.assets)
-    with serve(pipeline) as url:
+    with serve(pipeline, args.examples) as url:
         for shot in take_screenshots(url, args.screenshots, args.example, args.seconds):
             print(shot)
     return 0
