@@ -1,12 +1,10 @@
 #!/usr/bin/env bash
-# Set up everything (system packages when root, venv, Python packages), then run the main job:
-# build the motion dataset, describe one take in body-part texts, and render it with its
-# tokenizer reconstruction side by side into out/demo/.
+# Set up everything (system packages when root, venv, Python packages), then start the browser
+# demo with the shipped checkpoints in assets/: open http://127.0.0.1:7860 (Ctrl+C stops it).
+# Arguments go to app.py, e.g. `bash scripts/demo.sh --port 8080` or `--host 0.0.0.0`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export GRADIO_ANALYTICS_ENABLED=False HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
-PY=.venv/bin/python
-$PY -m smoogpt data build "$@"
-$PY -m smoogpt data stats
-exec $PY -m smoogpt demo --out out/demo
+export NO_PROXY=${NO_PROXY:-127.0.0.1,localhost}
+exec .venv/bin/python app.py "$@"
