@@ -247,7 +247,8 @@ def take_screenshots(url: str, out: Path, example: str, seconds: float) -> list[
         page.screenshot(path=shots[-1], full_page=False)
         do_it_all(page, example, seconds)
         video_plays(page)
-        page.evaluate("() => { const v = document.querySelector('#result-video video'); v.pause(); v.currentTime = v.duration / 2; }")
+        page.evaluate("() => { const v = document.querySelector('#result-video video'); v.pause(); "
+                      "v.currentTime = v.duration / 2; }")
         page.evaluate("window.scrollTo(0, 0)")
         page.wait_for_timeout(500)
         shots.append(out / "app_result.png")

@@ -164,6 +164,12 @@ def _loaded(motion: dict | None) -> LoadedMotion | None:
                         np.asarray(motion["joints"], dtype=np.float32), motion["kind"])
 
 
+def _remembered(generation) -> dict:
+    """What a session keeps of a result for "Regenerate edited parts only"."""
+    return {"seed": generation.seed, "parts": dict(generation.parts),
+            "tokens": {p: t.copy() for p, t in generation.tokens.items()}}
+
+
 def load_upload(path, what: str) -> dict:
     """An uploaded motion file → {"name", "kind", "seconds", "features", "joints"} (checked by content)."""
     if not path:
@@ -380,8 +386,7 @@ class AppHandlers:
             for name, value in generation.timings.items():
                 timings[name] = round(timings.get(name, 0.0) + value, 3)
             results.append(generation)
-        session["results"] = [{"seed": g.seed, "parts": dict(g.parts), "tokens": {p: t.copy() for p, t in g.tokens.items()}}
-                              for g in results]
+        session["results"] = [_remembered(g) for g in results]
         session["seconds"] = results[0].seconds
         session["sampling"] = {"temperature": temperature, "style_strength": style_strength}
         outputs = self._publish(session, results, progress)
@@ -413,8 +418,7 @@ class AppHandlers:
             for name, value in generation.timings.items():
                 timings[name] = round(timings.get(name, 0.0) + value, 3)
             results.append(generation)
-        session["results"] = [{"seed": g.seed, "parts": dict(g.parts), "tokens": {p: t.copy() for p, t in g.tokens.items()}}
-                              for g in results]
+        session["results"] = [_remembered(g) for g in results]
         session["sampling"] = {"temperature": temperature, "style_strength": style_strength}
         outputs = self._publish(session, results, progress)
         outputs.timings = {**timings, **outputs.timings}
@@ -507,5 +511,7 @@ class AppHandlers:
         else:
             adapter = "diffusion head applied (no style motion steering it)"
         what = ("regenerated " + ", ".join(sk.PART_LABELS[p] for p in first.regenerated)) if partial else "generated"
-        head = f"**Result {session.get('result_count', 1)}** ({what}) — texts used, {first.seconds:.1f} s, seed{'s' if len(results) > 1 else ''} {seeds}, {adapter}."
+        plural = "s" if len(results) > 1 else ""
+        head = (f"**Result {session.get('result_count', 1)}** ({what}) — texts used, {first.seconds:.1f} s, "
+                f"seed{plural} {seeds}, {adapter}.")
         return head + "\n\n" + "\n".join(rows)

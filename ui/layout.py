@@ -108,23 +108,24 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                     gr.Markdown(strength_note, elem_id="style-strength-note")
                 do_all = gr.Button("▶ Do it all  (reason → compose → generate)", variant="primary", size="lg",
                                    elem_id="do-it-all")
+                example_inputs = [content_from, content_text, content_motion, style_from, style_text, style_motion,
+                                  seconds, seed]
+                rows = gallery(examples_dir)
+                gr.Examples([r.row() for r in rows], inputs=example_inputs, example_labels=[r.label for r in rows],
+                            label="Examples — click one to fill the inputs above, then press ▶ Do it all",
+                            examples_per_page=len(rows), elem_id="examples", api_visibility="private")
+
             with gr.Column(scale=6):
                 video = gr.Video(label="Result", interactive=False, autoplay=True, loop=True,
                                  elem_id="result-video")
                 timings = gr.Markdown(label="timings", elem_id="timings")
-                texts_used = gr.Markdown("*Your motion appears here — pick an example below and press ▶ Do it all.*",
+                texts_used = gr.Markdown("*Your motion appears here — pick an example on the left and press ▶ Do it all.*",
                                          label="texts used", elem_id="texts-used")
                 filmstrip = gr.Image(label="Filmstrip", type="filepath", interactive=False, elem_id="filmstrip")
                 downloads = gr.File(label="Downloads", file_count="multiple", interactive=False, elem_id="downloads")
                 gr.Markdown(f"Downloads: the video (MP4), the motion as BVH (opens in Blender), its "
                             f"{sk.FEATURE_DIM}-d HumanML3D features and ({sk.NUM_JOINTS}, 3) joints as .npy, and "
                             f"every text, seed and token as JSON.", elem_id="downloads-note")
-
-        example_inputs = [content_from, content_text, content_motion, style_from, style_text, style_motion, seconds, seed]
-        rows = gallery(examples_dir)
-        gr.Examples([r.row() for r in rows], inputs=example_inputs, example_labels=[r.label for r in rows],
-                    label="Examples — click one to fill the inputs, then press ▶ Do it all",
-                    examples_per_page=len(rows), elem_id="examples", api_visibility="private")
 
         with gr.Row():
             gr.Markdown("## Step 1 · Reason\nEach input becomes six body-part texts. Edit any of them before "
