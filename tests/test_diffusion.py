@@ -213,6 +213,15 @@ def test_refine_is_seeded(tokenizer):
     assert any(not torch.equal(a[p], c[p]) for p in sk.PART_NAMES)
 
 
+def test_zero_temperature_sampling_ignores_the_seed(tokenizer):
+    head = tiny_head(tokenizer, noise_scale=0.0)
+    latents = random_latents(tokenizer, 6)
+    a, b = head.refine(latents, seed=1), head.refine(latents, seed=2)
+    assert all(torch.equal(a[p], b[p]) for p in sk.PART_NAMES)
+    noisy = tiny_head(tokenizer, noise_scale=1.0).refine(latents, seed=1)
+    assert any(not torch.allclose(a[p], noisy[p]) for p in sk.PART_NAMES)
+
+
 def test_refine_refuses_bad_latents(tokenizer):
     head = tiny_head(tokenizer)
     latents = random_latents(tokenizer, 4)

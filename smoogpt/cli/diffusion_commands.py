@@ -64,6 +64,8 @@ def register(commands, train, bench) -> None:
                    help="assets folder with lm/ for the language-model row (default: the project's "
                    "assets/ when assets/lm exists)")
     b.add_argument("--no-lm", action="store_true", help="skip the language-model row")
+    b.add_argument("--only", choices=("harmonisation", "stylization"), default=None,
+                   help="run one part of the benchmark (the timing always runs)")
     b.add_argument("--cache", type=Path, default=None, help="built dataset folder")
     b.add_argument("--threads", type=_positive_int, default=1, help="torch CPU threads (default 1)")
     b.set_defaults(func=run_bench)
@@ -104,7 +106,8 @@ def run_bench(args) -> int:
         pipeline = SMooGPT.from_pretrained(lm_root, grounding=False)
         pipeline.diffusion = head   # the head under test, whatever assets/diffusion holds
     results = benchmark_diffusion(head, tokenizer, cache_dir=args.cache, max_takes=args.max_takes,
-                                  max_pairs=args.max_pairs, pipeline=pipeline)
+                                  max_pairs=args.max_pairs, pipeline=pipeline,
+                                  sections=(args.only,) if args.only else ("harmonisation", "stylization"))
     results["checkpoint"] = str(args.checkpoint)
     training = args.checkpoint / "training.json"
     if training.is_file():

@@ -216,18 +216,24 @@ def stylization(head, tokenizer, classifier, retrieval, pairs, guidance: float =
     return result
 
 
+SECTIONS = ("harmonisation", "stylization")
+
+
 def benchmark_diffusion(head, tokenizer, cache_dir=None, max_takes: int | None = None, max_pairs: int = 120,
-                        pipeline=None, lm_takes: int = 20, seed: int = 0) -> dict:
-    """Everything in the module docstring on the dataset's test / heldout_test splits."""
+                        pipeline=None, lm_takes: int = 20, seed: int = 0,
+                        sections: tuple[str, ...] = SECTIONS) -> dict:
+    """Everything in the module docstring on the dataset's test / heldout_test splits
+    (`sections` picks the harmonisation and/or the stylization part; timing always runs)."""
     from smoogpt.data import load_takes
 
     test = load_takes("test", cache_dir=cache_dir)
     takes = test[:max_takes] if max_takes else test
-    results = {"harmonisation": harmonisation(head, tokenizer, takes, seed=seed),
-               "timing": refine_timing(head, tokenizer)}
-    if pipeline is not None and pipeline.diffusion is not None:
-        results["lm"] = lm_harmonisation(pipeline, takes[:lm_takes], seed=seed)
-    if head.has_style_adapter:
+    results = {"timing": refine_timing(head, tokenizer)}
+    if "harmonisation" in sections:
+        results["harmonisation"] = harmonisation(head, tokenizer, takes, seed=seed)
+        if pipeline is not None and pipeline.diffusion is not None:
+            results["lm"] = lm_harmonisation(pipeline, takes[:lm_takes], seed=seed)
+    if "stylization" in sections and head.has_style_adapter:
         from smoogpt.eval.retrieval import TextMotionRetrieval
         from smoogpt.eval.style_classifier import StyleClassifier
         from smoogpt.pipeline import DEFAULT_ASSETS
@@ -241,7 +247,8 @@ def benchmark_diffusion(head, tokenizer, cache_dir=None, max_takes: int | None =
                                        style_pairs(test, test, seen, max_pairs, seed), seed=seed),
             "heldout_styles": stylization(head, tokenizer, classifier, retrieval,
                                           style_pairs(test, heldout, HELDOUT_STYLES, max_pairs, seed), seed=seed)}
-    results["targets"] = check_targets(results)
+    if "harmonisation" in results:
+        results["targets"] = check_targets(results)
     return results
 
 
@@ -275,6 +282,13 @@ def _harm_row(label: str, row: dict) -> str:
 
 
 def to_markdown(results: dict) -> str:
+    lines = _harmonisation_markdown(results) if "harmonisation" in results else []
+    if "stylization" in results:
+        lines += _stylization_markdown(results)
+    return "\n".join(lines) + "\n"
+
+
+def _harmonisation_markdown(results: dict) -> list[str]:
     harm = results["harmonisation"]
     lines = [f"Harmonisation on {harm['takes']} `test` takes (corruption rate {harm['corruption_rate']:g}):", "",
              "| tokens → decoder | " + " | ".join(title for _, title, _ in _HARM_COLUMNS) + " |",
@@ -299,20 +313,23 @@ def to_markdown(results: dict) -> str:
               f"{'yes' if tg['mpjpe_within_5_percent'] else 'no'} |",
               f"| ≤ 0.3 s extra per clip (measured {tg['extra_seconds_per_clip']:.3f} s) | "
               f"{'yes' if tg['time_within_budget'] else 'no'} |"]
-    if "stylization" in results:
-        lines += ["", "Motion-guided stylization (content: `test` takes in style normal; guidance 1):", "",
-                  "| protocol | pairs | decoder input | style accuracy ↑ | style accuracy, locomotion ↑ | "
-                  "content cosine ↑ | FS-Ratio ↓ |", "|---|---|---|---|---|---|---|"]
-        for name, label in (("seen_styles", "seen styles (test)"), ("heldout_styles", "held-out styles (zero-shot)")):
-            r = results["stylization"][name]
-            for variant, vlabel in (("head_only", "head, no style"), ("with_adapter", "head + style adapter")):
-                row = r[variant]
-                loco = f"{row['style_accuracy_locomotion']:.3f}" if "style_accuracy_locomotion" in row else "–"
-                lines.append(f"| {label} | {r['pairs']} | {vlabel} | {row['style_accuracy']:.3f} | {loco} | "
-                             f"{row['content_cosine']:.3f} | {row['fs_ratio']:.4f} |")
-            lines.append(f"| {label} | {r['pairs']} | the reference motions themselves | "
-                         f"{r['reference_style_accuracy']:.3f} | – | – | – |")
-    return "\n".join(lines) + "\n"
+    return lines
+
+
+def _stylization_markdown(results: dict) -> list[str]:
+    lines = ["", "Motion-guided stylization (content: `test` takes in style normal; guidance 1):", "",
+             "| protocol | pairs | decoder input | style accuracy ↑ | style accuracy, locomotion ↑ | "
+             "content cosine ↑ | FS-Ratio ↓ |", "|---|---|---|---|---|---|---|"]
+    for name, label in (("seen_styles", "seen styles (test)"), ("heldout_styles", "held-out styles (zero-shot)")):
+        r = results["stylization"][name]
+        for variant, vlabel in (("head_only", "head, no style"), ("with_adapter", "head + style adapter")):
+            row = r[variant]
+            loco = f"{row['style_accuracy_locomotion']:.3f}" if "style_accuracy_locomotion" in row else "–"
+            lines.append(f"| {label} | {r['pairs']} | {vlabel} | {row['style_accuracy']:.3f} | {loco} | "
+                         f"{row['content_cosine']:.3f} | {row['fs_ratio']:.4f} |")
+        lines.append(f"| {label} | {r['pairs']} | the reference motions themselves | "
+                     f"{r['reference_style_accuracy']:.3f} | – | – | – |")
+    return lines
 
 
 def write_strip(head, tokenizer, path, cache_dir=None, content: str = "walk", seed: int = 0, n: int = 8) -> dict:
@@ -327,8 +344,8 @@ def write_strip(head, tokenizer, path, cache_dir=None, content: str = "walk", se
     feats = np.asarray(take.features, dtype=np.float32)
     corruptor = TokenCorruptor(tokenizer, CorruptionConfig())
     tokens = corruptor(tokenizer.encode(feats), np.random.default_rng([seed, 0]), rate=BENCH_RATE)
-    rows = [("real take", joints_from_features(feats))]
-    for use_head, label in ((False, "corrupted tokens, no head"), (True, "corrupted tokens + head")):
+    rows = [("real", joints_from_features(feats))]
+    for use_head, label in ((False, "no head"), (True, "with head")):
         rows.append((label, joints_from_features(_decode(tokenizer, head, tokens, len(feats), seed, use_head=use_head))))
     written = stick_figure_strip(rows, path, n=n, views=("side",))
     return {"take_id": take.take_id, "path": str(written), "corruption_rate": BENCH_RATE}

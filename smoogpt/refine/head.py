@@ -98,6 +98,7 @@ class DiffusionConfig:
     sampler: str = "ddim"
     sampling_steps: int = 10
     residual: bool = True          # "sample" only: ẑ_0 = conditioning code vectors + output
+    noise_scale: float = 1.0       # sampling temperature: the initial noise is scaled by it
 
     def __post_init__(self) -> None:
         if set(self.code_dims) != set(PART_NAMES) or any(int(v) <= 0 for v in self.code_dims.values()):
@@ -114,6 +115,8 @@ class DiffusionConfig:
             raise InputError(f"DiffusionConfig.prediction_type must be one of {PREDICTION_TYPES}")
         if self.sampling_steps > self.train_timesteps:
             raise InputError("sampling_steps cannot exceed train_timesteps")
+        if not 0 <= self.noise_scale <= 1:
+            raise InputError(f"DiffusionConfig.noise_scale must lie in [0, 1], got {self.noise_scale}")
         if self.residual and self.prediction_type != "sample":
             raise InputError("DiffusionConfig.residual needs prediction_type 'sample'")
 
@@ -284,12 +287,13 @@ class DiffusionHead(nn.Module):
     # --- inference ------------------------------------------------------------------------
     @torch.no_grad()
     def sample(self, cond_norm: torch.Tensor, seed: int = 0, style: torch.Tensor | None = None,
-               guidance: float = 1.0, steps: int | None = None) -> torch.Tensor:
+               guidance: float = 1.0, steps: int | None = None, noise_scale: float | None = None) -> torch.Tensor:
         """Normalised conditioning code vectors (B, N, D) → normalised z_0 (B, N, D)."""
+        scale = self.config.noise_scale if noise_scale is None else float(noise_scale)
         scheduler = self.sampling_scheduler()
         scheduler.set_timesteps(steps or self.config.sampling_steps)
         generator = torch.Generator().manual_seed(int(seed))
-        z = torch.randn(cond_norm.shape, generator=generator).to(self.device) * scheduler.init_noise_sigma
+        z = torch.randn(cond_norm.shape, generator=generator).to(self.device) * (scheduler.init_noise_sigma * scale)
         b = cond_norm.shape[0]
         if style is not None and style.shape[0] != b:
             style = style.expand(b, -1)

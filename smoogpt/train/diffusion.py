@@ -282,6 +282,14 @@ def _cond_latents(tokenizer, tokens: torch.Tensor) -> torch.Tensor:
                  tokenizer.config.code_dims)
 
 
+# Settings that only change sampling: a run may resume (or re-export) with new values.
+SAMPLING_FIELDS = ("sampler", "sampling_steps", "noise_scale")
+
+
+def _trained_fields(config: dict) -> dict:
+    return {k: v for k, v in config.items() if k not in SAMPLING_FIELDS}
+
+
 class _Schedule:
     """lr_factor's view of one stage: warmup, then cosine over `steps`."""
 
@@ -433,7 +441,7 @@ def train_diffusion(model_section: dict, train_cfg: DiffusionTrainConfig, corrup
     ckpt_path = out_dir / CHECKPOINT_FILE
     if resume and ckpt_path.is_file():
         state = torch.load(ckpt_path, map_location=device, weights_only=False)
-        if state["config"] != config.to_dict():
+        if _trained_fields(state["config"]) != _trained_fields(config.to_dict()):
             raise InputError(f"{ckpt_path} was trained with a different diffusion config; use another "
                              "--out folder or --no-resume")
         head.load_state_dict(state["model"])
@@ -475,10 +483,25 @@ def train_diffusion(model_section: dict, train_cfg: DiffusionTrainConfig, corrup
         except InputError:
             style_val_batches = None
 
+    def validate(stage: str) -> None:
+        if stage == "head":
+            metrics = validate_head(head, tokenizer, val, corruptor, with_joints)
+        elif style_val_batches:
+            metrics = validate_adapter(head, tokenizer, scheduler, style_val_batches)
+        else:
+            return
+        val_history.append({"stage": stage, "step": steps[stage], **metrics})
+        log.info("%s step %d: %s", stage, steps[stage], ", ".join(f"{k} {v:.4f}" for k, v in metrics.items()))
+
+    def validated_now(stage: str) -> bool:
+        return any(v["stage"] == stage and v["step"] == steps[stage] for v in val_history)
+
     for stage in STAGES:
         total = totals[stage]
         stop = min(total, steps[stage] + max_steps if max_steps is not None else total)
         if steps[stage] >= stop:
+            if steps[stage] and not validated_now(stage):   # e.g. a recipe shortened to the steps done
+                validate(stage)
             continue
         if stage == "adapter":
             head.adapter_steps.fill_(steps["adapter"])
@@ -489,16 +512,6 @@ def train_diffusion(model_section: dict, train_cfg: DiffusionTrainConfig, corrup
         optimizer, lr_sched = optimizers[stage], lr_schedulers[stage]
         params = head.base_parameters() if stage == "head" else list(head.adapter.parameters())
         head.train()
-
-        def validate() -> None:
-            if stage == "head":
-                metrics = validate_head(head, tokenizer, val, corruptor, with_joints)
-            elif style_val_batches:
-                metrics = validate_adapter(head, tokenizer, scheduler, style_val_batches)
-            else:
-                return
-            val_history.append({"stage": stage, "step": steps[stage], **metrics})
-            log.info("%s step %d: %s", stage, steps[stage], ", ".join(f"{k} {v:.4f}" for k, v in metrics.items()))
 
         progress = tqdm(total=stop, initial=steps[stage], desc=f"diffusion {stage}", dynamic_ncols=True)
         while steps[stage] < stop:
@@ -540,12 +553,12 @@ def train_diffusion(model_section: dict, train_cfg: DiffusionTrainConfig, corrup
                                 "lr": lr_sched.get_last_lr()[0], "step_time_s": step_times[-1]})
                 progress.set_postfix(loss=f"{float(loss.detach()):.4f}")
             if steps[stage] % train_cfg.val_every == 0 or steps[stage] == total:
-                validate()
+                validate(stage)
             if steps[stage] % train_cfg.checkpoint_every == 0 and steps[stage] < stop:
                 save_state()
         progress.close()
-        if not val_history or val_history[-1]["stage"] != stage or val_history[-1]["step"] != steps[stage]:
-            validate()
+        if not validated_now(stage):
+            validate(stage)
         save_state()
     save_state()
 
