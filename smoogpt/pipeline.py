@@ -16,9 +16,16 @@ Style text: a lexicon name or alias answers from the lexicon (no model call); ot
 is grounded to the nearest lexicon entries by the sentence encoder and, when it lands
 close enough, answered with that entry; free descriptions go to the model's reasoner.
 Content text goes to the reasoner; its nearest known content is reported so users see
-what was understood. Generation turns the part texts into six synchronised token streams
-(constrained decoding), optionally harmonises their code vectors with the diffusion head,
-and decodes them with the part decoders.
+what was understood.
+
+Every model call is part-wise: reasoning asks "reason out the <part> text" of a global
+sentence (or "describe the <part> motion" of a motion's part stream), composition asks for
+one composed part text from that part's content and style texts, and generation asks for
+one part's stream of N tokens from its text, always with constrained decoding. The six
+text prompts of a step are decoded as one batch. The paper's six-part answer formats exist
+in smoogpt.lm.prompts, but the shipped model was not trained on them (configs/lm.json says
+why). The streams' code vectors are optionally harmonised by the diffusion head, then
+decoded by the part decoders.
 """
 
 from __future__ import annotations
@@ -50,6 +57,9 @@ LEXICON_ANSWER_SCORE = 0.6
 # Longest part text the model may write, in text pieces: corpus part texts are at most 45
 # words; six of these plus the task words keep a generate prompt inside 512 tokens.
 MAX_PART_TOKENS = 48
+# Longest part stream the reasoner reads from a motion: the corpus windows are at most
+# 192 frames = 48 tokens (9.6 s), so longer motions are read from their first 9.6 s.
+MAX_REASON_TOKENS = 48
 
 
 def check_text(text, what: str, limit: int = MAX_TEXT_CHARS) -> str:
@@ -223,21 +233,40 @@ class SMooGPT:
                temperature: float = 0.0) -> PartTexts:
         """Content or style → six part texts, with the model's reasoner.
 
-        text: a global sentence; motion: a path or array (then the motion's tokens are the input).
+        text: a global sentence (six part-wise prompts "reason out the <part> text");
+        motion: a path or array, read as its part token streams (six "describe the <part>
+        motion" prompts), at most the first MAX_REASON_TOKENS tokens (the longest windows
+        the model was trained on). The six prompts are decoded as one batch.
         """
-        from smoogpt.lm.decoding import generate_part_texts
-        from smoogpt.lm.prompts import reason_motion_prompt, reason_text_prompt
+        from smoogpt.lm.decoding import generate_text
+        from smoogpt.lm.prompts import reason_part_prompt
 
         if (text is None) == (motion is None):
             raise InputError("reason needs exactly one of text or motion")
         if text is not None:
             text = check_text(text, "the text")
-            prompt = reason_text_prompt(text)
+            prompts = [reason_part_prompt(text, p) for p in sk.PART_NAMES]
         else:
-            prompt = reason_motion_prompt(self.motion_tokens(motion), self.lm.vocab)
-        parts = generate_part_texts(self.lm, [prompt], max_part_tokens=MAX_PART_TOKENS,
-                                    temperature=temperature, seed=seed)[0]
-        return PartTexts(text, parts, "model")
+            return self.reason_tokens(self.motion_tokens(motion), seed=seed, temperature=temperature)
+        answers = generate_text(self.lm, prompts, max_tokens=MAX_PART_TOKENS, temperature=temperature, seed=seed)
+        return PartTexts(text, self._non_empty(answers), "model")
+
+    def reason_tokens(self, tokens: dict, seed: int = 0, temperature: float = 0.0) -> PartTexts:
+        """Six part token streams {part: codes (N,)} → six part texts (first MAX_REASON_TOKENS)."""
+        from smoogpt.lm.decoding import generate_text
+        from smoogpt.lm.prompts import part_to_text_prompt
+
+        prompts = [part_to_text_prompt(p, np.asarray(tokens[p])[:MAX_REASON_TOKENS], self.lm.vocab)
+                   for p in sk.PART_NAMES]
+        answers = generate_text(self.lm, prompts, max_tokens=MAX_PART_TOKENS, temperature=temperature, seed=seed)
+        return PartTexts(None, self._non_empty(answers), "model")
+
+    def _non_empty(self, answers: list[str]) -> dict[str, str]:
+        """Six decoded part texts; an empty answer (the model stopped at once) is an error."""
+        empty = [sk.PART_LABELS[p] for p, a in zip(sk.PART_NAMES, answers) if not a.strip()]
+        if empty:
+            raise InputError(f"the model wrote no text for {', '.join(empty)}; edit the inputs or the seed")
+        return {p: " ".join(a.split()) for p, a in zip(sk.PART_NAMES, answers)}
 
     def ground_style(self, text: str):
         """Nearest lexicon styles of a style text (GroundingResult), or None without a grounder."""
@@ -277,14 +306,16 @@ class SMooGPT:
 
     # --- step 2: compose ----------------------------------------------------------------
     def compose(self, content_parts: dict, style_parts: dict, seed: int = 0) -> dict[str, str]:
-        """Content part texts + style part texts → one conflict-free set of six part texts."""
-        from smoogpt.lm.decoding import generate_part_texts
-        from smoogpt.lm.prompts import compose_prompt
+        """Content part texts + style part texts → one conflict-free set of six part texts
+        (six part-wise prompts — a part's content and style texts plus the content's root
+        text — decoded as one batch)."""
+        from smoogpt.lm.decoding import generate_text
+        from smoogpt.lm.prompts import compose_part_prompt
 
         content_parts = check_parts(content_parts, "content part texts")
         style_parts = check_parts(style_parts, "style part texts")
-        return generate_part_texts(self.lm, [compose_prompt(content_parts, style_parts)],
-                                   max_part_tokens=MAX_PART_TOKENS, seed=seed)[0]
+        prompts = [compose_part_prompt(content_parts, style_parts, p) for p in sk.PART_NAMES]
+        return self._non_empty(generate_text(self.lm, prompts, max_tokens=MAX_PART_TOKENS, seed=seed))
 
     # --- step 3: generate ---------------------------------------------------------------
     def num_tokens(self, seconds: float) -> int:
@@ -298,8 +329,8 @@ class SMooGPT:
         generated again; the others keep exactly the given tokens. parts=None with a
         global_text generates from the global sentence alone (every part text masked), the
         task the global-text baseline runs."""
-        from smoogpt.lm.decoding import generate_motion
-        from smoogpt.lm.prompts import generate_prompt
+        from smoogpt.lm.decoding import generate_part_motion
+        from smoogpt.lm.prompts import text_to_part_prompt
 
         timings: dict[str, float] = {}
         if parts is None:   # whole-body generation from the global sentence alone (the baseline)
@@ -332,10 +363,18 @@ class SMooGPT:
             style_features = self.load_motion(style_motion).features
 
         with _Timer(timings, "generate_tokens"):
-            prompt = generate_prompt(parts, length, global_text)
-            streams = generate_motion(self.lm, [prompt], length, fixed=fixed, temperature=temperature,
-                                      top_k=top_k, seed=seed)
-        tokens = {p: streams[p][0].cpu().numpy().astype(np.int64) for p in sk.PART_NAMES}
+            # One "generate the <part> motion" prompt per part, from its text (or, for the
+            # global-text baseline, from the global sentence); fixed parts are not decoded.
+            tokens = {}
+            for index, part in enumerate(sk.PART_NAMES):
+                if fixed is not None and part in fixed:
+                    tokens[part] = fixed[part].cpu().numpy().astype(np.int64)
+                    continue
+                source_text = parts[part] if parts[part] is not None else global_text
+                prompt = text_to_part_prompt(part, source_text, length)
+                stream = generate_part_motion(self.lm, [prompt], part, length, temperature=temperature,
+                                              top_k=top_k, seed=None if seed is None else seed + 7919 * index)
+                tokens[part] = stream[0].cpu().numpy().astype(np.int64)
         with torch.no_grad():
             with _Timer(timings, "latents"):
                 latents = self.tokenizer.latents({p: torch.from_numpy(t) for p, t in tokens.items()})

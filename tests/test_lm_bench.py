@@ -39,7 +39,7 @@ def walk(pipeline):  # noqa: F811
 
 def test_part_text_quality_of_an_untrained_model(pipeline, walk):  # noqa: F811
     take, source, records, texts = walk
-    result = lm_bench.part_text_quality(pipeline.lm, [records["reason_motion"], records["compose"]], source,
+    result = lm_bench.part_text_quality(pipeline, [records["reason_motion"], records["compose"]], source,
                                         progress=False)
     assert result["n"] == 2 and set(result["chrf"]) == set(sk.PART_NAMES)
     assert all(0.0 <= v <= 100.0 for v in result["chrf"].values())

@@ -4,7 +4,7 @@
     print(to_markdown(results))
 
 On the corpus records of `test` and `heldout_test` (the held-out styles never trained on):
-- reasoning and composition (reason from text, reason from motion, compose): chrF per part
+- reasoning and composition (reason from text, reason from motion, compose; the pipeline's part-wise prompts): chrF per part
   (sacrebleu, corpus level) and exact-match share of the generated part texts against the
   describer's texts of the real take, plus the describer-property agreement
   (`text_agreement_rows`) of the generated texts with the take's content label, next to
@@ -74,27 +74,33 @@ def _sample(records: list[dict], count: int, rng: np.random.Generator) -> list[d
     return [records[i] for i in sorted(rng.choice(len(records), size=count, replace=False))]
 
 
-def part_text_quality(lm, records: list[dict], source, batch_size: int = 8, progress: bool = True,
-                      desc: str = "") -> dict:
+def _answer(pipeline, record: dict, source) -> dict[str, str]:
+    """The pipeline's answer to a reason or compose record (its part-wise prompts)."""
+    from smoogpt.lm.prompts import window_tokens
+
+    if record["task"] == "compose":
+        return pipeline.compose(record["content_parts"], record["style_parts"])
+    if record.get("source") == "text":
+        return pipeline.reason(text=record["global"]).parts
+    return pipeline.reason_tokens(window_tokens(record, source, pipeline.lm.vocab)).parts
+
+
+def part_text_quality(pipeline, records: list[dict], source, progress: bool = True, desc: str = "") -> dict:
     """Generated vs target part texts for reason/compose records (one task)."""
-    from smoogpt.lm.decoding import generate_part_texts
-    from smoogpt.lm.prompts import examples_from_record, parse_part_texts
-    from smoogpt.pipeline import MAX_PART_TOKENS
     from smoogpt.text.describer import text_agreement_rows
 
-    examples = [examples_from_record(r, source, lm.vocab)[0] for r in records]
     predictions = []
     start = time.perf_counter()
-    for chunk in tqdm(list(_batches(examples, batch_size)), desc=desc, disable=not progress, dynamic_ncols=True):
-        predictions += generate_part_texts(lm, [e.input for e in chunk], max_part_tokens=MAX_PART_TOKENS)
+    for record in tqdm(records, desc=desc, disable=not progress, dynamic_ncols=True):
+        predictions.append(_answer(pipeline, record, source))
     seconds = time.perf_counter() - start
-    targets = [parse_part_texts(e.target) for e in examples]
+    targets = [record["target_parts"] for record in records]
     contents = [r["meta"]["content"] for r in records]
+    chrf = {p: _chrf([x[p] for x in predictions], [t[p] for t in targets]) for p in sk.PART_NAMES}
     return {
         "n": len(records),
-        "chrf": {p: _chrf([x[p] for x in predictions], [t[p] for t in targets]) for p in sk.PART_NAMES},
-        "chrf_mean": float(np.mean([_chrf([x[p] for x in predictions], [t[p] for t in targets])
-                                    for p in sk.PART_NAMES])),
+        "chrf": chrf,
+        "chrf_mean": float(np.mean(list(chrf.values()))),
         "exact_match": {p: float(np.mean([x[p] == t[p] for x, t in zip(predictions, targets)]))
                         for p in sk.PART_NAMES},
         "property_agreement": _share_rows(text_agreement_rows(
@@ -102,8 +108,8 @@ def part_text_quality(lm, records: list[dict], source, batch_size: int = 8, prog
         "property_agreement_targets": _share_rows(text_agreement_rows(
             [(c, {"global": None, "parts": t}) for c, t in zip(contents, targets)], with_global=False)),
         "seconds_per_answer": seconds / max(1, len(records)),
-        "examples": [{"input": e.input[:300], "target": t, "generated": x}
-                     for e, t, x in list(zip(examples, targets, predictions))[:3]],
+        "examples": [{"input": r.get("global") or r["task"], "target": t, "generated": x}
+                     for r, t, x in list(zip(records, targets, predictions))[:3]],
     }
 
 
@@ -116,38 +122,34 @@ def _decode(pipeline, tokens: dict[str, np.ndarray]) -> tuple[np.ndarray, np.nda
     return features, joints_from_features(features)
 
 
-def generation_quality(pipeline, records: list[dict], source, takes: dict, batch_size: int = 4,
-                       progress: bool = True, desc: str = "") -> dict:
+def generation_quality(pipeline, records: list[dict], source, takes: dict, progress: bool = True,
+                       desc: str = "") -> dict:
     """Tokens generated from a real take's part texts vs that take's tokens and motion."""
-    from smoogpt.lm.decoding import generate_motion
-    from smoogpt.lm.prompts import generate_prompt, window_tokens
+    from smoogpt.lm.prompts import window_tokens
     from smoogpt.text.describer import describe, text_agreement_rows
 
     lm = pipeline.lm
-    by_length: dict[int, list[dict]] = {}
-    for record in records:
-        real = window_tokens(record, source, lm.vocab)
-        by_length.setdefault(len(real[sk.PART_NAMES[0]]), []).append((record, real))
     accuracy = {p: [] for p in sk.PART_NAMES}
     mpjpe, floor, generated_texts, contents = [], [], [], []
     tokens_out, start = 0, time.perf_counter()
-    chunks = [(n, chunk) for n, items in sorted(by_length.items()) for chunk in _batches(items, batch_size)]
-    for length, chunk in tqdm(chunks, desc=desc, disable=not progress, dynamic_ncols=True):
-        prompts = [generate_prompt(record["parts"], length) for record, _ in chunk]
-        streams = generate_motion(lm, prompts, length)
-        tokens_out += len(chunk) * length * len(sk.PART_NAMES)
-        for b, (record, real) in enumerate(chunk):
-            generated = {p: streams[p][b].cpu().numpy().astype(np.int64) for p in sk.PART_NAMES}
-            for p in sk.PART_NAMES:
-                accuracy[p].append(float(np.mean(generated[p] == real[p])))
-            take = takes[record["meta"]["take_id"]]
-            first, end = record["window"]
-            real_joints = take.joints[first:end]
-            features, joints = _decode(pipeline, generated)
-            mpjpe.append(_root_aligned_mpjpe_mm(joints, real_joints))
-            floor.append(_root_aligned_mpjpe_mm(_decode(pipeline, real)[1], real_joints))
-            generated_texts.append(describe(features))
-            contents.append(record["meta"]["content"])
+    for record in tqdm(records, desc=desc, disable=not progress, dynamic_ncols=True):
+        real = window_tokens(record, source, lm.vocab)
+        length = len(real[sk.PART_NAMES[0]])
+        seconds = length * pipeline.frames_per_token / sk.FPS
+        generation = pipeline.generate(record["parts"], seconds=max(seconds, 1.0), use_diffusion=False)
+        generated = {p: t[:length] for p, t in generation.tokens.items()}
+        length = min(length, len(generated[sk.PART_NAMES[0]]))
+        tokens_out += length * len(sk.PART_NAMES)
+        for p in sk.PART_NAMES:
+            accuracy[p].append(float(np.mean(generated[p][:length] == real[p][:length])))
+        take = takes[record["meta"]["take_id"]]
+        first, end = record["window"]
+        real_joints = take.joints[first:end]
+        features, joints = _decode(pipeline, generated)
+        mpjpe.append(_root_aligned_mpjpe_mm(joints, real_joints))
+        floor.append(_root_aligned_mpjpe_mm(_decode(pipeline, real)[1], real_joints))
+        generated_texts.append(describe(features))
+        contents.append(record["meta"]["content"])
     seconds = time.perf_counter() - start
     return {
         "n": len(records),
@@ -242,7 +244,7 @@ def benchmark_lm(pipeline, corpus_dir: str | Path, splits: tuple[str, ...] = ("t
         for task in PART_TEXT_TASKS:
             chosen = _sample(by_task[task], per_task, rng)
             if chosen:
-                split_results[task] = part_text_quality(pipeline.lm, chosen, source, progress=progress,
+                split_results[task] = part_text_quality(pipeline, chosen, source, progress=progress,
                                                         desc=f"{split} {task}")
         chosen = _sample(by_task["generate"], generate_count, rng)
         if chosen:

@@ -46,15 +46,23 @@ COMPOSE_TASK = ("Compose the content and style body-part texts into a unified co
                 "set of body-part texts; pay attention to conflicts.")
 GENERATE_TASK = "Generate the corresponding body-part motions, {length} tokens per part."
 PART_TO_TEXT_TASK = "Describe the {label} motion."
+REASON_PART_TASK = "Reason out the {label} text of the described motion."
+COMPOSE_PART_TASK = ("Compose the {label} text from the content and style texts; "
+                     "pay attention to conflicts.")
 TEXT_TO_PART_TASK = "Generate the {label} motion, {length} tokens."
 
 # Example tasks and the kind of answer each expects (the decoder needed for it).
 ANSWER_KINDS = {
     "reason_text": "part_texts", "reason_motion": "part_texts", "compose": "part_texts",
     "generate": "motion", "part_to_text": "text", "text_to_part": "part_motion",
+    "reason_text_part": "text", "compose_part": "text", "global_to_part": "part_motion",
 }
 PRETRAIN_TASKS = ("part_to_text", "text_to_part")
-INSTRUCT_TASKS = ("reason_text", "reason_motion", "compose", "generate")
+# Part-wise instruction tasks: one part's answer per example (the six are decoded as a batch).
+# Their short answers cannot be predicted without reading the prompt, which the six-part
+# answers of the tasks above could largely be (see configs/lm.json).
+PART_INSTRUCT_TASKS = ("reason_text_part", "compose_part", "global_to_part")
+INSTRUCT_TASKS = ("reason_text", "reason_motion", "compose", "generate") + PART_INSTRUCT_TASKS
 RECORD_TASKS = ("reason", "compose", "generate", "part_text")
 
 _RESERVED = re.compile(
@@ -165,6 +173,30 @@ def generate_prompt(parts: dict, length: int, global_text: str | None = None) ->
     return _prompt(content, GENERATE_TASK.format(length=int(length)))
 
 
+def reason_part_prompt(global_text: str, part: str) -> str:
+    """Global text → (answer) the text of one part."""
+    return _prompt(check_text(global_text, "the global text"),
+                   REASON_PART_TASK.format(label=PART_LABELS[_known_part(part)]))
+
+
+def compose_part_prompt(content_parts: dict, style_parts: dict, part: str) -> str:
+    """One part's content and style texts (+ the content's root text, which says whether
+    the body travels) → (answer) that part's composed text."""
+    part = _known_part(part)
+    content = check_text(content_parts[part], f"the content {PART_LABELS[part]} text")
+    style = check_text(style_parts[part], f"the style {PART_LABELS[part]} text")
+    text = f"Content: {content} Style: {style}"
+    if part != "root":
+        text += f" Context: {check_text(content_parts['root'], 'the content Root text')}"
+    return _prompt(text, COMPOSE_PART_TASK.format(label=PART_LABELS[part]))
+
+
+def _known_part(part: str) -> str:
+    if part not in PART_NAMES:
+        raise InputError(f"unknown part {part!r}; parts are {list(PART_NAMES)}")
+    return part
+
+
 def part_to_text_prompt(part: str, codes, vocab: MotionVocab) -> str:
     """One part's stream → (answer) that part's text."""
     return _prompt(vocab.format_stream(part, codes), PART_TO_TEXT_TASK.format(label=PART_LABELS[part]))
@@ -185,7 +217,9 @@ def template_texts() -> list[str]:
     return [REASON_TEXT_TASK, REASON_MOTION_TASK, COMPOSE_TASK,
             GENERATE_TASK.format(length=30), "Input: Task: Content: Style: Global:"] + [
         PART_TO_TEXT_TASK.format(label=PART_LABELS[p]) for p in PART_NAMES] + [
-        TEXT_TO_PART_TASK.format(label=PART_LABELS[p], length=30) for p in PART_NAMES]
+        TEXT_TO_PART_TASK.format(label=PART_LABELS[p], length=30) for p in PART_NAMES] + [
+        REASON_PART_TASK.format(label=PART_LABELS[p]) for p in PART_NAMES] + [
+        COMPOSE_PART_TASK.format(label=PART_LABELS[p]) + " Context:" for p in PART_NAMES]
 
 
 # --- token streams of corpus records ------------------------------------------------------
@@ -359,10 +393,12 @@ class Example:
 def example_tasks(record: dict) -> tuple[str, ...]:
     """The example tasks `examples_from_record` makes from a record, in its order."""
     if record["task"] == "reason":
-        return ("reason_text",) if record.get("source") == "text" else ("reason_motion",)
+        return ("reason_text", "reason_text_part") if record.get("source") == "text" else ("reason_motion",)
     if record["task"] == "part_text":
         return PRETRAIN_TASKS
-    return (record["task"],)
+    if record["task"] == "compose":
+        return ("compose", "compose_part")
+    return ("generate", "global_to_part") if record.get("global") else ("generate",)
 
 
 def mask_generate_inputs(parts: dict, global_text: str | None, rng: np.random.Generator,
@@ -393,22 +429,33 @@ def examples_from_record(record: dict, source: TokenSource | None, vocab: Motion
     task = record["task"]
     if task == "reason" and record["source"] == "text":
         return [Example("reason_text", reason_text_prompt(record["global"]),
-                        format_part_texts(record["target_parts"]))]
+                        format_part_texts(record["target_parts"]))] + [
+            Example("reason_text_part", reason_part_prompt(record["global"], p),
+                    check_text(record["target_parts"][p], f"the {PART_LABELS[p]} text"), part=p)
+            for p in PART_NAMES]
     if task == "reason":
         tokens = window_tokens(record, _need(source), vocab)
         return [Example("reason_motion", reason_motion_prompt(tokens, vocab),
                         format_part_texts(record["target_parts"]))]
     if task == "compose":
         return [Example("compose", compose_prompt(record["content_parts"], record["style_parts"]),
-                        format_part_texts(record["target_parts"]))]
+                        format_part_texts(record["target_parts"]))] + [
+            Example("compose_part", compose_part_prompt(record["content_parts"], record["style_parts"], p),
+                    check_text(record["target_parts"][p], f"the {PART_LABELS[p]} text"), part=p)
+            for p in PART_NAMES]
     if task == "generate":
         tokens = window_tokens(record, _need(source), vocab)
         length = len(tokens[PART_NAMES[0]])
         parts, global_text = record["parts"], record.get("global")
         if rng is not None:
             parts, global_text = mask_generate_inputs(parts, global_text, rng, mask_prob)
-        return [Example("generate", generate_prompt(parts, length, global_text),
-                        vocab.format_motion(tokens), length=length)]
+        examples = [Example("generate", generate_prompt(parts, length, global_text),
+                            vocab.format_motion(tokens), length=length)]
+        if record.get("global"):   # the unmasked record's global sentence, for the part-wise task
+            examples += [Example("global_to_part", text_to_part_prompt(p, record["global"], length),
+                                 vocab.format_stream(p, tokens[p]), length=length, part=p)
+                         for p in PART_NAMES]
+        return examples
     part = record["part"]
     codes = window_tokens(record, _need(source), vocab, parts=(part,))[part]
     text = check_text(record["text"], f"the {PART_LABELS[part]} text")
@@ -427,7 +474,7 @@ __all__ = [
     "MASK_TOKEN", "ANSWER_KINDS", "PRETRAIN_TASKS", "INSTRUCT_TASKS", "CorpusError", "Example",
     "TokenSource", "InMemoryTokenSource", "normalize_text", "check_text", "format_part_texts",
     "parse_part_texts", "reason_text_prompt", "reason_motion_prompt", "compose_prompt",
-    "generate_prompt", "part_to_text_prompt", "text_to_part_prompt", "template_texts",
+    "generate_prompt", "reason_part_prompt", "compose_part_prompt", "PART_INSTRUCT_TASKS", "part_to_text_prompt", "text_to_part_prompt", "template_texts",
     "window_tokens", "validate_record", "corpus_files", "load_corpus", "record_texts",
     "is_heldout", "example_tasks", "mask_generate_inputs", "examples_from_record",
 ]
