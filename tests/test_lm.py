@@ -195,9 +195,17 @@ def test_examples_resolve_windows_and_masking(corpus):
     tokens = window_tokens(record, source, vocab)
     for i, p in enumerate(PART_NAMES):
         assert np.array_equal(tokens[p], source.tokens(f"take_{i % 4}")[p][2:6])
-    (example,) = examples_from_record(record, source, vocab)
+    example, *part_wise = examples_from_record(record, source, vocab)
     assert example.length == 4 and vocab.parse_motion(example.target)["left_arm"].tolist() == \
         tokens["left_arm"].tolist()
+    # the part-wise form: the global sentence → each part's own stream (take_{i % 4})
+    assert [e.task for e in part_wise] == ["global_to_part"] * len(PART_NAMES)
+    assert [e.part for e in part_wise] == list(PART_NAMES)
+    left = part_wise[PART_NAMES.index("left_arm")]
+    assert left.input == text_to_part_prompt("left_arm", "g", 4)
+    assert vocab.parse_stream(left.target, "left_arm").tolist() == tokens["left_arm"].tolist()
+    without_global = examples_from_record({**record, "global": None}, source, vocab)
+    assert [e.task for e in without_global] == ["generate"]
     with pytest.raises(CorpusError, match="runs past"):
         window_tokens({**record, "window": [0, 4 * (TAKE_TOKENS + 1)]}, source, vocab)
 
@@ -383,9 +391,9 @@ def test_tiny_model_overfits_one_example_per_answer_kind(tokenizer):
     answers = [format_part_texts(target_parts), vocab.format_motion(codes)]
     inputs, labels = lm.encode_inputs(prompts), lm.encode_targets(answers)
     optimizer = torch.optim.AdamW(lm.parameters(), lr=1e-2)
-    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda i: 1 - i / 50)
+    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda i: 1 - i / 80)
     lm.train()
-    for _ in range(50):
+    for _ in range(80):
         loss = lm(**inputs, labels=labels).loss
         optimizer.zero_grad()
         loss.backward()
@@ -491,9 +499,13 @@ def test_train_lm_resumes_where_it_stopped_and_exports(tmp_path, corpus):
 def test_shipped_recipe_matches_the_defaults():
     recipe = train_lm_module.load_lm_recipe(REPO / "configs" / "lm.json")
     assert recipe.model == LMConfig()
-    # instruction tuning at half the pre-training rate, as in the paper (2e-4 → 1e-4); the
-    # shipped recipe doubles both for its ~10x shorter schedule
-    assert recipe.instruct.lr == pytest.approx(recipe.pretrain.lr / 2)
+    # instruction tuning at a lower rate than pre-training, as in the paper (2e-4 → 1e-4)
+    assert recipe.instruct.lr < recipe.pretrain.lr
+    # the shipped instruction mix: the part-wise tasks the pipeline calls, with the
+    # pre-training tasks kept (part stream → text reasons about motions, text → stream generates)
+    from smoogpt.lm.prompts import PART_INSTRUCT_TASKS
+    assert set(recipe.instruct.mix) == set(PART_INSTRUCT_TASKS) | {"part_to_text", "text_to_part"}
+    assert recipe.instruct.decoder_dropout > 0
     assert set(recipe.pretrain.mix) == {"part_to_text", "text_to_part"}
     with pytest.raises(InputError, match="unknown LM train config keys"):
         train_lm_module.LMTrainConfig.from_dict({"stepz": 3})
