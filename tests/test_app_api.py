@@ -153,13 +153,7 @@ def test_uploaded_style_motion_step_by_step(url, pipeline, walk_bvh):
     reasoned = c.predict("text", "a person walks forward", None, "motion file", "", handle_file(str(walk_bvh)), 0,
                          api_name="/reason")
     assert "synthetic_walk.bvh" in reasoned[13] and all(reasoned[7:13])
-    # The tiny model writes every part text at full length; twelve of them overflow its input,
-    # which Compose reports in words. Shortened texts (as a user would edit them) go through.
-    from gradio_client.exceptions import AppError
-    with pytest.raises(AppError, match="too long together"):
-        c.predict(*reasoned[1:13], *[""] * 6, *[False] * 6, 0, api_name="/compose")
-    short = [" ".join(t.split()[:4]) for t in reasoned[1:13]]
-    composed = c.predict(*short, *[""] * 6, *[False] * 6, 0, api_name="/compose")[:6]
+    composed = c.predict(*reasoned[1:13], *[""] * 6, *[False] * 6, 0, api_name="/compose")[:6]
     result = c.predict(*composed, 1.0, 0, 0.0, 1, 1.0, api_name="/generate")
     assert_h264_mp4(video_path(result[0]), frames_for(1.0, pipeline), width=2 * 384)   # style motion | result
 
@@ -285,33 +279,52 @@ def test_gr_error_carries_the_input_message(pipeline, tmp_path):
         guarded(new_session(), {p: "stands still" for p in PARTS}, 30, 0)
 
 
-def test_do_it_all_keeps_step_1_when_a_later_step_fails(url, walk_bvh):
-    from gradio_client import handle_file
+class _RefusingCompose:
+    """The tiny pipeline, except that Compose refuses its input (as the model does when it
+    writes no text for a part): the error path of a later step."""
 
-    # tiny-model texts overflow Compose (see above): Step 1 is still returned, with no result
-    out = client(url).predict("text", "a person walks forward", None, "motion file", "", handle_file(str(walk_bvh)),
-                              1.0, 0, 0.0, 1, 1.0, api_name="/do_it_all")
+    def __init__(self, pipeline):
+        self._pipeline = pipeline
+
+    def __getattr__(self, name):
+        return getattr(self._pipeline, name)
+
+    def compose(self, content_parts, style_parts, seed=0):
+        from smoogpt.errors import InputError
+        raise InputError("the model wrote no text for Left Arm; edit the inputs or the seed")
+
+
+def test_do_it_all_keeps_step_1_when_a_later_step_fails(pipeline, tmp_path):
+    from gradio_client.exceptions import AppError
+
+    with serve(_RefusingCompose(pipeline), tmp_path) as address:
+        out = client(address).predict("text", "a person walks forward", None, "text", "old", None,
+                                      1.0, 0, 0.0, 1, 1.0, api_name="/do_it_all")
+        with pytest.raises(AppError, match="wrote no text for Left Arm"):
+            stylize(client(address))                     # the compact endpoint reports the error itself
     reason_outputs = 1 + 2 * len(PARTS) + 1
-    assert all(out[1:13]) and "synthetic_walk.bvh" in out[13]
+    assert out[0] == "a person walks forward" and all(out[1:13]) and "Old" in out[13]
     video = out[reason_outputs + 2 * len(PARTS)]
-    assert video == {"__type__": "update"}      # left as it was: nothing generated
+    assert video == {"__type__": "update"}               # left as it was: nothing generated
 
 
-def test_long_uploads_are_cut_to_what_the_model_reads(pipeline, tmp_path):
-    from smoogpt.lm.prompts import reason_motion_prompt
+def test_long_uploads_are_read_from_their_start(pipeline, tmp_path):
+    from smoogpt.pipeline import MAX_REASON_TOKENS
     from ui.handlers import load_upload, reasoning_window
 
     short, long = tmp_path / "short.bvh", tmp_path / "long.bvh"
     write_bvh(short, synthetic_walk(frames=60))
-    write_bvh(long, synthetic_walk(frames=900))            # 45 s: more than the model's input holds
+    write_bvh(long, synthetic_walk(frames=900))            # 45 s: longer than the reasoner reads
     window, _ = reasoning_window(pipeline, load_upload(short, "style"))
     assert len(window.features) == len(load_motion_file(short).features)
     upload = load_upload(long, "style")
     window, seconds = reasoning_window(pipeline, upload)
-    assert 1.0 <= seconds < upload["seconds"] and len(window.features) % pipeline.frames_per_token == 0
-    prompt = reason_motion_prompt(pipeline.motion_tokens(window), pipeline.lm.vocab)
-    assert len(pipeline.lm.tokenizer([prompt])["input_ids"][0]) <= pipeline.lm.config.max_input_length
-    assert set(pipeline.reason(motion=window).parts) == set(PARTS)
+    assert len(window.features) == MAX_REASON_TOKENS * pipeline.frames_per_token
+    assert np.array_equal(window.features, upload["features"][:len(window.features)])
+    session = new_session()
+    AppHandlers(pipeline, Workspace(tmp_path / "ws")).reason(session, "text", "a person walks", None,
+                                                              "motion file", "", str(long), 0)
+    assert session["style"]["read_seconds"] == round(seconds, 2) < upload["seconds"]
 
 
 def test_style_strength_steers_the_style_adapter(pipeline, walk_bvh, tmp_path):

@@ -42,7 +42,6 @@ SINGLE_VIDEO_SIZE = (640, 480)
 PANEL_SIZE = (384, 288)            # one panel of a side-by-side video (multiples of 16)
 FILMSTRIP_FRAMES = 8
 MAX_SEED = 2**31 - 1
-MIN_REASON_FRAMES = 8              # as smoogpt.motion.io.MIN_FRAMES: shorter pieces carry no style
 
 
 def new_session() -> dict:
@@ -180,32 +179,15 @@ def load_upload(path, what: str) -> dict:
 
 
 def reasoning_window(pipeline, motion: dict) -> tuple[LoadedMotion, float]:
-    """The longest start of an uploaded motion whose reasoning prompt fits the language
-    model's input (a 60-second upload does not), and its length in seconds. The pipeline
-    takes whole motions, so the app crops them here."""
-    from smoogpt.lm.prompts import reason_motion_prompt
+    """The part of an uploaded motion the reasoner reads (the pipeline reads at most the
+    first MAX_REASON_TOKENS tokens of each part, the longest windows it was trained on) and
+    its length in seconds."""
+    from smoogpt.pipeline import MAX_REASON_TOKENS
 
     loaded = _loaded(motion)
-    tokens = pipeline.motion_tokens(loaded)
-    lm, step = pipeline.lm, pipeline.frames_per_token
-
-    def fits(n: int) -> bool:
-        prompt = reason_motion_prompt({p: t[:n] for p, t in tokens.items()}, lm.vocab)
-        return len(lm.tokenizer([prompt])["input_ids"][0]) <= lm.config.max_input_length
-
-    total = min(len(t) for t in tokens.values())
-    if fits(total):
-        return loaded, loaded.seconds
-    low, high = 0, total          # fits(low) is true for low = 0 by convention; fits(high) is false
-    while high - low > 1:
-        middle = (low + high) // 2
-        low, high = (middle, high) if fits(middle) else (low, middle)
-    # one token of margin: encoding the cropped clip can differ from the full clip's tokens at the cut
-    frames = max(low - 1, 1) * step
-    if frames < MIN_REASON_FRAMES:
-        raise InputError("the language model cannot read even a short piece of this motion")
-    cropped = LoadedMotion(loaded.features[:frames], loaded.joints[:frames], loaded.kind)
-    return cropped, cropped.seconds
+    frames = min(len(loaded.features), MAX_REASON_TOKENS * pipeline.frames_per_token)
+    window = LoadedMotion(loaded.features[:frames], loaded.joints[:frames], loaded.kind)
+    return window, window.seconds
 
 
 def user_facing_errors(step: str):
@@ -317,7 +299,7 @@ class AppHandlers:
         if len(window.features) >= len(upload["features"]):
             return window, None
         gr.Info(f"The {what} motion is {upload['seconds']:.1f} s long; the model reads its first "
-                f"{seconds:.1f} s (as much as fits its input).")
+                f"{seconds:.1f} s (the longest piece it was trained on).")
         return window, round(seconds, 2)
 
     # Step 2 ---------------------------------------------------------------------------------
@@ -337,7 +319,6 @@ class AppHandlers:
             return {p: current[p] for p in PARTS}, timings
         check_parts(content_parts, "the content part texts (Step 1)")
         check_parts(style_parts, "the style part texts (Step 1)")
-        self._check_compose_fits(content_parts, style_parts)
         progress(0.1, desc="Composing content and style part texts")
         with _Clock(timings, "compose"):
             composed = self.pipeline.compose(content_parts, style_parts, seed=seed)
@@ -346,17 +327,6 @@ class AppHandlers:
         session["composed_from"] = {"content": dict(content_parts), "style": dict(style_parts)}
         progress(1.0, desc="Composed")
         return result, timings
-
-    def _check_compose_fits(self, content_parts: dict, style_parts: dict) -> None:
-        """A readable error when twelve part texts together overflow the model's input."""
-        from smoogpt.lm.prompts import compose_prompt
-
-        lm = self.pipeline.lm
-        used = len(lm.tokenizer([compose_prompt(check_parts(content_parts), check_parts(style_parts))])["input_ids"][0])
-        if used > lm.config.max_input_length:
-            raise InputError(f"the content and style part texts are too long together for the model's input "
-                             f"({used} text pieces, at most {lm.config.max_input_length}): shorten some of the "
-                             f"twelve texts in Step 1, then press Compose")
 
     # Step 3 ---------------------------------------------------------------------------------
     def _sampling(self, temperature, variations) -> tuple[float, int]:
