@@ -446,3 +446,19 @@ def test_pipeline_refuses_a_bad_style_motion(pipeline_with_head, tmp_path):
         pipeline_with_head.generate(parts, seconds=1.0, style_motion=bad)
     with pytest.raises(InputError):
         pipeline_with_head.generate(parts, seconds=1.0, style_motion=style_motion(40), style_guidance=-2)
+
+
+def test_shipped_head_matches_the_shipped_tokenizer(humanml3d_reference):
+    shipped = REPO / "assets" / "diffusion"
+    if not shipped.is_dir() or not SHIPPED_TOKENIZER.is_dir():
+        pytest.skip("no shipped diffusion head or tokenizer")
+    tok = PartTokenizer.from_pretrained(SHIPPED_TOKENIZER)
+    head = DiffusionHead.from_pretrained(shipped)
+    head.check_tokenizer(tok)
+    assert head.has_style_adapter and head.config.prediction_type == "sample"
+    features = humanml3d_reference["features"][:60].astype(np.float32)
+    latents = tok.latents(tok.encode(features))
+    refined = head.refine(latents, seed=0)
+    assert all(refined[p].shape == latents[p].shape for p in sk.PART_NAMES)
+    styled = head.refine(latents, seed=0, style_features=features)
+    assert all(torch.isfinite(styled[p]).all() for p in sk.PART_NAMES)

@@ -362,16 +362,16 @@ def _write_curve(history: list[dict], val: list[dict], path: Path) -> None:
     if head_val:
         steps = [v["step"] for v in head_val]
         ax_head.plot(steps, [v["val_latent_mse"] for v in head_val], "o-", label="val latent MSE (head)")
-        ax_head.plot(steps, [v["val_latent_mse_no_head"] for v in head_val], "k--", label="val latent MSE (no head)")
+        ax_head.plot(steps, [v["val_latent_mse_no_head"] for v in head_val], "kx--", label="val latent MSE (no head)")
         if "val_mpjpe_mm" in head_val[0]:
             ax_mpjpe.plot(steps, [v["val_mpjpe_mm"] for v in head_val], "o-", label="with head")
-            ax_mpjpe.plot(steps, [v["val_mpjpe_mm_no_head"] for v in head_val], "k--", label="without head")
+            ax_mpjpe.plot(steps, [v["val_mpjpe_mm_no_head"] for v in head_val], "kx--", label="without head")
             ax_mpjpe.legend()
     style_val = [v for v in val if v["stage"] == "adapter"]
     if style_val:
         steps = [v["step"] for v in style_val]
         ax_style.plot(steps, [v["val_loss_style"] for v in style_val], "o-", label="val, with style")
-        ax_style.plot(steps, [v["val_loss_no_style"] for v in style_val], "k--", label="val, base head")
+        ax_style.plot(steps, [v["val_loss_no_style"] for v in style_val], "kx--", label="val, base head")
     ax_head.set_yscale("log")
     ax_head.set_title("head: denoising loss / latent MSE")
     ax_mpjpe.set_title("val MPJPE root-aligned (mm), corrupted tokens")
