@@ -60,6 +60,14 @@ MAX_PART_TOKENS = 48
 # Longest part stream the reasoner reads from a motion: the corpus windows are at most
 # 192 frames = 48 tokens (9.6 s), so longer motions are read from their first 9.6 s.
 MAX_REASON_TOKENS = 48
+# Motion tokens are sampled (seeded, so still reproducible): greedy decoding of the shipped
+# model collapses to its most frequent codes — a walk given "moves ahead at an even pace"
+# covered 1.3 m in 4 s greedily and 3.0–4.1 m sampled at 0.7–1.0 (the real take: 4.1 m).
+GENERATE_TEMPERATURE, GENERATE_TOP_K = 0.8, 40
+# The shipped style adapter does not yet add recognisable style and doubles foot skating at
+# guidance 1 (docs/diffusion.md), so a style motion steers through its part texts only
+# unless a caller asks for guidance.
+DEFAULT_STYLE_GUIDANCE = 0.0
 
 
 def check_text(text, what: str, limit: int = MAX_TEXT_CHARS) -> str:
@@ -323,8 +331,8 @@ class SMooGPT:
 
     def generate(self, parts: dict | None, seconds: float = 6.0, seed: int = 0, global_text: str | None = None,
                  keep_tokens: dict | None = None, regenerate: list[str] | tuple[str, ...] | None = None,
-                 use_diffusion: bool = True, temperature: float = 0.0, top_k: int = 0,
-                 style_motion=None, style_guidance: float = 1.0) -> Generation:
+                 use_diffusion: bool = True, temperature: float = GENERATE_TEMPERATURE, top_k: int = GENERATE_TOP_K,
+                 style_motion=None, style_guidance: float = DEFAULT_STYLE_GUIDANCE) -> Generation:
         """Part texts → motion. With keep_tokens and regenerate, only the listed parts are
         generated again; the others keep exactly the given tokens. parts=None with a
         global_text generates from the global sentence alone (every part text masked), the
@@ -393,7 +401,8 @@ class SMooGPT:
     # --- the whole chain ----------------------------------------------------------------
     def stylize(self, content: str | None = None, style: str | None = None, content_motion=None,
                 style_motion=None, seconds: float = 6.0, seed: int = 0, use_diffusion: bool = True,
-                style_guidance: float = 1.0) -> Stylization:
+                style_guidance: float = DEFAULT_STYLE_GUIDANCE, temperature: float = GENERATE_TEMPERATURE,
+                top_k: int = GENERATE_TOP_K) -> Stylization:
         """Content (text or motion) + style (text or motion) → stylized motion, all intermediates kept."""
         timings: dict[str, float] = {}
         if (content is None) == (content_motion is None):
@@ -409,7 +418,8 @@ class SMooGPT:
         with _Timer(timings, "compose"):
             composed = self.compose(content_texts.parts, style_texts.parts, seed=seed)
         generation = self.generate(composed, seconds=seconds, seed=seed, use_diffusion=use_diffusion,
-                                   style_motion=style_motion, style_guidance=style_guidance)
+                                   style_motion=style_motion, style_guidance=style_guidance,
+                                   temperature=temperature, top_k=top_k)
         timings.update(generation.timings)
         timings["total"] = round(sum(v for k, v in timings.items() if k != "total"), 4)
         return Stylization(content_texts, style_texts, composed, generation, timings)

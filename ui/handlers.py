@@ -27,7 +27,8 @@ import numpy as np
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.motion.io import LoadedMotion, load_motion_file
-from smoogpt.pipeline import LEXICON_ANSWER_SCORE, check_parts, check_seconds
+from smoogpt.pipeline import (DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE, LEXICON_ANSWER_SCORE, check_parts,
+                              check_seconds)
 from ui.workspace import Workspace
 
 log = logging.getLogger(__name__)
@@ -337,8 +338,8 @@ class AppHandlers:
                        "temperature to see different results.")
         return temperature, variations
 
-    def generate(self, session: dict, parts: dict, seconds, seed, temperature=0.0, variations=1,
-                 style_strength=1.0, progress=None) -> Outputs:
+    def generate(self, session: dict, parts: dict, seconds, seed, temperature=GENERATE_TEMPERATURE, variations=1,
+                 style_strength=DEFAULT_STYLE_GUIDANCE, progress=None) -> Outputs:
         """Six part texts → N motions (seeds seed … seed+N−1), rendered and exported."""
         progress = progress or (lambda *a, **k: None)
         parts = check_parts(parts, "the composed part texts (Step 2)")
@@ -363,7 +364,7 @@ class AppHandlers:
         outputs.timings = {**timings, **outputs.timings}
         return outputs
 
-    def regenerate(self, session: dict, parts: dict, temperature=0.0, style_strength=1.0, progress=None) -> Outputs:
+    def regenerate(self, session: dict, parts: dict, temperature=GENERATE_TEMPERATURE, style_strength=DEFAULT_STYLE_GUIDANCE, progress=None) -> Outputs:
         """Generate again only the parts whose text changed since the last generation; the
         other parts keep exactly their motion tokens (for every variation shown)."""
         progress = progress or (lambda *a, **k: None)

@@ -15,7 +15,7 @@ import gradio as gr
 
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
-from smoogpt.pipeline import MAX_SECONDS, MIN_SECONDS
+from smoogpt.pipeline import DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE, MAX_SECONDS, MIN_SECONDS
 from ui.examples import EXAMPLES_DIR, gallery
 from ui.footer import FOOTER_MARKDOWN
 from ui.handlers import (CONTENT_FROM, MAX_STYLE_STRENGTH, MAX_TEMPERATURE, MAX_VARIATIONS, MIN_STYLE_STRENGTH,
@@ -24,7 +24,7 @@ from ui.handlers import (CONTENT_FROM, MAX_STYLE_STRENGTH, MAX_TEMPERATURE, MAX_
 from ui.workspace import Workspace
 
 DEFAULT_SECONDS = 4.0
-DEFAULT_TEMPERATURE = 0.0
+DEFAULT_TEMPERATURE = GENERATE_TEMPERATURE
 DELETE_CACHE = (600, 1800)   # Gradio's copies of result files: checked every 10 min, removed after 30
 DEFINITION_CHARS = 70
 SESSION_TTL_S = 2 * 3600     # a session's uploaded motions and tokens are dropped after this
@@ -38,7 +38,10 @@ Step 2 and press **Regenerate edited parts only**: the other parts keep their mo
 """
 
 STYLE_STRENGTH_ON = ("Scales the style adapter's guidance towards the uploaded **style motion**: 0 ignores it, 1 is the "
-                     "trained setting, higher pushes harder. Used only when the style comes from a motion file.")
+                     "trained setting, higher pushes harder. Used only when the style comes from a motion file. "
+                     "Default 0: measured on the test takes, the shipped adapter does not yet make the style more "
+                     "recognisable and adds foot sliding (docs/diffusion.md); the style motion still steers through "
+                     "its part texts (Step 1).")
 STYLE_STRENGTH_NO_ADAPTER = ("**Style strength has no effect here:** the shipped diffusion head (`assets/diffusion`) has "
                              "no style adapter, so the control is disabled. A style motion still works: it is read "
                              "into style part texts in Step 1.")
@@ -99,10 +102,10 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                 with gr.Accordion("Sampling, variations and style strength", open=False, elem_id="settings"):
                     temperature = gr.Slider(MIN_TEMPERATURE, MAX_TEMPERATURE, value=DEFAULT_TEMPERATURE, step=0.05,
                                             label="Temperature", elem_id="temperature",
-                                            info="0 = the most likely motion (same every time); higher = more varied")
+                                            info="0 = greedy (tends to freeze the body); default 0.8 samples, reproducibly per seed")
                     variations = gr.Slider(1, MAX_VARIATIONS, value=1, step=1, label="Variations", elem_id="variations",
                                            info="N results for the same texts, seeds seed … seed+N−1, side by side")
-                    style_strength = gr.Slider(MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH, value=1.0, step=0.1,
+                    style_strength = gr.Slider(MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH, value=DEFAULT_STYLE_GUIDANCE, step=0.1,
                                                label="Style strength (style adapter guidance)", interactive=adapter,
                                                elem_id="style-strength")
                     gr.Markdown(strength_note, elem_id="style-strength-note")

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
+from smoogpt.pipeline import DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE, GENERATE_TOP_K
 
 
 def register(commands, train, bench) -> None:
@@ -56,10 +57,13 @@ def register(commands, train, bench) -> None:
     generate.add_argument("--no-video", dest="video", action="store_false", help="do not render video.mp4")
     generate.add_argument("--no-diffusion", dest="diffusion", action="store_false",
                           help="decode the language model's tokens without the diffusion head")
-    generate.add_argument("--temperature", type=float, default=0.0, help="0 = greedy (default); > 0 samples")
-    generate.add_argument("--top-k", type=int, default=0, help="with sampling: keep the k most likely codes")
-    generate.add_argument("--style-guidance", type=float, default=1.0,
-                          help="style adapter guidance weight for --style-motion (default 1)")
+    generate.add_argument("--temperature", type=float, default=GENERATE_TEMPERATURE,
+                          help=f"motion-token sampling temperature (default {GENERATE_TEMPERATURE}; 0 = greedy)")
+    generate.add_argument("--top-k", type=int, default=GENERATE_TOP_K,
+                          help=f"with sampling: keep the k most likely codes (default {GENERATE_TOP_K})")
+    generate.add_argument("--style-guidance", type=float, default=DEFAULT_STYLE_GUIDANCE,
+                          help="style adapter guidance weight for --style-motion (default 0: the shipped "
+                               "adapter does not help yet, see docs/diffusion.md)")
     _common(generate)
     generate.set_defaults(func=_generate)
 
@@ -170,7 +174,8 @@ def _generate(args) -> int:
     else:
         result = pipeline.stylize(content=args.content, style=args.style, content_motion=args.content_motion,
                                   style_motion=args.style_motion, seconds=args.seconds,
-                                  style_guidance=args.style_guidance, **options)
+                                  style_guidance=args.style_guidance, temperature=args.temperature,
+                                  top_k=args.top_k, **options)
         generation, texts, timings = result.generation, result.texts_json(), dict(result.timings)
     texts["used_diffusion"] = generation.used_diffusion
     timings["load_models"] = round(load_seconds, 4)
