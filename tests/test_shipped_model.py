@@ -1,0 +1,65 @@
+"""The shipped checkpoints (assets/lm, assets/tokenizer, assets/diffusion) load with
+`SMooGPT.from_pretrained()` and do what their texts say, measured kinematically on
+seeded generations: a walk travels, raised arms go above the head, a standing motion stays."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from smoogpt import skeleton as sk
+from smoogpt.pipeline import SMooGPT
+
+WALK = {"root": "moves ahead at an even pace", "backbone": "keeps the back upright",
+        "left_arm": "swings back and forth with the steps", "right_arm": "swings back and forth with the steps",
+        "left_leg": "walks with even steps", "right_leg": "walks with even steps"}
+RAISE_BOTH = {"root": "stays in place", "backbone": "keeps the back upright",
+              "left_arm": "holds the left arm raised above the head, in sync with the right arm",
+              "right_arm": "holds the right arm raised above the head, in sync with the left arm",
+              "left_leg": "stands in place", "right_leg": "stands in place"}
+
+
+@pytest.fixture(scope="module")
+def model():
+    torch.set_num_threads(1)
+    return SMooGPT.from_pretrained()
+
+
+def _travel(joints: np.ndarray) -> float:
+    """Horizontal distance of the pelvis from the first to the last frame, metres."""
+    return float(np.linalg.norm(joints[-1, 0, [0, 2]] - joints[0, 0, [0, 2]]))
+
+
+def _wrists_above_head(joints: np.ndarray) -> float:
+    head = sk.JOINT_NAMES.index("head")
+    wrists = [sk.JOINT_NAMES.index("left_wrist"), sk.JOINT_NAMES.index("right_wrist")]
+    return float((joints[:, wrists, 1] > joints[:, head:head + 1, 1]).all(axis=1).mean())
+
+
+def test_shipped_checkpoints_load_together(model):
+    assert model.diffusion is not None
+    assert 9e6 < model.lm.num_parameters() < 12e6
+    assert model.lm.vocab.codebook_sizes == model.tokenizer.config.codebook_sizes
+
+
+def test_a_walk_travels_and_raised_arms_go_up(model):
+    """Five seeded samples of each text set (sampling is the shipped default)."""
+    walks = [model.generate(WALK, seconds=4.0, seed=seed).joints for seed in range(5)]
+    stands = [model.generate(RAISE_BOTH, seconds=4.0, seed=seed).joints for seed in range(5)]
+    assert all(w.shape == (80, sk.NUM_JOINTS, 3) and np.isfinite(w).all() for w in walks)
+    travel = [_travel(w) for w in walks]
+    assert np.median(travel) > 2.0 and min(travel) > 1.0    # the real test walks: about 4 m in 4 s
+    assert all(0.6 < np.median(w[:, 0, 1]) < 1.2 for w in walks)   # pelvis height: upright
+    assert max(_travel(s) for s in stands) < 0.5
+    assert np.mean([_wrists_above_head(s) for s in stands]) > 0.2  # hands up for part of the clips
+    assert max(_wrists_above_head(w) for w in walks) < 0.05
+
+
+def test_stylize_end_to_end_on_the_shipped_model(model):
+    result = model.stylize(content="a person walks forward", style="old", seconds=3.0, seed=0)
+    assert result.style.source == "lexicon" and result.style.grounded_to == "Old"
+    assert result.generation.used_diffusion
+    assert result.generation.joints.shape == (60, sk.NUM_JOINTS, 3)
+    assert set(result.composed) == set(sk.PART_NAMES) and all(result.composed.values())
+    assert result.timings["total"] > 0
