@@ -17,8 +17,9 @@ On the corpus records of `test` and `heldout_test` (the held-out styles never tr
   spliced from two takes): share of generated motions whose measured texts show both halves;
 - speed on this CPU: per-stage seconds and end-to-end for 6-second clips, the ratio
   end-to-end / clip duration, models kept in memory (loading timed separately).
-Greedy decoding throughout; the diffusion head is left out of the quality rows (its own
-benchmark measures it) and included in the speed rows when shipped.
+Texts are decoded greedily, motion tokens sampled with the pipeline's defaults (seed 0);
+the diffusion head is left out of the quality rows (its own benchmark measures it) and
+included in the speed rows when shipped.
 """
 
 from __future__ import annotations
@@ -172,8 +173,7 @@ def combination_probe(pipeline, takes: list, seconds: float = 4.0, per_combinati
     rows = []
     for name, walk_content, arm_content in tqdm(COMBINATIONS, desc="combinations", disable=not progress,
                                                 dynamic_ncols=True):
-        walks = [t for t in takes if t.content == walk_content and t.style == "normal" and len(t.joints) >= frames]
-        arms = [t for t in takes if t.content == arm_content and t.style == "normal" and len(t.joints) >= frames]
+        walks, arms = (_probe_takes(takes, content, frames, per_combination) for content in (walk_content, arm_content))
         ok = {"locomotion": 0, "arms": 0, "both": 0}
         count = 0
         for k in range(min(per_combination, len(walks), len(arms))):
@@ -193,6 +193,12 @@ def combination_probe(pipeline, takes: list, seconds: float = 4.0, per_combinati
         rows.append({"combination": name, "n": count, **{f"{k}_share": (v / count if count else None)
                                                          for k, v in ok.items()}})
     return rows
+
+
+def _probe_takes(takes: list, content: str, frames: int, count: int) -> list:
+    """Takes of a content long enough for the probe: normal style first, then any style."""
+    long_enough = [t for t in takes if t.content == content and len(t.joints) >= frames]
+    return sorted(long_enough, key=lambda t: (t.style != "normal", t.take_id))[:count]
 
 
 def speed(pipeline, repeats: int = 3, seconds: float = 6.0) -> dict:
@@ -278,7 +284,8 @@ def to_markdown(results: dict) -> str:
             if task in tasks:
                 lines.append(f"| {split} | {task} | " + " | ".join(f"{tasks[task]['chrf'][p]:.1f}"
                                                                  for p in sk.PART_NAMES) + " |")
-    lines += ["", "Generation from the real take's part texts (greedy, no diffusion head):", "",
+    lines += ["", "Generation from the real take's part texts (sampled at the pipeline's default temperature, "
+              "seed 0, no diffusion head):", "",
               "| split | n | token accuracy (mean) | MPJPE root-aligned (mm) | tokenizer floor (mm) | "
               "motion does the content | ms / motion token |", "|---|---|---|---|---|---|---|"]
     for split, tasks in results["splits"].items():
