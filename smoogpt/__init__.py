@@ -8,3 +8,15 @@ and `app.py` sit on top.
 """
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    # `smoogpt.SMooGPT` without importing torch and transformers for `import smoogpt` alone
+    if name in ("SMooGPT", "Generation", "Stylization", "PartTexts"):
+        from smoogpt import pipeline
+
+        return getattr(pipeline, name)
+    raise AttributeError(f"module 'smoogpt' has no attribute {name!r}")
+
+
+__all__ = ["SMooGPT", "Generation", "Stylization", "PartTexts", "__version__"]

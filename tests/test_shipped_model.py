@@ -63,3 +63,11 @@ def test_stylize_end_to_end_on_the_shipped_model(model):
     assert result.generation.joints.shape == (60, sk.NUM_JOINTS, 3)
     assert set(result.composed) == set(sk.PART_NAMES) and all(result.composed.values())
     assert result.timings["total"] > 0
+
+
+def test_package_exposes_the_pipeline():
+    import smoogpt
+
+    assert smoogpt.SMooGPT is SMooGPT
+    with pytest.raises(AttributeError):
+        smoogpt.NoSuchThing  # noqa: B018
