@@ -12,19 +12,15 @@ scores, and writes the tables, figures (next to the markdown) and discussion
 
 from __future__ import annotations
 
-import argparse
 import logging
 from dataclasses import replace
 from pathlib import Path
 
+from smoogpt.cli import positive_int
+
 log = logging.getLogger(__name__)
 
 
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text}")
-    return value
 
 
 def register(commands, train, bench) -> None:
@@ -52,7 +48,7 @@ def register(commands, train, bench) -> None:
                    help="a saved retrieval evaluator folder")
     b.add_argument("--classifier", type=Path, default=Path("assets/evaluators/style_classifier"),
                    help="a saved style classifier folder")
-    b.add_argument("--prompts", type=_positive_int, default=None,
+    b.add_argument("--prompts", type=positive_int, default=None,
                    help="labels per protocol and seed (default 3 with --quick, else 20)")
     b.add_argument("--seeds", type=int, nargs="+", default=None, help="seeds (default 0 1 2)")
     b.add_argument("--cache", type=Path, default=None, help="built dataset folder")

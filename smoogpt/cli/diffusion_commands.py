@@ -8,19 +8,15 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 from pathlib import Path
 
+from smoogpt.cli import positive_int
+
 log = logging.getLogger(__name__)
 
 
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text}")
-    return value
 
 
 def register(commands, train, bench) -> None:
@@ -38,11 +34,11 @@ def register(commands, train, bench) -> None:
                    help="run folder: checkpoint.pt, latents.pt, log.json, loss_curve.png")
     p.add_argument("--export", type=Path, default=Path("assets/diffusion"),
                    help="where the head is saved when the run stops (fp16)")
-    p.add_argument("--max-steps", type=_positive_int, default=None,
+    p.add_argument("--max-steps", type=positive_int, default=None,
                    help="stop each stage after this many of its steps (resume later)")
     p.add_argument("--cache", type=Path, default=None, help="built dataset folder")
     p.add_argument("--no-resume", action="store_true", help="start from scratch")
-    p.add_argument("--synthetic", type=_positive_int, default=None, metavar="N",
+    p.add_argument("--synthetic", type=positive_int, default=None, metavar="N",
                    help="train on N synthetic takes instead of the dataset (tests, smoke runs)")
     p.set_defaults(func=run_train)
 
@@ -58,8 +54,8 @@ def register(commands, train, bench) -> None:
     b.add_argument("--strip", type=Path, default=None,
                    help="write a stick-figure strip of one test clip (real / corrupted tokens without "
                    "and with the head) here")
-    b.add_argument("--max-takes", type=_positive_int, default=None, help="use only the first N test takes")
-    b.add_argument("--max-pairs", type=_positive_int, default=120, help="style pairs per protocol")
+    b.add_argument("--max-takes", type=positive_int, default=None, help="use only the first N test takes")
+    b.add_argument("--max-pairs", type=positive_int, default=120, help="style pairs per protocol")
     b.add_argument("--lm", type=Path, default=None,
                    help="assets folder with lm/ for the language-model row (default: the project's "
                    "assets/ when assets/lm exists)")
@@ -67,7 +63,7 @@ def register(commands, train, bench) -> None:
     b.add_argument("--only", choices=("harmonisation", "stylization"), default=None,
                    help="run one part of the benchmark (the timing always runs)")
     b.add_argument("--cache", type=Path, default=None, help="built dataset folder")
-    b.add_argument("--threads", type=_positive_int, default=1, help="torch CPU threads (default 1)")
+    b.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads (default 1)")
     b.set_defaults(func=run_bench)
 
 

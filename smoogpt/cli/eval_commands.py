@@ -10,19 +10,15 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 from pathlib import Path
 
+from smoogpt.cli import positive_int
+
 log = logging.getLogger(__name__)
 
 
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text}")
-    return value
 
 
 def _train_options(p, config: str, out: str, export: str) -> None:
@@ -32,7 +28,7 @@ def _train_options(p, config: str, out: str, export: str) -> None:
                    help="run folder: checkpoint.pt, log.json, loss_curve.png")
     p.add_argument("--export", type=Path, default=Path(export),
                    help="where the finished model is saved (save_pretrained, fp16)")
-    p.add_argument("--max-steps", type=_positive_int, default=None,
+    p.add_argument("--max-steps", type=positive_int, default=None,
                    help="stop after this step without changing the LR schedule (resume later)")
     p.add_argument("--cache", type=Path, default=None,
                    help="built dataset folder (default: $SMOOGPT_DATA_CACHE or .cache/smoogpt-data)")

@@ -10,20 +10,16 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import time
 from pathlib import Path
 
+from smoogpt.cli import positive_int
+
 log = logging.getLogger(__name__)
 
 
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text}")
-    return value
 
 
 def register(commands, train, bench) -> None:
@@ -47,7 +43,7 @@ def register(commands, train, bench) -> None:
                    "loss_curve.png, tokenizer/")
     p.add_argument("--export", type=Path, default=None,
                    help="where the finished model is saved (default <out>/export)")
-    p.add_argument("--max-steps", type=_positive_int, default=None,
+    p.add_argument("--max-steps", type=positive_int, default=None,
                    help="stop after this step without changing the LR schedule (resume later)")
     p.add_argument("--no-resume", action="store_true",
                    help="start from scratch even if the run folder has a checkpoint")
@@ -64,10 +60,10 @@ def register(commands, train, bench) -> None:
     q.add_argument("--assets", type=Path, default=None, help="checkpoint folder (default: shipped assets/)")
     q.add_argument("--corpus", type=Path, default=Path("runs/corpus"),
                    help="built corpus folder with test.jsonl and heldout_test.jsonl (default runs/corpus)")
-    q.add_argument("--per-task", type=_positive_int, default=24, help="records per reasoning/composition task and split")
-    q.add_argument("--generate", type=_positive_int, default=12, help="generation records per split")
-    q.add_argument("--speed-repeats", type=_positive_int, default=3, help="rounds of the 3 speed prompts")
-    q.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default 1)")
+    q.add_argument("--per-task", type=positive_int, default=24, help="records per reasoning/composition task and split")
+    q.add_argument("--generate", type=positive_int, default=12, help="generation records per split")
+    q.add_argument("--speed-repeats", type=positive_int, default=3, help="rounds of the 3 speed prompts")
+    q.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
     q.add_argument("--json", type=Path, required=True, help="write the results as JSON here")
     q.add_argument("--markdown", type=Path, default=None, help="also write the tables as markdown")
     q.add_argument("--training-plot", type=Path, default=None,
@@ -85,9 +81,9 @@ def register(commands, train, bench) -> None:
     source.add_argument("--config", type=Path, help="recipe JSON (random weights)")
     b.add_argument("--tokenizer", type=Path, default=None,
                    help="with --config: a saved LM tokenizer folder (e.g. runs/lm/pretrain/tokenizer)")
-    b.add_argument("--length", type=_positive_int, default=30, help="motion tokens per part")
-    b.add_argument("--batch", type=_positive_int, default=1, help="prompts decoded together")
-    b.add_argument("--threads", type=_positive_int, default=None, help="torch threads")
+    b.add_argument("--length", type=positive_int, default=30, help="motion tokens per part")
+    b.add_argument("--batch", type=positive_int, default=1, help="prompts decoded together")
+    b.add_argument("--threads", type=positive_int, default=None, help="torch threads")
     b.add_argument("--device", default="cpu", help="torch device (default cpu)")
     b.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
     b.set_defaults(func=run_bench)

@@ -8,19 +8,15 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 from pathlib import Path
 
+from smoogpt.cli import positive_int
+
 log = logging.getLogger(__name__)
 
 
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text}")
-    return value
 
 
 def register(commands, train, bench) -> None:
@@ -35,13 +31,13 @@ def register(commands, train, bench) -> None:
                    help="run folder: checkpoint.pt, log.json, loss_curve.png")
     p.add_argument("--export", type=Path, default=Path("assets/tokenizer"),
                    help="where the tokenizer is saved when the run stops (save_pretrained, fp16)")
-    p.add_argument("--max-steps", type=_positive_int, default=None,
+    p.add_argument("--max-steps", type=positive_int, default=None,
                    help="stop after this step without changing the LR schedule (resume later)")
     p.add_argument("--cache", type=Path, default=None,
                    help="built dataset folder (default: $SMOOGPT_DATA_CACHE or .cache/smoogpt-data)")
     p.add_argument("--no-resume", action="store_true",
                    help="start from scratch even if the run folder has a checkpoint")
-    p.add_argument("--synthetic", type=_positive_int, default=None, metavar="N",
+    p.add_argument("--synthetic", type=positive_int, default=None, metavar="N",
                    help="train on N synthetic takes instead of the dataset (tests, smoke runs)")
     p.set_defaults(func=run_train)
 
@@ -53,7 +49,7 @@ def register(commands, train, bench) -> None:
     b.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
     b.add_argument("--markdown", type=Path, default=None, help="write a markdown table here")
     b.add_argument("--cache", type=Path, default=None, help="built dataset folder")
-    b.add_argument("--threads", type=_positive_int, default=1,
+    b.add_argument("--threads", type=positive_int, default=1,
                    help="torch CPU threads (default 1: batch-1 inference gains little from "
                    "more, and oversubscribed cores slow it down badly)")
     b.set_defaults(func=run_bench)
