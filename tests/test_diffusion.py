@@ -433,8 +433,13 @@ def test_pipeline_generates_with_and_without_the_head(pipeline_with_head):
     assert all(np.array_equal(with_head.tokens[p], without.tokens[p]) for p in sk.PART_NAMES)
     assert with_head.features.shape == without.features.shape and np.isfinite(with_head.joints).all()
     assert not np.allclose(with_head.features, without.features)
-    styled = pipeline_with_head.generate(parts, seconds=1.4, seed=0, style_motion=style_motion(40))
+    styled = pipeline_with_head.generate(parts, seconds=1.4, seed=0, style_motion=style_motion(40),
+                                         style_guidance=1.0)
     assert not np.allclose(styled.features, with_head.features)
+    # the default guidance is 0 (the shipped adapter does not help yet): the style motion
+    # then leaves the head's output exactly as without it
+    unsteered = pipeline_with_head.generate(parts, seconds=1.4, seed=0, style_motion=style_motion(40))
+    assert np.array_equal(unsteered.features, with_head.features)
 
 
 def test_pipeline_refuses_a_bad_style_motion(pipeline_with_head, tmp_path):
