@@ -724,6 +724,8 @@ def discussion(results: dict) -> list[str]:
             continue
         state = {True: "met", False: "not met", None: "not measurable"}[target["met"]]
         note = f" ({target['note']})" if target.get("note") else ""
+        if target["met"] and target.get("value") == float("inf"):
+            note += "; met only because the baseline scores 0 — both are near zero"
         lines.append(f"- Target, {target['name']}: {_fmt(target['value'])} (wanted {target['threshold']}): "
                      f"**{state}**{note}.")
     lines.append("")
@@ -765,9 +767,9 @@ def discussion(results: dict) -> list[str]:
     if not results.get("diffusion_head"):
         lines.append("No diffusion head was loaded, so every smoogpt row is the chain without it "
                      "(the `smoogpt-no-diffusion` row would repeat `smoogpt`).")
-    lines.append("Decoding is greedy: a method's answer to one prompt does not depend on the seed, "
-                 "so the intervals measure how much a row moves with the prompt draw (labels, "
-                 "phrasing, reference and real takes), not sampling noise.")
+    lines.append("Texts are decoded greedily and motion tokens sampled with the pipeline's seeded "
+                 "defaults, so each seed draws both a prompt set (labels, phrasing, reference and real "
+                 "takes) and a sample; the intervals cover both.")
     return lines
 
 
