@@ -24,6 +24,29 @@ BANDAI_TEST_TAKES = {
 }
 
 
+def convert_bandai1_takes(names: dict[str, str], folder: Path) -> list:
+    """Bandai-1 takes named like "walk_sad_001" (→ split) unpacked into `folder` and converted
+    as the dataset build does (BVH → 20 fps features, joints) → `smoogpt.data.Take`s."""
+    from smoogpt.data import Take
+    from smoogpt.motion.representation import features_from_joints, joints_from_features
+    from smoogpt.motion.retarget import load_motion_joints
+
+    archive = _require(BANDAI / "dataset-1.tar.xz")
+    wanted = {f"dataset-1_{name}.bvh" for name in names}
+    with tarfile.open(archive) as tar:
+        for member in tar:
+            base = member.name.rsplit("/", 1)[-1]
+            if base in wanted:
+                member.name = base
+                tar.extract(member, folder, filter="data")
+    takes = []
+    for name, split in names.items():
+        content, style, _ = name.split("_")
+        features = features_from_joints(load_motion_joints(folder / f"dataset-1_{name}.bvh"))
+        takes.append(Take(f"dataset-1_{name}", 1, content, style, split, features, joints_from_features(features)))
+    return takes
+
+
 def _require(path: Path) -> Path:
     if not path.exists():
         pytest.skip(f"shared data not found at {path} (set SMOOGPT_SHARED_DATA)")

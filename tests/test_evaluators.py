@@ -4,7 +4,6 @@ training runs on a few real Bandai takes that lower the loss and resume exactly.
 from __future__ import annotations
 
 import hashlib
-import tarfile
 from dataclasses import replace
 
 import numpy as np
@@ -18,8 +17,7 @@ from smoogpt.eval.retrieval import (LabelTexts, RetrievalConfig, TextMotionRetri
                                     pad_batch, window_starts)
 from smoogpt.eval.style_classifier import (StyleClassifier, StyleClassifierConfig,
                                            classifier_split)
-from smoogpt.motion.representation import features_from_joints, joints_from_features
-from tests.conftest import BANDAI
+from tests.conftest import convert_bandai1_takes
 from smoogpt.train.evaluators import (CHECKPOINT_FILE, CURVE_FILE, EvaluatorTrainConfig,
                                       RetrievalBatches, RetrievalTrainConfig, StyleTrainConfig,
                                       load_retrieval_recipe, load_style_recipe, train_retrieval,
@@ -60,26 +58,7 @@ REAL_TAKES = ("walk_normal_001", "run_sad_001", "bow_happy_001", "bye_sad_001",
 @pytest.fixture(scope="module")
 def real_takes(tmp_path_factory):
     """A few real Bandai-1 takes as `Take`s (split "train"), converted like the dataset build."""
-    from smoogpt.motion.retarget import load_motion_joints
-
-    archive = BANDAI / "dataset-1.tar.xz"
-    if not archive.exists():
-        pytest.skip(f"shared Bandai data not found at {archive} (set SMOOGPT_SHARED_DATA)")
-    out = tmp_path_factory.mktemp("bandai1")
-    wanted = {f"dataset-1_{name}.bvh" for name in REAL_TAKES}
-    with tarfile.open(archive) as tar:
-        for member in tar:
-            base = member.name.rsplit("/", 1)[-1]
-            if base in wanted:
-                member.name = base
-                tar.extract(member, out, filter="data")
-    takes = []
-    for name in REAL_TAKES:
-        content, style, _ = name.split("_")
-        features = features_from_joints(load_motion_joints(out / f"dataset-1_{name}.bvh"))
-        takes.append(Take(f"dataset-1_{name}", 1, content, style, "train", features,
-                          joints_from_features(features)))
-    return takes
+    return convert_bandai1_takes({name: "train" for name in REAL_TAKES}, tmp_path_factory.mktemp("bandai1"))
 
 
 def _random_features(lengths, seed=0):

@@ -6,7 +6,6 @@ row names of the results; no thresholds: the tiny models' motion is meaningless)
 from __future__ import annotations
 
 import json
-import tarfile
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +18,7 @@ from smoogpt.errors import InputError
 from smoogpt.eval import protocols, suite
 from smoogpt.eval.baselines import RetrievalBaseline, using_baseline
 from smoogpt.eval.methods import method_names, run_method
-from tests.conftest import BANDAI
+from tests.conftest import convert_bandai1_takes
 
 torch.set_num_threads(1)
 
@@ -40,27 +39,7 @@ SPLIT_OF = {
 @pytest.fixture(scope="module")
 def takes(tmp_path_factory) -> list[Take]:
     """The SPLIT_OF takes converted like the dataset build (BVH → 20 fps features, joints)."""
-    from smoogpt.motion.representation import features_from_joints, joints_from_features
-    from smoogpt.motion.retarget import load_motion_joints
-
-    archive = BANDAI / "dataset-1.tar.xz"
-    if not archive.exists():
-        pytest.skip(f"shared Bandai data not found at {archive} (set SMOOGPT_SHARED_DATA)")
-    out = tmp_path_factory.mktemp("bandai1")
-    wanted = {f"dataset-1_{name}.bvh" for name in SPLIT_OF}
-    with tarfile.open(archive) as tar:
-        for member in tar:
-            base = member.name.rsplit("/", 1)[-1]
-            if base in wanted:
-                member.name = base
-                tar.extract(member, out, filter="data")
-    found = []
-    for name, split in SPLIT_OF.items():
-        content, style, _ = name.split("_")
-        features = features_from_joints(load_motion_joints(out / f"dataset-1_{name}.bvh"))
-        found.append(Take(f"dataset-1_{name}", 1, content, style, split, features,
-                          joints_from_features(features)))
-    return found
+    return convert_bandai1_takes(SPLIT_OF, tmp_path_factory.mktemp("bandai1"))
 
 
 @pytest.fixture(scope="module")
