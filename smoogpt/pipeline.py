@@ -54,6 +54,28 @@ MAX_PART_TEXT_CHARS = MAX_TEXT_CHARS
 # (but above the grounder's "known" threshold) the reasoner writes the parts and the
 # matches are only reported.
 LEXICON_ANSWER_SCORE = 0.6
+COMPOSERS = ("model", "rules")
+# The clause rules compose by default: the shipped model, trained on their answers, wrote one
+# generic styled text ("leans forward slightly, head down") for every held-out style
+# (old and proud alike; docs/lm.md measures both). composer="model" asks the model.
+DEFAULT_COMPOSER = "rules"
+# Reasoning a content sentence: answers per part the sentence encoder chooses from, and the
+# temperature of the sampled ones (the first is greedy). Measured by bench lm on plain
+# content sentences: legs walk-or-run right 20/24 against 17/24 greedy, content checks equal;
+# on sentences that also name a style it lowers the checks, so reason() is greedy by default.
+REASON_CANDIDATES = 6
+REASON_SAMPLE_TEMPERATURE = 0.8
+REASON_TOGETHER = ("left_leg", "right_leg")   # chosen from one draw, so the two legs agree
+
+
+def tidy_part_text(text: str) -> str:
+    """A decoded part text with its whitespace normalised and repeated clauses dropped (a
+    small model can loop on a clause: "elbow bent, elbow, elbow, …")."""
+    clauses = [" ".join(c.split()) for c in text.split(",")]
+    kept = list(dict.fromkeys(c for c in clauses if c))
+    return ", ".join(kept)
+
+
 # Longest part text the model may write, in text pieces: corpus part texts are at most 45
 # words; six of these plus the task words keep a generate prompt inside 512 tokens.
 MAX_PART_TOKENS = 48
@@ -238,13 +260,19 @@ class SMooGPT:
 
     # --- step 1: reason -----------------------------------------------------------------
     def reason(self, text: str | None = None, motion=None, seed: int = 0,
-               temperature: float = 0.0) -> PartTexts:
+               temperature: float = 0.0, candidates: int = 1) -> PartTexts:
         """Content or style → six part texts, with the model's reasoner.
 
         text: a global sentence (six part-wise prompts "reason out the <part> text");
         motion: a path or array, read as its part token streams (six "describe the <part>
         motion" prompts), at most the first MAX_REASON_TOKENS tokens (the longest windows
         the model was trained on). The six prompts are decoded as one batch.
+
+        With a sentence encoder loaded and candidates > 1, a text input gets `candidates`
+        answers per part (the greedy one and samples at REASON_SAMPLE_TEMPERATURE) and each
+        part keeps the answer whose embedding is closest to the sentence's (the shipped
+        reasoner, decoded greedily, wrote "runs, taking long strides" for "a person walks
+        forward"; its samples held "walks with normal steps", and the encoder picks it).
         """
         from smoogpt.lm.decoding import generate_text
         from smoogpt.lm.prompts import reason_part_prompt
@@ -257,7 +285,27 @@ class SMooGPT:
         else:
             return self.reason_tokens(self.motion_tokens(motion), seed=seed, temperature=temperature)
         answers = generate_text(self.lm, prompts, max_tokens=MAX_PART_TOKENS, temperature=temperature, seed=seed)
+        encoder = self.content_grounder.encoder if self.content_grounder is not None else None
+        if candidates > 1 and encoder is not None:
+            answers = self._rerank(text, prompts, answers, candidates, seed, encoder)
         return PartTexts(text, self._non_empty(answers), "model")
+
+    def _rerank(self, text: str, prompts: list[str], first: list[str], candidates: int, seed: int,
+                encoder) -> list[str]:
+        """The candidate answers closest to the sentence in the encoder's space, per part; the
+        two legs take one draw together, so that one leg does not walk while the other runs."""
+        from smoogpt.lm.decoding import generate_text
+
+        sampled = generate_text(self.lm, prompts * (candidates - 1), max_tokens=MAX_PART_TOKENS,
+                                temperature=REASON_SAMPLE_TEMPERATURE, seed=seed)
+        n = len(prompts)
+        options = [[tidy_part_text(first[i])] + [tidy_part_text(a) for a in sampled[i::n]] for i in range(n)]
+        vectors = encoder.encode([text] + [o for opts in options for o in opts])
+        scores = (vectors[1:] @ vectors[0]).reshape(n, candidates)
+        scores[np.array([[not o for o in opts] for opts in options])] = -np.inf   # empty answers lose
+        together = [sk.PART_NAMES.index(p) for p in REASON_TOGETHER]
+        draw = int(np.argmax(scores[together].sum(axis=0)))
+        return [options[i][draw] if i in together else options[i][int(np.argmax(scores[i]))] for i in range(n)]
 
     def reason_tokens(self, tokens: dict, seed: int = 0, temperature: float = 0.0) -> PartTexts:
         """Six part token streams {part: codes (N,)} → six part texts (first MAX_REASON_TOKENS)."""
@@ -274,7 +322,7 @@ class SMooGPT:
         empty = [sk.PART_LABELS[p] for p, a in zip(sk.PART_NAMES, answers) if not a.strip()]
         if empty:
             raise InputError(f"the model wrote no text for {', '.join(empty)}; edit the inputs or the seed")
-        return {p: " ".join(a.split()) for p, a in zip(sk.PART_NAMES, answers)}
+        return {p: tidy_part_text(a) for p, a in zip(sk.PART_NAMES, answers)}
 
     def ground_style(self, text: str):
         """Nearest lexicon styles of a style text (GroundingResult), or None without a grounder."""
@@ -308,20 +356,30 @@ class SMooGPT:
         """A content text → part texts with the reasoner; its nearest known content attached."""
         text = check_text(text, "the content text")
         grounding = self.ground_content(text)
-        reasoned = self.reason(text=text, seed=seed)
+        reasoned = self.reason(text=text, seed=seed, candidates=REASON_CANDIDATES)
         matches = tuple(grounding.matches) if grounding is not None else ()
         return PartTexts(text, reasoned.parts, "model", matches, grounding.best if grounding is not None else None)
 
     # --- step 2: compose ----------------------------------------------------------------
-    def compose(self, content_parts: dict, style_parts: dict, seed: int = 0) -> dict[str, str]:
-        """Content part texts + style part texts → one conflict-free set of six part texts
-        (six part-wise prompts — a part's content and style texts plus the content's root
-        text — decoded as one batch)."""
+    def compose(self, content_parts: dict, style_parts: dict, seed: int = 0,
+                composer: str = DEFAULT_COMPOSER) -> dict[str, str]:
+        """Content part texts + style part texts → one conflict-free set of six part texts.
+
+        composer="model": six part-wise prompts (a part's content and style texts plus the
+        content's root text) decoded as one batch, the paper's method; "rules" (default):
+        the clause rules of smoogpt.text.composition the model was trained to follow
+        (deterministic; see DEFAULT_COMPOSER for why they are the default)."""
         from smoogpt.lm.decoding import generate_text
         from smoogpt.lm.prompts import compose_part_prompt
 
+        if composer not in COMPOSERS:
+            raise InputError(f"composer must be one of {list(COMPOSERS)}, got {composer!r}")
         content_parts = check_parts(content_parts, "content part texts")
         style_parts = check_parts(style_parts, "style part texts")
+        if composer == "rules":
+            from smoogpt.text.composition import compose_parts
+
+            return compose_parts(content_parts, style_parts)
         prompts = [compose_part_prompt(content_parts, style_parts, p) for p in sk.PART_NAMES]
         return self._non_empty(generate_text(self.lm, prompts, max_tokens=MAX_PART_TOKENS, seed=seed))
 
@@ -402,7 +460,7 @@ class SMooGPT:
     def stylize(self, content: str | None = None, style: str | None = None, content_motion=None,
                 style_motion=None, seconds: float = 6.0, seed: int = 0, use_diffusion: bool = True,
                 style_guidance: float = DEFAULT_STYLE_GUIDANCE, temperature: float = GENERATE_TEMPERATURE,
-                top_k: int = GENERATE_TOP_K) -> Stylization:
+                top_k: int = GENERATE_TOP_K, composer: str = DEFAULT_COMPOSER) -> Stylization:
         """Content (text or motion) + style (text or motion) → stylized motion, all intermediates kept."""
         timings: dict[str, float] = {}
         if (content is None) == (content_motion is None):
@@ -416,7 +474,7 @@ class SMooGPT:
             style_texts = (self.reason_style(style, seed=seed) if style is not None
                            else self.reason(motion=style_motion, seed=seed))
         with _Timer(timings, "compose"):
-            composed = self.compose(content_texts.parts, style_texts.parts, seed=seed)
+            composed = self.compose(content_texts.parts, style_texts.parts, seed=seed, composer=composer)
         generation = self.generate(composed, seconds=seconds, seed=seed, use_diffusion=use_diffusion,
                                    style_motion=style_motion, style_guidance=style_guidance,
                                    temperature=temperature, top_k=top_k)

@@ -16,6 +16,7 @@ from smoogpt.lm.model import SMooGPTLanguageModel
 from smoogpt.lm.motion_tokens import MotionVocab
 from smoogpt.lm.text_tokenizer import train_text_tokenizer
 from smoogpt.motion.bvh import read_bvh
+from smoogpt.text.composition import compose_parts
 from smoogpt.text.lexicon import load_style_lexicon
 from smoogpt.tokenizer.model import PartTokenizer
 from smoogpt.train.tokenizer import load_recipe
@@ -91,6 +92,10 @@ def test_reason_and_compose_print_part_json(assets, tmp_path, capsys):
                           "--style-json", tmp_path / "s.json", "--assets", assets)
     assert code == 0, err
     assert set(json.loads(out)["parts"]) == set(sk.PART_NAMES)
+    code, out, err = _run(capsys, "compose", "--content-json", tmp_path / "c.json",
+                          "--style-json", tmp_path / "s.json", "--composer", "rules", "--assets", assets)
+    assert code == 0, err
+    assert json.loads(out)["parts"] == compose_parts(content["parts"], style["parts"])
 
 
 def _bad_inputs(tmp_path):

@@ -4,6 +4,7 @@ grid, recombination across takes, and the held-out-styles protocol."""
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 
 import pytest
 
@@ -13,6 +14,8 @@ from smoogpt.lm.prompts import examples_from_record, InMemoryTokenSource, valida
 from smoogpt.lm.motion_tokens import MotionVocab
 from smoogpt.motion.representation import features_from_joints, joints_from_features
 from smoogpt.motion.retarget import load_motion_joints
+from smoogpt.data import HELDOUT_STYLES
+from smoogpt.text.composition import compose_parts
 from smoogpt.text.corpus import TOKEN_STEP, CorpusConfig, build_corpus, read_corpus, write_corpus
 
 SPLITS = {  # take → split, shaped like the real dataset: the old walk is a held-out style
@@ -35,7 +38,7 @@ def takes(bandai_files):
 
 @pytest.fixture(scope="module")
 def records(takes):
-    return build_corpus(takes, CorpusConfig(recombinations=40), progress=False)
+    return build_corpus(takes, CorpusConfig(recombinations=40, rule_compositions=60), progress=False)
 
 
 def test_every_task_is_present_and_valid(records):
@@ -80,7 +83,7 @@ def test_recombination_splices_parts_of_different_takes(records):
 
 
 def test_composition_targets_are_real_styled_takes(records, takes):
-    compose = [r for r in records if r["task"] == "compose"]
+    compose = [r for r in records if r["task"] == "compose" and r["meta"]["kind"] == "compose"]
     assert compose
     styles = {t.take_id: t.style for t in takes}
     for record in compose:
@@ -97,8 +100,26 @@ def test_heldout_style_never_reaches_training(records):
     assert any(r["split"] == "heldout_test" and r["task"] == "compose" for r in records)
 
 
+def test_rule_compositions_follow_the_rules_and_hold_out_styles(takes):
+    # The fixture's only test take is too short for a window: make a longer normal take the
+    # test split's, so held-out compositions (test contents x held-out styles) exist.
+    takes = [replace(t, split="test") if t.take_id == "dataset-2_walk-turn-left_normal_001" else t for t in takes]
+    records = build_corpus(takes, CorpusConfig(recombinations=0, rule_compositions=200), progress=False)
+    styles = {t.take_id: t.style for t in takes}
+    ruled = [r for r in records if r["meta"]["kind"] == "rule_compose"]
+    assert {r["split"] for r in ruled} == {"train", "test", "heldout_test"}
+    for record in ruled:
+        assert record["target_parts"] == compose_parts(record["content_parts"], record["style_parts"])
+        assert styles[record["meta"]["content_take"]] == "normal"
+        kind, name = record["meta"]["style_input"].split(":", 1)
+        heldout = (styles[name] if kind == "describer" else name.lower()) in HELDOUT_STYLES
+        assert heldout == (record["split"] == "heldout_test"), record["meta"]
+    # Seven in ten style inputs are lexicon entries (the composer's inputs at inference).
+    assert sum(r["meta"]["style_input"].startswith("lexicon:") for r in ruled) > len(ruled) / 2
+
+
 def test_deterministic_and_round_trips_through_jsonl(records, takes, tmp_path):
-    again = build_corpus(takes, CorpusConfig(recombinations=40), progress=False)
+    again = build_corpus(takes, CorpusConfig(recombinations=40, rule_compositions=60), progress=False)
     assert again == records
     stats = write_corpus(records, tmp_path)
     assert stats["records"] == len(records) and stats["vocabulary_words"] > 20

@@ -83,3 +83,41 @@ def test_examples_are_drawn_and_tabulated(pipeline, tmp_path):  # noqa: F811
     markdown = lm_bench.examples_markdown(examples, image_prefix="lm_examples/")
     assert "![example 1](lm_examples/example_1.png)" in markdown
     assert markdown.count("\n| ") == 1 + len(sk.PART_NAMES)   # header + one row per part
+
+
+def test_style_effect_sets_generated_beside_real_walks(pipeline):  # noqa: F811
+    from smoogpt.text.kinematics import measure
+
+    real_walk = synthetic_walk(121)
+    rows = lm_bench.style_effect_probe(pipeline, seconds=1.0, seeds=2, real_walks={"normal": [real_walk]},
+                                       probes=(("normal", "normal"), ("old", "old")), composers=("rules",),
+                                       progress=False)
+    assert [(r["style"], r["composer"]) for r in rows] == [("normal", None), ("old", "rules")]
+    assert rows[0]["real"]["speed"] == pytest.approx(measure(real_walk).summary()["speed"])
+    assert rows[1]["real"] is None and rows[1]["real_takes"] == 0      # no old walks given
+    assert set(rows[1]["generated"]) == set(lm_bench.STYLE_MEASURES) and rows[1]["seeds"] == 2
+    markdown = lm_bench.to_markdown({"splits": {}, "combinations": [], "style_effect": rows,
+                                     "speed": lm_bench.speed(pipeline, repeats=1, seconds=1.0)})
+    assert "| old | rules | " in markdown and " / –" in markdown
+
+
+def test_text_sensitivity_counts_distinct_streams(pipeline, walk):  # noqa: F811
+    _, _, records, texts = walk
+    other = dict(texts["parts"], left_arm="holds the left arm raised above the head, keeps it up")
+    result = lm_bench.text_sensitivity(pipeline, [records["generate"], {"parts": other}], length=8)
+    assert set(result) == {"left_arm"}          # the only part with two distinct texts
+    row = result["left_arm"]
+    assert row["texts"] == 2 and row["distinct_stream_share"] in (0.5, 1.0)
+    assert (row["mean_disagreement"] == 0.0) == (row["distinct_stream_share"] == 0.5)
+
+
+def test_content_reasoning_reads_every_content_in_both_modes(pipeline):  # noqa: F811
+    from smoogpt.text.lexicon import load_content_lexicon
+
+    entries = list(load_content_lexicon())
+    rows = lm_bench.content_reasoning(pipeline, aliases_per_content=1)
+    assert [r["candidates"] for r in rows] == [1, "content"]
+    for row in rows:
+        assert row["sentences"] == len(entries)
+        assert row["gait_sentences"] == sum(e.locomotion for e in entries)
+        assert 0 <= row["gait_right"] <= row["gait_sentences"] and row["content_checks"]["checks"] > 0

@@ -12,7 +12,8 @@ from smoogpt.errors import InputError
 from smoogpt.lm.model import SMooGPTLanguageModel
 from smoogpt.lm.motion_tokens import MotionVocab
 from smoogpt.lm.text_tokenizer import train_text_tokenizer
-from smoogpt.pipeline import SMooGPT, check_seconds
+from smoogpt.pipeline import SMooGPT, check_seconds, tidy_part_text
+from smoogpt.text.composition import compose_parts
 from smoogpt.text.lexicon import load_style_lexicon
 from smoogpt.tokenizer.model import PartTokenizer, TokenizerConfig
 from smoogpt.train.tokenizer import load_recipe
@@ -47,6 +48,20 @@ def test_stylize_runs_every_stage(pipeline):
     assert np.isfinite(generation.joints).all()
     for stage in ("reason", "compose", "generate_tokens", "decode", "total"):
         assert result.timings[stage] >= 0
+
+
+def test_rules_composer_gives_the_old_walk_its_manner(pipeline):
+    result = pipeline.stylize(content="a person walks forward", style="old", seconds=1.0, seed=0, composer="rules")
+    assert result.composed == compose_parts(result.content.parts, result.style.parts)
+    walk = {"root": "moves forward at a steady pace", "backbone": "upright", "left_arm": "swings with the steps",
+            "right_arm": "swings with the steps", "left_leg": "walks", "right_leg": "walks"}
+    composed = pipeline.compose(walk, result.style.parts, composer="rules")
+    assert "hunched" in composed["backbone"] and composed["left_leg"].startswith("walks with short steps")
+
+
+def test_decoded_part_texts_lose_repeated_clauses():
+    assert tidy_part_text("swings with the steps,  elbow bent, elbow, elbow, elbow bent") == \
+        "swings with the steps, elbow bent, elbow"
 
 
 def test_generation_is_seeded(pipeline):
@@ -84,6 +99,7 @@ def test_reason_from_motion(pipeline, humanml3d_reference):
     lambda p: p.generate({"root": "stays in place"}),
     lambda p: p.generate(load_style_lexicon().get("Old").parts, keep_tokens=None, regenerate=["left_arm"]),
     lambda p: p.reason(motion=np.full((30, 263), np.nan)),
+    lambda p: p.compose(load_style_lexicon().get("Old").parts, load_style_lexicon().get("Old").parts, composer="gpt"),
 ])
 def test_bad_input_is_refused(pipeline, call):
     with pytest.raises(InputError):
@@ -101,3 +117,26 @@ def test_seconds_bounds():
     for bad in (0.5, 12.5, "six", None):
         with pytest.raises(InputError):
             check_seconds(bad)
+
+
+class _WordEncoder:
+    """Stand-in sentence encoder: a text's vector counts a few motion words (L2-normalised)."""
+    WORDS = ("walks", "runs", "waves", "stays", "raised")
+
+    def encode(self, texts):
+        vectors = np.array([[t.count(w) for w in self.WORDS] + [0.1] for t in texts], float)
+        return vectors / np.linalg.norm(vectors, axis=1, keepdims=True)
+
+
+def test_reasoning_reranks_candidates_and_keeps_the_legs_together(pipeline, monkeypatch):
+    import smoogpt.lm.decoding as decoding
+
+    greedy = ["stays in place", "upright", "hangs at the side", "hangs at the side", "runs fast", "walks"]
+    # Two sampled rounds (the prompts repeated): the second holds a walk for both legs.
+    sampled = ["moves ahead", "upright", "hangs", "waves it", "stands", "runs fast",
+               "walks forward", "upright", "hangs", "hangs", "walks, short steps", "walks, short steps"]
+    monkeypatch.setattr(decoding, "generate_text", lambda lm, prompts, **kw: sampled[:len(prompts)])
+    chosen = pipeline._rerank("a person walks and waves", [f"p{i}" for i in range(6)], greedy, 3, 0, _WordEncoder())
+    assert chosen[0] == "walks forward"                              # root: the closest candidate
+    assert chosen[3] == "waves it"                                   # right arm, from another draw
+    assert chosen[4] == chosen[5] == "walks, short steps"            # both legs from one draw

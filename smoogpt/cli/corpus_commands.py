@@ -17,6 +17,8 @@ def register(commands, train, bench) -> None:
     build.add_argument("--out", type=Path, default=DEFAULT_CORPUS_DIR, help="output folder (default runs/corpus)")
     build.add_argument("--seed", type=int, default=0)
     build.add_argument("--recombinations", type=int, default=None, help="spliced train records (default 4000)")
+    build.add_argument("--rule-compositions", type=int, default=None,
+                       help="rule-composed train composition records (default 12000)")
     build.set_defaults(func=_build)
     stats = sub.add_parser("stats", help="print the statistics of a built corpus")
     stats.add_argument("--out", type=Path, default=DEFAULT_CORPUS_DIR)
@@ -30,6 +32,8 @@ def _build(args) -> int:
     overrides = {"seed": args.seed}
     if args.recombinations is not None:
         overrides["recombinations"] = args.recombinations
+    if args.rule_compositions is not None:
+        overrides["rule_compositions"] = args.rule_compositions
     cfg = CorpusConfig(**overrides)
     records = build_corpus(load_takes(cache_dir=args.cache), cfg)
     stats = write_corpus(records, args.out)

@@ -23,7 +23,8 @@ from pathlib import Path
 
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
-from smoogpt.pipeline import DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE, GENERATE_TOP_K
+from smoogpt.pipeline import (COMPOSERS, DEFAULT_COMPOSER, DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE,
+                              GENERATE_TOP_K)
 
 
 def register(commands, train, bench) -> None:
@@ -40,6 +41,7 @@ def register(commands, train, bench) -> None:
     compose.add_argument("--content-json", type=Path, required=True,
                          help='JSON with the six content part texts ({"parts": {...}} or {part: text})')
     compose.add_argument("--style-json", type=Path, required=True, help="JSON with the six style part texts")
+    _composer(compose)
     _common(compose)
     compose.set_defaults(func=_compose)
 
@@ -64,8 +66,16 @@ def register(commands, train, bench) -> None:
     generate.add_argument("--style-guidance", type=float, default=DEFAULT_STYLE_GUIDANCE,
                           help="style adapter guidance weight for --style-motion (default 0: the shipped "
                                "adapter does not help yet, see docs/diffusion.md)")
+    _composer(generate)
     _common(generate)
     generate.set_defaults(func=_generate)
+
+
+def _composer(parser) -> None:
+    parser.add_argument("--composer", choices=COMPOSERS, default=DEFAULT_COMPOSER,
+                        help=f"who composes (default {DEFAULT_COMPOSER}): the clause rules "
+                             "(smoogpt/text/composition.py, deterministic) or the language model (the paper's "
+                             "method; weaker on held-out styles, see docs/lm.md)")
 
 
 def _common(parser) -> None:
@@ -134,7 +144,8 @@ def _compose(args) -> int:
     content = _part_texts_file(args.content_json, "the content part texts")
     style = _part_texts_file(args.style_json, "the style part texts")
     pipeline = _load_pipeline(args)
-    _print_json({"global": None, "parts": pipeline.compose(content, style, seed=args.seed)})
+    _print_json({"global": None, "parts": pipeline.compose(content, style, seed=args.seed,
+                                                            composer=args.composer)})
     return 0
 
 
@@ -175,7 +186,7 @@ def _generate(args) -> int:
         result = pipeline.stylize(content=args.content, style=args.style, content_motion=args.content_motion,
                                   style_motion=args.style_motion, seconds=args.seconds,
                                   style_guidance=args.style_guidance, temperature=args.temperature,
-                                  top_k=args.top_k, **options)
+                                  top_k=args.top_k, composer=args.composer, **options)
         generation, texts, timings = result.generation, result.texts_json(), dict(result.timings)
     texts["used_diffusion"] = generation.used_diffusion
     timings["load_models"] = round(load_seconds, 4)

@@ -15,6 +15,12 @@ On the corpus records of `test` and `heldout_test` (the held-out styles never tr
   generated motion (does it do the content?);
 - combinations the data never shows together ("walks with both arms raised" etc., part texts
   spliced from two takes): share of generated motions whose measured texts show both halves;
+- composition against the clause rules (`compose_rules`: the rule-composed records, lexicon
+  and describer style texts; on heldout_test the held-out styles' entries);
+- style effect: "a person walks forward" in seen and held-out styles, stylize() with three
+  seeds, and the measured speed, step length, lean, hunch, head pitch and arm swing of the
+  result beside the unstyled walk, and beside real walks of that style where the data has
+  them (Bandai: old, elderly, tired, proud);
 - speed on this CPU: per-stage seconds and end-to-end for 6-second clips, the ratio
   end-to-end / clip duration, models kept in memory (loading timed separately).
 Texts are decoded greedily, motion tokens sampled with the pipeline's defaults (seed 0);
@@ -36,7 +42,16 @@ from tqdm import tqdm
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 
-PART_TEXT_TASKS = ("reason_text", "reason_motion", "compose")
+# Rows of the text table: (row, the records' task, pipeline options). "compose" records are
+# real styled takes; "compose_rules" records have the clause rules' answers (the rules score
+# 100 there by construction, so only the model is measured on them).
+PART_TEXT_ROWS = (("reason_text", "reason_text", {}),
+                  ("reason_text (reranked, 6 candidates)", "reason_text", {"candidates": 6}),
+                  ("reason_motion", "reason_motion", {}),
+                  ("compose (rules)", "compose", {"composer": "rules"}),
+                  ("compose (model)", "compose", {"composer": "model"}),
+                  ("compose_rules (model)", "compose_rules", {"composer": "model"}))
+PART_TEXT_TASKS = tuple(row for row, _, _ in PART_TEXT_ROWS)
 SPEED_PROMPTS = (("a person walks forward", "old"), ("a person waves with the right hand", "like a zombie"),
                  ("a person runs forward", "happily"))
 # Combination probes: (name, locomotion content, arm content, checks on the measured texts)
@@ -44,6 +59,10 @@ COMBINATIONS = (("walks with both arms raised", "walk", "raise-up-both-hands"),
                 ("walks while waving the right hand", "walk", "wave-right-hand"),
                 ("walks backward with the left hand raised", "walk-back", "raise-up-left-hand"))
 TARGETS = {"end_to_end_ratio_6s": 0.33}
+# Style-effect probe: (style as typed, the dataset style whose real walks it is compared to).
+STYLE_PROBES = (("normal", "normal"), ("old", "old"), ("elderly", "elderly"), ("tired", "tired"),
+                ("proud", "proud"), ("like a zombie", None))
+STYLE_MEASURES = ("speed", "step_length", "lean_deg", "hunch_deg", "head_pitch_deg", "arm_swing")
 
 
 def _chrf(hypotheses: list[str], references: list[str]) -> float:
@@ -75,25 +94,27 @@ def _sample(records: list[dict], count: int, rng: np.random.Generator) -> list[d
     return [records[i] for i in sorted(rng.choice(len(records), size=count, replace=False))]
 
 
-def _answer(pipeline, record: dict, source) -> dict[str, str]:
+def _answer(pipeline, record: dict, source, options: dict | None = None) -> dict[str, str]:
     """The pipeline's answer to a reason or compose record (its part-wise prompts)."""
     from smoogpt.lm.prompts import window_tokens
 
+    options = options or {}
     if record["task"] == "compose":
-        return pipeline.compose(record["content_parts"], record["style_parts"])
+        return pipeline.compose(record["content_parts"], record["style_parts"], **options)
     if record.get("source") == "text":
-        return pipeline.reason(text=record["global"]).parts
+        return pipeline.reason(text=record["global"], **options).parts
     return pipeline.reason_tokens(window_tokens(record, source, pipeline.lm.vocab)).parts
 
 
-def part_text_quality(pipeline, records: list[dict], source, progress: bool = True, desc: str = "") -> dict:
+def part_text_quality(pipeline, records: list[dict], source, progress: bool = True, desc: str = "",
+                      options: dict | None = None) -> dict:
     """Generated vs target part texts for reason/compose records (one task)."""
     from smoogpt.text.describer import text_agreement_rows
 
     predictions = []
     start = time.perf_counter()
     for record in tqdm(records, desc=desc, disable=not progress, dynamic_ncols=True):
-        predictions.append(_answer(pipeline, record, source))
+        predictions.append(_answer(pipeline, record, source, options))
     seconds = time.perf_counter() - start
     targets = [record["target_parts"] for record in records]
     contents = [r["meta"]["content"] for r in records]
@@ -112,6 +133,33 @@ def part_text_quality(pipeline, records: list[dict], source, progress: bool = Tr
         "examples": [{"input": r.get("global") or r["task"], "target": t, "generated": x}
                      for r, t, x in list(zip(records, targets, predictions))[:3]],
     }
+
+
+RUN_CONTENTS = ("run", "dash")
+
+
+def content_reasoning(pipeline, aliases_per_content: int = 3, candidates=(1, "content")) -> list[dict]:
+    """Plain content sentences (the content lexicon's aliases, as the pipeline reasons them,
+    without a style phrase) → part texts, read by the describer's content checks and by a
+    gait check (a locomotion content's legs say "runs" exactly for run and dash), once per
+    reasoning mode: greedy (candidates=1) and reason_content's reranking ("content")."""
+    from smoogpt.text.describer import text_agreement_rows
+    from smoogpt.text.lexicon import load_content_lexicon
+
+    items = [(entry.name, alias, entry.locomotion) for entry in load_content_lexicon()
+             for alias in entry.aliases[:aliases_per_content]]
+    rows = []
+    for mode in candidates:
+        answers = [(pipeline.reason_content(alias) if mode == "content" else pipeline.reason(text=alias, candidates=mode)).parts
+                   for _, alias, _ in items]
+        checks = _share_rows(text_agreement_rows([(c, {"global": None, "parts": a})
+                                                  for (c, _, _), a in zip(items, answers)], with_global=False))
+        gait = [("runs" in a["left_leg"] or "runs" in a["right_leg"]) == (c in RUN_CONTENTS)
+                for (c, _, loco), a in zip(items, answers) if loco]
+        rows.append({"mode": "reason_content (reranked)" if mode == "content" else f"greedy ({mode} candidate)",
+                     "candidates": mode, "sentences": len(items), "content_checks": checks,
+                     "gait_right": int(sum(gait)), "gait_sentences": len(gait)})
+    return rows
 
 
 def _decode(pipeline, tokens: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -163,6 +211,27 @@ def generation_quality(pipeline, records: list[dict], source, takes: dict, progr
     }
 
 
+def text_sensitivity(pipeline, records: list[dict], texts_per_part: int = 12, length: int = 30) -> dict:
+    """Does each part's stream depend on its text? Greedy streams from distinct part texts of
+    the records, per part: the share of distinct streams and the mean share of positions
+    where two streams differ (1.0 / 1.0: every text its own stream; 1/n / 0: text ignored)."""
+    from smoogpt.lm.decoding import generate_part_motion
+    from smoogpt.lm.prompts import text_to_part_prompt
+
+    out = {}
+    for part in sk.PART_NAMES:
+        texts = list(dict.fromkeys(r["parts"][part] for r in records if r.get("parts")))[:texts_per_part]
+        if len(texts) < 2:
+            continue
+        prompts = [text_to_part_prompt(part, t, length) for t in texts]
+        streams = generate_part_motion(pipeline.lm, prompts, part, length, temperature=0.0, top_k=0).cpu().numpy()
+        pairs = [(i, j) for i in range(len(texts)) for j in range(i + 1, len(texts))]
+        out[part] = {"texts": len(texts),
+                     "distinct_stream_share": len({tuple(s) for s in streams}) / len(texts),
+                     "mean_disagreement": float(np.mean([np.mean(streams[i] != streams[j]) for i, j in pairs]))}
+    return out
+
+
 def combination_probe(pipeline, takes: list, seconds: float = 4.0, per_combination: int = 3,
                       progress: bool = True) -> list[dict]:
     """Part texts of a locomotion take and an arm take spliced; does the generated motion show both?"""
@@ -192,6 +261,44 @@ def combination_probe(pipeline, takes: list, seconds: float = 4.0, per_combinati
             count += 1
         rows.append({"combination": name, "n": count, **{f"{k}_share": (v / count if count else None)
                                                          for k, v in ok.items()}})
+    return rows
+
+
+def style_effect_probe(pipeline, content: str = "a person walks forward", seconds: float = 6.0,
+                       seeds: int = 3, data_cache=None, real_walks: dict | None = None,
+                       probes=STYLE_PROBES, composers=("rules", "model"), progress: bool = True) -> list[dict]:
+    """Measured walk qualities per style: generated (mean of seeds) and real walks of that
+    style (real_walks: style → joint arrays; default every Bandai walk take)."""
+    from smoogpt.text.kinematics import measure
+
+    if real_walks is None:
+        from smoogpt.data import load_takes
+
+        real_walks = {}
+        for take in load_takes(cache_dir=data_cache):
+            if take.content == "walk":
+                real_walks.setdefault(take.style, []).append(take.joints)
+    real = {style: [measure(j).summary() for j in joints] for style, joints in real_walks.items()}
+    rows = []
+    runs = [(style, data_style, composer) for style, data_style in probes
+            for composer in ((None,) if style == "normal" else composers)]
+    for style, data_style, composer in tqdm(runs, desc="style effect", disable=not progress, dynamic_ncols=True):
+        measured, composed = [], None
+        for seed in range(seeds):
+            if style == "normal":
+                parts = pipeline.reason_content(content, seed=seed).parts
+                generation = pipeline.generate(parts, seconds=seconds, seed=seed)
+                composed = parts
+            else:
+                result = pipeline.stylize(content=content, style=style, seconds=seconds, seed=seed, composer=composer)
+                generation, composed = result.generation, result.composed
+            measured.append(measure(generation.joints).summary())
+        row = {"style": style, "composer": composer, "data_style": data_style, "seeds": seeds, "composed": composed,
+               "generated": {k: float(np.mean([m[k] for m in measured])) for k in STYLE_MEASURES}}
+        takes = real.get(data_style or "", [])
+        row["real"] = {k: float(np.mean([m[k] for m in takes])) for k in STYLE_MEASURES} if takes else None
+        row["real_takes"] = len(takes)
+        rows.append(row)
     return rows
 
 
@@ -243,15 +350,18 @@ def benchmark_lm(pipeline, corpus_dir: str | Path, splits: tuple[str, ...] = ("t
         by_task = {
             "reason_text": [r for r in real if r["task"] == "reason" and r.get("source") == "text"],
             "reason_motion": [r for r in real if r["task"] == "reason" and r.get("source") == "motion"],
-            "compose": [r for r in real if r["task"] == "compose"],
+            "compose": [r for r in real if r["task"] == "compose" and r["meta"].get("kind") == "compose"],
+            "compose_rules": [r for r in records if r["task"] == "compose" and r["meta"].get("kind") == "rule_compose"],
             "generate": [r for r in real if r["task"] == "generate" and r["meta"].get("kind") == "take"],
         }
         split_results = {}
-        for task in PART_TEXT_TASKS:
-            chosen = _sample(by_task[task], per_task, rng)
-            if chosen:
-                split_results[task] = part_text_quality(pipeline, chosen, source, progress=progress,
-                                                        desc=f"{split} {task}")
+        chosen_by_task = {task: _sample(records_, per_task, rng) for task, records_ in by_task.items()
+                          if task != "generate"}
+        for row, task, options in PART_TEXT_ROWS:
+            if chosen_by_task.get(task):
+                split_results[row] = part_text_quality(pipeline, chosen_by_task[task], source, progress=progress,
+                                                       desc=f"{split} {row}", options=options)
+        split_results["text_sensitivity"] = text_sensitivity(pipeline, by_task["generate"])
         chosen = _sample(by_task["generate"], generate_count, rng)
         if chosen:
             split_results["generate"] = generation_quality(pipeline, chosen, source, takes, progress=progress,
@@ -259,6 +369,8 @@ def benchmark_lm(pipeline, corpus_dir: str | Path, splits: tuple[str, ...] = ("t
         results["splits"][split] = split_results
     results["combinations"] = combination_probe(pipeline, load_takes("test", cache_dir=data_cache),
                                                 progress=progress)
+    results["content_reasoning"] = content_reasoning(pipeline)
+    results["style_effect"] = style_effect_probe(pipeline, data_cache=data_cache, progress=progress)
     results["speed"] = speed(pipeline, repeats=speed_repeats)
     results["machine"] = {"cpu_count": os.cpu_count(), "load_average_1min": os.getloadavg()[0],
                           "torch_threads": torch.get_num_threads(), "machine": platform.machine()}
@@ -294,11 +406,39 @@ def to_markdown(results: dict) -> str:
             lines.append(f"| {split} | {g['n']} | {g['token_accuracy_mean']:.3f} | {g['mpjpe_root_aligned_mm']:.1f} | "
                          f"{g['mpjpe_root_aligned_mm_tokenizer_floor']:.1f} | "
                          f"{_fmt_share(g['motion_property_agreement'])} | {g['ms_per_motion_token']:.1f} |")
+    lines += ["", "Does a part's stream depend on its text? Greedy 30-token streams from distinct part texts "
+              "of the split's takes: share of distinct streams / mean share of positions where two streams differ:",
+              "", "| split | " + " | ".join(sk.PART_LABELS[p] for p in sk.PART_NAMES) + " |",
+              "|---|" + "---|" * len(sk.PART_NAMES)]
+    for split, tasks in results["splits"].items():
+        sens = tasks.get("text_sensitivity", {})
+        if sens:
+            lines.append(f"| {split} | " + " | ".join(
+                f"{sens[p]['distinct_stream_share']:.2f} / {sens[p]['mean_disagreement']:.2f}" if p in sens else "–"
+                for p in sk.PART_NAMES) + " |")
     lines += ["", "Combinations never seen together (part texts spliced from two takes, 4-s clips):", "",
               "| combination | n | locomotion shown | arms shown | both |", "|---|---|---|---|---|"]
     for row in results["combinations"]:
         lines.append(f"| {row['combination']} | {row['n']} | {_pct(row['locomotion_share'])} | "
                      f"{_pct(row['arms_share'])} | {_pct(row['both_share'])} |")
+    if results.get("content_reasoning"):
+        lines += ["", "Content sentences alone (3 aliases of each of the 24 contents, as the pipeline reasons a "
+                  "content text): describer content checks on the part texts, and walk-or-run of the legs for "
+                  "locomotion contents:", "", "| reasoning | sentences | content checks | legs walk/run right |",
+                  "|---|---|---|---|"]
+        for row in results["content_reasoning"]:
+            lines.append(f"| {row['mode']} | {row['sentences']} | {_fmt_share(row['content_checks'])} | "
+                         f"{row['gait_right']}/{row['gait_sentences']} |")
+    if results.get("style_effect"):
+        lines += ["", "Style effect on \"a person walks forward\" (generated: mean of "
+                  f"{results['style_effect'][0]['seeds']} seeds, 6 s, full pipeline; real: Bandai walks of that "
+                  "style, both datasets; speed m/s, step length m, angles in degrees, arm swing m):", "",
+                  "| style | composer | " + " | ".join(f"{k} gen / real" for k in STYLE_MEASURES) + " |",
+                  "|---|---|" + "---|" * len(STYLE_MEASURES)]
+        for row in results["style_effect"]:
+            real = row["real"]
+            cells = [f"{row['generated'][k]:.2f} / " + (f"{real[k]:.2f}" if real else "–") for k in STYLE_MEASURES]
+            lines.append(f"| {row['style']} | {row.get('composer') or '–'} | " + " | ".join(cells) + " |")
     s = results["speed"]
     lines += ["", f"Speed, {s['runs']} clips of {s['clip_seconds']:g} s (median seconds per stage; "
               f"diffusion head {'on' if s['used_diffusion'] else 'not shipped'}):", "",
@@ -394,4 +534,4 @@ def _pct(value) -> str:
     return "–" if value is None else f"{100 * value:.0f}%"
 
 
-__all__ = ["plot_training", "write_examples", "examples_markdown", "benchmark_lm", "part_text_quality", "generation_quality", "combination_probe", "speed", "to_markdown"]
+__all__ = ["plot_training", "write_examples", "examples_markdown", "benchmark_lm", "part_text_quality", "generation_quality", "combination_probe", "style_effect_probe", "text_sensitivity", "content_reasoning", "speed", "to_markdown"]

@@ -22,10 +22,14 @@ the content, its style input the lexicon entry or the describer's text of a take
 style with another content. Recombination records splice part streams of different takes
 (root and legs from a locomotion take, the arms from a take raising or waving the hands,
 sometimes the backbone from a styled walk) with the matching part texts, so the generator
-sees part combinations the recordings never show together.
+sees part combinations the recordings never show together. Rule-composed records add
+compositions whose answer the clause rules of smoogpt.text.composition write (most styled
+takes are described with the same words as their normal take, so the real pairs alone
+teach a composer to copy the content).
 
 Held-out-styles protocol: a take of a held-out style only ever appears in `heldout_test`
-records; training records never contain its motion or its describer output.
+records; training records never contain its motion or its describer output, nor a
+held-out style's lexicon entry.
 """
 
 from __future__ import annotations
@@ -42,7 +46,8 @@ from tqdm import tqdm
 from smoogpt import skeleton as sk
 from smoogpt.data import HELDOUT_STYLES, LOCOMOTION_CONTENTS, PACKAGE_ROOT, Take
 from smoogpt.text.describer import describe
-from smoogpt.text.lexicon import load_content_lexicon, load_style_lexicon
+from smoogpt.text.composition import compose_parts
+from smoogpt.text.lexicon import load_content_lexicon, load_style_lexicon, normalise_phrase
 
 log = logging.getLogger(__name__)
 
@@ -79,6 +84,7 @@ class CorpusConfig:
     text_paraphrases: int = 3             # global-text → part-text records per window
     compose_per_take: int = 2             # composition records per styled take
     recombinations: int = 4000            # spliced generate records (train); val/test get 5% each
+    rule_compositions: int = 12000        # rule-composed records (train); val/test/heldout_test get 5% each
     part_text_windows: int = 1            # pre-training windows per take (× 6 parts)
 
 
@@ -184,6 +190,7 @@ def build_corpus(takes: list[Take], cfg: CorpusConfig = CorpusConfig(), progress
         records.extend(_compose_records(take, windows, by_group, describe_window, styles, rng, cfg))
 
     records.extend(_recombination_records(takes, windows, describe_window, content_phrases, rng, cfg))
+    records.extend(_rule_compose_records(takes, windows, describe_window, styles, rng, cfg))
     _check_heldout_protocol(records, by_id)
     return records
 
@@ -222,6 +229,52 @@ def _compose_records(take, windows, by_group, describe_window, styles, rng, cfg)
                     "meta": {"kind": "compose", "take_id": take.take_id, "content": take.content,
                              "style": take.style, "dataset": take.dataset, "heldout": heldout,
                              "content_take": content_take.take_id, "style_input": style_kind}})
+    return out
+
+
+def _is_heldout_entry(entry) -> bool:
+    names = {normalise_phrase(entry.name)} | {normalise_phrase(a) for a in entry.aliases}
+    return bool(names & {normalise_phrase(s) for s in HELDOUT_STYLES})
+
+
+def _rule_compose_records(takes, windows, describe_window, styles, rng, cfg) -> list[dict]:
+    """Composition records whose target the clause rules write (smoogpt.text.composition).
+
+    Content = a normal take's texts; style = a lexicon entry (7 in 10) or a styled take's
+    texts. Held-out styles (entries and takes) only appear in heldout_test records, whose
+    contents are test-split normal takes."""
+    entries = list(styles)
+    out = []
+    plan = (("train", cfg.rule_compositions), ("val", cfg.rule_compositions // 20),
+            ("test", cfg.rule_compositions // 20), ("heldout_test", cfg.rule_compositions // 20))
+    for split, count in plan:
+        heldout = split == "heldout_test"
+        content_split = "test" if heldout else split
+        normals = [t for t in takes if t.split == content_split and t.style == "normal" and windows[t.take_id]]
+        style_takes = [t for t in takes if windows[t.take_id] and t.style != "normal"
+                       and (t.style in HELDOUT_STYLES) == heldout and (heldout or t.split == split)]
+        style_entries = [e for e in entries if _is_heldout_entry(e) == heldout
+                         and normalise_phrase(e.name) != "normal"]
+        if not normals or not (style_takes or style_entries):
+            continue
+        for _ in range(count):
+            content_take = rng.choice(normals)
+            seed = rng.randrange(1000)
+            window = rng.choice(windows[content_take.take_id])
+            content_parts = describe_window(content_take.take_id, window, seed)["parts"]
+            if style_entries and (not style_takes or rng.random() < 0.7):
+                entry = rng.choice(style_entries)
+                style_parts, style_input, style = dict(entry.parts), f"lexicon:{entry.name}", entry.name
+            else:
+                style_take = rng.choice(style_takes)
+                style_parts = describe_window(style_take.take_id, windows[style_take.take_id][0], seed)["parts"]
+                style_input, style = f"describer:{style_take.take_id}", style_take.style
+            out.append({"task": "compose", "content_parts": content_parts, "style_parts": style_parts,
+                        "target_parts": compose_parts(content_parts, style_parts), "split": split,
+                        "meta": {"kind": "rule_compose", "take_id": content_take.take_id,
+                                 "content": content_take.content, "style": style, "dataset": content_take.dataset,
+                                 "heldout": heldout, "content_take": content_take.take_id,
+                                 "style_input": style_input}})
     return out
 
 
@@ -271,6 +324,9 @@ def _check_heldout_protocol(records: list[dict], takes: dict[str, Take]) -> None
         leaked = [i for i in ids if i in takes and takes[i].style in HELDOUT_STYLES]
         if leaked:
             raise AssertionError(f"held-out take {leaked[0]} leaked into a {record['split']} record")
+        if style_input.startswith("lexicon:") and normalise_phrase(style_input.split(":", 1)[1]) in {
+                normalise_phrase(s) for s in HELDOUT_STYLES}:
+            raise AssertionError(f"held-out style entry {style_input} leaked into a {record['split']} record")
 
 
 def corpus_stats(records: list[dict]) -> dict:

@@ -39,6 +39,8 @@ import json
 import logging
 import math
 import time
+import re
+from collections import Counter
 from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -95,6 +97,11 @@ class LMTrainConfig:
     # history makes the prompt the more reliable source.
     decoder_dropout: float = 0.0
     bucket_factor: int = 8        # a batch comes from bucket_factor·batch length neighbours
+    # Examples are drawn with weight count^-balance_inputs, count = how many examples of the
+    # task share the same input (digits ignored). The part texts are skewed ("upright" is
+    # most backbone texts): without it the generator learned one backbone stream for every
+    # backbone text (measured here on the first shipped model).
+    balance_inputs: float = 0.0
     val_every: int = 500
     checkpoint_every: int = 500
     log_every: int = 10
@@ -109,6 +116,8 @@ class LMTrainConfig:
                      "bucket_factor", "max_val_examples"):
             if getattr(self, name) <= 0:
                 raise InputError(f"LM train config {name} must be positive, got {getattr(self, name)}")
+        if not 0 <= self.balance_inputs <= 1:
+            raise InputError(f"balance_inputs must lie in [0, 1], got {self.balance_inputs}")
         if not 0 <= self.decoder_dropout < 1:
             raise InputError(f"decoder_dropout must lie in [0, 1), got {self.decoder_dropout}")
         if self.lr <= 0 or not 0 <= self.min_lr_ratio <= 1 or self.warmup_steps < 0:
@@ -264,6 +273,7 @@ class ExamplePool:
                         "%d target tokens)", len(self.items) - len(keep), len(self.items),
                         lm.config.max_input_length, lm.config.max_target_length)
         self.items = [self.items[i] for i in keep]
+        self.input_keys = [_DIGITS.sub("#", inputs[i]) for i in keep]
         self.tokens = [(np.asarray(in_ids[i], np.int32), np.asarray(out_ids[i], np.int32))
                        for i in keep]
         self.by_task: dict[str, np.ndarray] = {}
@@ -280,12 +290,30 @@ class ExamplePool:
         return {task: len(idx) for task, idx in self.by_task.items()}
 
 
+_DIGITS = re.compile(r"\d+")
+
+
+def input_balance_weights(pool: ExamplePool, exponent: float) -> np.ndarray:
+    """Per-item sampling weight count^-exponent, count = items of its task with the same
+    input (digits ignored); all ones when exponent is 0."""
+    weights = np.ones(len(pool.items))
+    if exponent <= 0:
+        return weights
+    counts = Counter((item[2], key) for item, key in zip(pool.items, pool.input_keys))
+    for i, (item, key) in enumerate(zip(pool.items, pool.input_keys)):
+        weights[i] = counts[(item[2], key)] ** -exponent
+    return weights
+
+
 class BatchSampler:
     """Length-bucketed batches: `batch(step, rank, size)` → (task, item indices, the
     generator that then drives this batch's input masking), a pure function of
     (seed, step, rank)."""
 
-    def __init__(self, pool: ExamplePool, mix: dict[str, float], bucket_factor: int, seed: int):
+    def __init__(self, pool: ExamplePool, mix: dict[str, float], bucket_factor: int, seed: int,
+                 balance_inputs: float = 0.0):
+        self.item_weights = input_balance_weights(pool, balance_inputs)
+        self.balanced = balance_inputs > 0
         weights = {t: float(w) for t, w in mix.items() if float(w) > 0 and t in pool.by_task}
         missing = [t for t, w in mix.items() if float(w) > 0 and t not in pool.by_task]
         if missing:
@@ -305,7 +333,11 @@ class BatchSampler:
         order = self.pool.by_task[task]
         window = min(len(order), self.bucket_factor * size)
         start = int(rng.integers(0, len(order) - window + 1))
-        pick = rng.choice(window, size=size, replace=window < size)
+        if self.balanced:
+            w = self.item_weights[order[start:start + window]]
+            pick = rng.choice(window, size=size, replace=True, p=w / w.sum())
+        else:
+            pick = rng.choice(window, size=size, replace=window < size)
         return task, order[start + pick], rng
 
 
@@ -558,7 +590,7 @@ def _train(ctx, stage, recipe, train_cfg, corpus_paths, source, out_dir, init, r
     pool = ExamplePool(train_records, tasks, lm, source)
     val_pool = ExamplePool(val_records, tasks, lm, source)
     val_items = _val_items(val_pool, train_cfg.max_val_examples)
-    sampler = BatchSampler(pool, mix, train_cfg.bucket_factor, train_cfg.seed)
+    sampler = BatchSampler(pool, mix, train_cfg.bucket_factor, train_cfg.seed, train_cfg.balance_inputs)
     log.info("lm %s: %d train examples %s, %d val examples; %s parameters; %d process(es) on "
              "%s, %d examples per step", stage, len(pool), pool.counts(), len(val_items),
              f"{lm.num_parameters():,}", ctx.world_size, ctx.device, train_cfg.batch_size)

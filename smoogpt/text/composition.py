@@ -1,0 +1,310 @@
+"""Clause-level composition of content and style part texts: the composer's training target.
+
+    compose_parts(content_parts, style_parts)  → six composed part texts
+    compose_part_text(part, content, style, content_travels) → one composed part text
+
+The corpus pairs a neutral take's texts with a styled take's, but most styled takes of the
+Bandai data are described with the same words as their neutral take ("upright", "normal
+steps"), so a composer trained only on those pairs learns to copy the content (measured on
+the second shipped model: "walks forward" + "old" came back as the plain walk). These rules
+say what a conflict-free composition is in the describer's vocabulary, and the corpus adds
+records whose target they write:
+
+- the content decides *what* each part does (walks, stands, waves, bows, turns);
+- the style decides *how*: pace, step length, knees, stance, lean, hunch, head, stiffness,
+  sway and bounce, swing size and elbows; where both name the same quality the style wins;
+- a part the content leaves idle (an arm hanging, an arm swinging with the steps) takes the
+  style's pose or gesture (walk + aeroplane: arms out to the sides); a part the content
+  uses for a gesture keeps it;
+- the style never adds travel, turns, steps or kicks the content does not have.
+
+Written by hand: no library composes clause-level body-part descriptions.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from smoogpt.skeleton import PART_NAMES
+from smoogpt.text.lexicon import NEUTRAL_PART_TEXT
+
+# --- clause grammar ----------------------------------------------------------------------
+# (slot, pattern) in priority order per part group; the first matching pattern names the
+# clause's slot. "action" slots carry what the part does; the others are qualities.
+_ROOT_SLOTS = (
+    ("stop_start", r"stopping|stops and starts"),
+    ("bounce", r"\bbounces\b|\bbobs\b"),
+    ("sway", r"\bsways\b|\brocks\b"),
+    ("turn", r"\bturns\b|\bspins\b"),
+    ("hop", r"\bhops\b|\bjumps\b"),
+    ("stay", r"stays in|remains in|does not leave|in one spot|shifting its feet|stays still|stands"),
+    ("travel", r"\b(moves|goes|travels|walks|runs|takes a small step|shifts a little|steps)\b"),
+)
+_BACKBONE_SLOTS = (
+    ("bow", r"\bbows?\b|\bbends forward into\b"),
+    ("twist", r"turns the shoulders|\btwists\b"),
+    ("head", r"\bhead\b|\blooks (up|down)\b"),
+    ("chest", r"\bhunched\b|rounded back|\bchest\b"),
+    ("stiff", r"\bstiff\b|no rotation|does not rotate"),
+    ("sway", r"\bsways\b|\brocks\b|\bwiggles\b"),
+    ("side_lean", r"leans to the (left|right)|tilts to the (left|right)"),
+    ("posture", r"upright|\bleans\b|straightens|\bbent forward\b|\bcrouch"),
+)
+_ARM_SLOTS = (
+    ("sync", r"in sync with|together with|in turn with|alternating with"),
+    ("amplitude", r"\b(wide|small|large|big) swing\b"),
+    ("elbow", r"\belbow\b|arm straight|\bstraight arm\b"),
+    ("hand_height", r"^(the )?hand (held )?at \w+ height$"),
+    ("still", r"held still|does not move"),
+    ("swing", r"\bswings?\b"),
+    ("idle", r"\bhangs\b|rests at the side|\bby the side\b|at the side$"),
+    ("gesture", r"."),   # anything else an arm does is a gesture (raise, wave, punch, hold, hip)
+)
+_LEG_SLOTS = (
+    ("knee_high", r"knee high"),
+    ("knee", r"knee bent|\blegs? flexed\b|\bknees? bent\b|\bknees? straight\b|\blegs? straight\b"),
+    ("stance", r"\bstance\b(?! on this leg)|feet cross|feet set wide|wide apart|\bcross(es)? over\b"),
+    ("limp", r"\blimps\b|short stance on this leg"),
+    ("shuffle", r"\bshuffles\b"),
+    ("toes", r"\btoes\b|\bheels\b"),
+    ("drag", r"\bdrags\b"),
+    ("pace", r"^(steps|walks) (quickly|slowly)$|^(quick|slow) steps$"),
+    ("length", r"^(taking|takes|with) (short|normal|long|small|big) (steps|strides)$"),
+    ("kick", r"\bkicks?\b|^high$|\bhops\b|\bjumps\b"),
+    ("stand", r"\bstands\b|stays planted|stays still"),
+    ("locomotion", r"\b(walks|runs|takes|taking|steps|marches|skips)\b"),
+)
+_GROUP_SLOTS = {"root": _ROOT_SLOTS, "backbone": _BACKBONE_SLOTS, "arm": _ARM_SLOTS, "leg": _LEG_SLOTS}
+
+# Quality slots a style brings to each kind of content action.
+_ROOT_STYLE_SLOTS = ("bounce", "sway", "stop_start")
+_BACKBONE_QUALITY_SLOTS = ("side_lean", "chest", "head", "stiff", "sway")
+_ARM_QUALITY_SLOTS = ("amplitude", "elbow", "hand_height", "sync")
+_LEG_WALK_SLOTS = ("knee", "stance", "shuffle", "toes", "drag", "limp", "knee_high")
+_LEG_STAND_SLOTS = ("knee", "stance", "toes")
+
+_PACE = re.compile(r"\s*(\bat an? (steady|even|moderate|slow|fast|quick|normal) pace|\bat full speed|"
+                   r"\bvery (quickly|fast|slowly)|\bquickly|\bslowly|\bfast)\s*$")
+_LENGTH = re.compile(r"\b(short|normal|long|small|big) (steps|strides)\b")
+_DIRECTION = re.compile(r"\b(forward and to the (left|right)|diagonally forward to the (left|right)|"
+                        r"backwards?|sideways to the (left|right)|to the (left|right)|forward|ahead)\b")
+_LEG_PACE = re.compile(r"\b(quickly|slowly|quick|slow)\b")
+
+
+@dataclass(frozen=True)
+class Clause:
+    text: str
+    slot: str
+
+
+def _group(part: str) -> str:
+    return "arm" if part.endswith("_arm") else "leg" if part.endswith("_leg") else part
+
+
+def split_clauses(part: str, text: str) -> list[Clause]:
+    """A part text's comma-separated clauses, each with the slot it fills."""
+    if part not in PART_NAMES:
+        raise ValueError(f"unknown part {part!r}; parts are {list(PART_NAMES)}")
+    slots = _GROUP_SLOTS[_group(part)]
+    if (text or "").strip().rstrip(".") == NEUTRAL_PART_TEXT:
+        return []   # a lexicon style that leaves this part to the content
+    out = []
+    for raw in re.split(r",\s*|;\s*", text or ""):
+        clause = raw.strip().rstrip(".").strip()
+        if not clause:
+            continue
+        body = clause[5:] if clause.startswith("then ") else clause
+        slot = next((name for name, pattern in slots if re.search(pattern, body)), "other")
+        out.append(Clause(clause, slot))
+    return out
+
+
+def _first(clauses: list[Clause], *slots: str) -> Clause | None:
+    return next((c for c in clauses if c.slot in slots), None)
+
+
+def _all(clauses: list[Clause], *slots: str) -> list[Clause]:
+    return [c for c in clauses if c.slot in slots]
+
+
+def _has(clauses: list[Clause], *slots: str) -> bool:
+    return any(c.slot in slots for c in clauses)
+
+
+def _join(texts) -> str:
+    seen, out = set(), []
+    for t in texts:
+        if t and t not in seen:
+            seen.add(t)
+            out.append(t)
+    return ", ".join(out)
+
+
+def _pace_of(text: str) -> str | None:
+    """"slow", "fast", "normal" or None from a travel clause's pace phrase."""
+    m = _PACE.search(text)
+    if not m:
+        return None
+    words = m.group(1)
+    if re.search(r"slow", words):
+        return "slow"
+    if re.search(r"fast|quick|full speed", words):
+        return "fast"
+    return "normal"
+
+
+def _with_pace(travel: str, style_travel: str) -> str:
+    """The content's travel clause at the style's pace (the style's own pace words)."""
+    m = _PACE.search(style_travel)
+    if not m or _pace_of(style_travel) == "normal":
+        return travel
+    return _PACE.sub("", travel).rstrip() + " " + m.group(1).strip()
+
+
+def _compose_root(content: list[Clause], style: list[Clause]) -> str:
+    travels = _all(content, "travel")
+    out = []
+    style_travel = _first(style, "travel")
+    for c in content:
+        if c.slot == "travel" and c is travels[0] and style_travel is not None:
+            out.append(_with_pace(c.text, style_travel.text))
+        elif c.slot in _ROOT_STYLE_SLOTS and _has(style, c.slot):
+            continue   # the style's version of this quality replaces the content's
+        else:
+            out.append(c.text)
+    moving = bool(travels)
+    for c in style:
+        if c.slot == "sway" or (moving and c.slot in ("bounce", "stop_start")):
+            out.append(c.text)
+    return _join(out)
+
+
+def _compose_backbone(content: list[Clause], style: list[Clause]) -> str:
+    if _has(content, "bow", "twist"):
+        # The content uses the back for an action: keep it, take only the head and stiffness.
+        kept = [c.text for c in content if not (c.slot in ("head", "stiff") and _has(style, c.slot))]
+        return _join(kept + [c.text for c in style if c.slot in ("head", "stiff")])
+    posture = _all(style, "posture")
+    style_upright = all(re.search(r"upright|straightens", c.text) for c in posture)
+    chosen = posture if posture and not style_upright else _all(content, "posture") or posture
+    out = [c.text for c in chosen]
+    for slot in _BACKBONE_QUALITY_SLOTS:
+        source = _all(style, slot) or _all(content, slot)
+        out += [c.text for c in source]
+    if out and len(out) > 1 and out[0] in ("upright", "holds the torso upright", "keeps the back upright") \
+            and _has(style, "chest") and any("hunched" in c.text or "rounded" in c.text for c in style):
+        out = out[1:]   # "upright, hunched" contradicts itself
+    out += [c.text for c in _all(content, "other")]
+    return _join(out)
+
+
+def _arm_kind(clauses: list[Clause]) -> str:
+    if _has(clauses, "gesture"):
+        return "gesture"
+    if _has(clauses, "swing"):
+        return "swing"
+    if _has(clauses, "still"):
+        return "still"
+    return "idle"
+
+
+def _compose_arm(content: list[Clause], style: list[Clause], content_travels: bool) -> str:
+    content_kind, style_kind = _arm_kind(content), _arm_kind(style)
+    if content_kind == "gesture" or not style:
+        return _join(c.text for c in content)
+    if style_kind in ("gesture", "still") or (style_kind == "idle" and content_kind == "swing"):
+        # The content leaves this arm free: the style's pose or gesture takes it.
+        return _join(c.text for c in style)
+    if style_kind == "swing" and content_kind != "swing" and not content_travels:
+        style_kind = "idle"   # an arm does not swing "with the steps" of a body standing still
+    base = _all(style, "swing") if style_kind == "swing" else _all(content, "swing", "idle", "still")
+    out = [c.text for c in base]
+    for slot in _ARM_QUALITY_SLOTS:
+        if slot in ("amplitude", "sync") and not (content_kind == "swing" or style_kind == "swing"):
+            continue
+        out += [c.text for c in (_all(style, slot) or _all(content, slot))]
+    return _join(out)
+
+
+def _locomotion_clause(clause: str, length: str | None, style_pace: str | None) -> str:
+    """Re-say a walking/running clause with the given step length (and the pace words)."""
+    body = clause[5:] if clause.startswith("then ") else clause
+    prefix = "then " if clause.startswith("then ") else ""
+    verb = "runs" if re.search(r"\bruns\b", body) else "walks"
+    direction = _DIRECTION.search(body)
+    say = f"{verb} {direction.group(1)}" if direction and direction.group(1) not in ("forward", "ahead") else verb
+    current = _LENGTH.search(body)
+    length = length or (current.group(1) if current else None)
+    if length:
+        say += f" with {length} steps"
+    return prefix + say
+
+
+def _compose_leg(content: list[Clause], style: list[Clause]) -> str:
+    if _has(content, "kick") or not style:
+        return _join(c.text for c in content)
+    if _has(content, "locomotion"):
+        style_length = _first(style, "length", "locomotion")
+        length = None
+        if style_length is not None:
+            m = _LENGTH.search(style_length.text)
+            length = m.group(1) if m else None
+        pace = _first(style, "pace")
+        out = []
+        done = False
+        for c in content:
+            if c.slot == "locomotion" and not done:
+                out.append(_locomotion_clause(c.text, length, None))
+                done = True
+            elif c.slot == "length":
+                if length is None:
+                    out.append(c.text)
+            elif c.slot == "pace" and pace is not None:
+                continue
+            elif c.slot in _LEG_WALK_SLOTS and _has(style, c.slot):
+                continue
+            else:
+                out.append(c.text)
+        if pace is not None:
+            out.append(pace.text)
+        out += [c.text for slot in _LEG_WALK_SLOTS for c in _all(style, slot)]
+        return _join(out)
+    # Standing (or anything else without steps): the style's knees, stance and toes only.
+    out = [c.text for c in content if not (c.slot in _LEG_STAND_SLOTS and _has(style, c.slot))]
+    out += [c.text for slot in _LEG_STAND_SLOTS for c in _all(style, slot)]
+    return _join(out)
+
+
+def compose_part_text(part: str, content: str, style: str, content_travels: bool = False) -> str:
+    """One part's composed text (see the module docstring for the rules)."""
+    c, s = split_clauses(part, content), split_clauses(part, style)
+    group = _group(part)
+    if not c:
+        return _join(x.text for x in s)
+    if group == "root":
+        return _compose_root(c, s)
+    if group == "backbone":
+        return _compose_backbone(c, s)
+    if group == "arm":
+        return _compose_arm(c, s, content_travels)
+    return _compose_leg(c, s)
+
+
+def travels(parts: dict) -> bool:
+    """Whether the content moves through space (root travels or the legs step)."""
+    root = split_clauses("root", parts.get("root", ""))
+    legs = [split_clauses(p, parts.get(p, "")) for p in ("left_leg", "right_leg")]
+    return _has(root, "travel") or any(_has(leg, "locomotion") for leg in legs)
+
+
+def compose_parts(content_parts: dict, style_parts: dict) -> dict[str, str]:
+    """Six composed part texts from six content and six style part texts."""
+    missing = [p for p in PART_NAMES if p not in content_parts or p not in style_parts]
+    if missing:
+        raise ValueError(f"content and style need all six parts; missing {missing}")
+    moving = travels(content_parts)
+    return {p: compose_part_text(p, content_parts[p], style_parts[p], moving) for p in PART_NAMES}
+
+
+__all__ = ["Clause", "split_clauses", "compose_part_text", "compose_parts", "travels"]
