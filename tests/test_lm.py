@@ -6,6 +6,7 @@ in-memory token source, on one CPU thread."""
 from __future__ import annotations
 
 import json
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -509,6 +510,12 @@ def test_shipped_recipe_matches_the_defaults():
     assert set(recipe.pretrain.mix) == {"part_to_text", "text_to_part"}
     with pytest.raises(InputError, match="unknown LM train config keys"):
         train_lm_module.LMTrainConfig.from_dict({"stepz": 3})
+    # The style-tuning run that made the shipped model: same architecture, generation weighted
+    # up, balanced inputs, compositions kept in the mix.
+    style = train_lm_module.load_lm_recipe(REPO / "configs" / "lm_style.json")
+    assert style.model == recipe.model and style.instruct.balance_inputs > 0
+    assert style.instruct.mix["text_to_part"] == max(style.instruct.mix.values())
+    assert style.instruct.mix["compose_part"] > 0
 
 
 def test_cli_registers_train_and_bench_lm():
@@ -588,3 +595,26 @@ def test_shuffled_prompts_pair_answers_with_their_neighbours_prompts(corpus, unt
     shuffled = train_lm_module.evaluate(untrained, pool, items, 4, shuffle_prompts=True)
     assert set(shuffled["val_loss_by_task"]) == {"part_to_text"}
     assert shuffled["val_loss"] != pytest.approx(own["val_loss"], rel=1e-6)
+
+
+def test_balanced_sampling_draws_rare_inputs_more_often(corpus, untrained):
+    records, source = corpus
+    pool = train_lm_module.ExamplePool(records, ("text_to_part",), untrained, source)
+    # Skew it as real part texts are skewed: one input shared by ten examples.
+    pool.items += [pool.items[0]] * 9
+    pool.input_keys += [pool.input_keys[0]] * 9
+    pool.tokens += [pool.tokens[0]] * 9
+    pool.by_task = {"text_to_part": np.arange(len(pool.items))}
+    weights = train_lm_module.input_balance_weights(pool, 0.5)
+    counts = Counter(pool.input_keys)
+    for i, key in enumerate(pool.input_keys):
+        assert weights[i] == pytest.approx(counts[key] ** -0.5)
+    assert np.all(train_lm_module.input_balance_weights(pool, 0.0) == 1.0)
+    # The sampler follows the weights: over many draws the inputs are flatter than the pool.
+    sampler = train_lm_module.BatchSampler(pool, {"text_to_part": 1.0}, bucket_factor=10_000, seed=0,
+                                           balance_inputs=1.0)
+    drawn = Counter(pool.input_keys[i] for step in range(300) for i in sampler.batch(step, 0, 8)[1])
+    common = counts.most_common(1)[0][0]
+    assert drawn[common] / sum(drawn.values()) < counts[common] / len(pool.input_keys)
+    with pytest.raises(InputError, match="balance_inputs"):
+        train_lm_module.LMTrainConfig(balance_inputs=2.0)
