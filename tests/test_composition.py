@@ -82,6 +82,12 @@ def test_every_lexicon_entry_composes_into_six_texts(lexicon):
             assert all(NEUTRAL_PART_TEXT not in text for text in out.values()), entry.name
 
 
+def test_a_part_neither_side_describes_keeps_the_content_words():
+    neutral = {p: NEUTRAL_PART_TEXT for p in sk.PART_NAMES}
+    assert compose_parts(neutral, neutral) == neutral
+    assert compose_parts(neutral, WALK) == WALK
+
+
 def test_missing_parts_are_refused():
     with pytest.raises(ValueError, match="missing"):
         compose_parts({"root": "stays in place"}, WALK)

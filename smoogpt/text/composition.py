@@ -281,14 +281,17 @@ def compose_part_text(part: str, content: str, style: str, content_travels: bool
     c, s = split_clauses(part, content), split_clauses(part, style)
     group = _group(part)
     if not c:
-        return _join(x.text for x in s)
-    if group == "root":
-        return _compose_root(c, s)
-    if group == "backbone":
-        return _compose_backbone(c, s)
-    if group == "arm":
-        return _compose_arm(c, s, content_travels)
-    return _compose_leg(c, s)
+        composed = _join(x.text for x in s)
+    elif group == "root":
+        composed = _compose_root(c, s)
+    elif group == "backbone":
+        composed = _compose_backbone(c, s)
+    elif group == "arm":
+        composed = _compose_arm(c, s, content_travels)
+    else:
+        composed = _compose_leg(c, s)
+    # Neither side said anything ("moves as the content needs" twice): keep the content's words.
+    return composed or " ".join((content or style or NEUTRAL_PART_TEXT).split())
 
 
 def travels(parts: dict) -> bool:
