@@ -65,7 +65,7 @@ DEFAULT_COMPOSER = "rules"
 # on sentences that also name a style it lowers the checks, so reason() is greedy by default.
 REASON_CANDIDATES = 6
 REASON_SAMPLE_TEMPERATURE = 0.8
-REASON_TOGETHER = ("left_leg", "right_leg")   # chosen from one draw, so the two legs agree
+REASON_TOGETHER = ("left_leg", "right_leg")   # taken from one answer draw (by their summed score)
 
 
 def tidy_part_text(text: str) -> str:
@@ -293,7 +293,8 @@ class SMooGPT:
     def _rerank(self, text: str, prompts: list[str], first: list[str], candidates: int, seed: int,
                 encoder) -> list[str]:
         """The candidate answers closest to the sentence in the encoder's space, per part; the
-        two legs take one draw together, so that one leg does not walk while the other runs."""
+        two legs take one draw together (best summed score). That draw can still give the
+        legs different gaits: preferring draws whose legs agree made "walks forward" run."""
         from smoogpt.lm.decoding import generate_text
 
         sampled = generate_text(self.lm, prompts * (candidates - 1), max_tokens=MAX_PART_TOKENS,

@@ -227,8 +227,8 @@ def _compose_arm(content: list[Clause], style: list[Clause], content_travels: bo
     return _join(out)
 
 
-def _locomotion_clause(clause: str, length: str | None, style_pace: str | None) -> str:
-    """Re-say a walking/running clause with the given step length (and the pace words)."""
+def _locomotion_clause(clause: str, length: str | None) -> str:
+    """Re-say a walking/running clause with the given step length."""
     body = clause[5:] if clause.startswith("then ") else clause
     prefix = "then " if clause.startswith("then ") else ""
     verb = "runs" if re.search(r"\bruns\b", body) else "walks"
@@ -255,7 +255,7 @@ def _compose_leg(content: list[Clause], style: list[Clause]) -> str:
         done = False
         for c in content:
             if c.slot == "locomotion" and not done:
-                out.append(_locomotion_clause(c.text, length, None))
+                out.append(_locomotion_clause(c.text, length))
                 done = True
             elif c.slot == "length":
                 if length is None:
