@@ -3,6 +3,7 @@
     build_dataset(source_dir, cache_dir)     # unpack, convert 3,076 BVH takes, splits, mean/std
     takes = load_takes("train")              # list[Take], features (T, 263) + joints (T, 22, 3)
     normalizer = load_normalizer()
+    variants = gait_variant_takes(takes)     # slower / shorter-stepped copies of the walks
 
 The source is the Bandai Namco Research Motion Dataset 1 and 2 (CC BY-NC 4.0, Bandai
 Namco Research Inc.): two .tar.xz archives of 30 fps BVH takes with JSON labels. The cache
@@ -13,6 +14,11 @@ Splits: `train` / `val` / `test` by take, about 80/10/10 inside each content × 
 (deterministic: a seeded hash order of take ids). A group with one take goes to train; a
 group with two puts one in test. Held-out-styles protocol: every take of a style in
 `HELDOUT_STYLES` goes to `heldout_test` and to no training split.
+
+Gait variants (`gait_variant_takes`): the walks of the non-held-out styles replayed with
+shorter strides and/or a slower tempo (`smoogpt.motion.gait`), training split only,
+computed on the fly (about 20 ms a take) and never cached: they keep their source take's
+labels and get the id `<take id>~stride0.50-tempo1.00`.
 """
 
 from __future__ import annotations
@@ -43,6 +49,13 @@ HELDOUT_STYLES = ("old", "elderly", "giant", "musical")
 SPLITS = ("train", "val", "test", "heldout_test")
 LOCOMOTION_CONTENTS = ("walk", "walk-back", "walk-left", "walk-right", "walk-turn-left",
                        "walk-turn-right", "run", "dash")
+# Gait variants: (stride factor, tempo rate) pairs and the contents they are made of
+# (forward and backward walks; a sidestep's stride is lateral, a slowed run is no walk).
+GAIT_VARIANTS = ((0.5, 1.0), (0.7, 1.0), (1.0, 0.65), (0.7, 0.8))
+GAIT_CONTENTS = ("walk", "walk-back", "walk-turn-left", "walk-turn-right")
+GAIT_SPLITS = ("train",)        # only training uses them; evaluation stays on recordings
+GAIT_ID_SEPARATOR = "~"
+_GAIT_ID = re.compile(r"^(?P<source>.+)~stride(?P<stride>[0-9.]+)-tempo(?P<tempo>[0-9.]+)$")
 ARCHIVES = {1: "dataset-1.tar.xz", 2: "dataset-2.tar.xz"}
 MANIFEST_VERSION = 1
 _TAKE_NAME = re.compile(r"^dataset-(?P<dataset>[12])_(?P<rest>.+)_(?P<take>\d{3})$")
@@ -278,6 +291,34 @@ def load_takes(split: str | None = None, cache_dir: Path | None = None,
             takes.append(Take(info.take_id, info.dataset, info.content, info.style, info.split,
                               arrays["features"], arrays["joints"]))
     return takes
+
+
+def gait_variant_id(take_id: str, stride: float, tempo: float) -> str:
+    return f"{take_id}{GAIT_ID_SEPARATOR}stride{stride:.2f}-tempo{tempo:.2f}"
+
+
+def parse_gait_variant_id(take_id: str) -> tuple[str, float, float] | None:
+    """'<id>~stride0.50-tempo1.00' → (id, 0.5, 1.0); None for a recorded take's id."""
+    match = _GAIT_ID.match(take_id)
+    return None if match is None else (match["source"], float(match["stride"]), float(match["tempo"]))
+
+
+def gait_variant_takes(takes: list[Take], variants=GAIT_VARIANTS, contents=GAIT_CONTENTS,
+                       splits=GAIT_SPLITS) -> list[Take]:
+    """Slower / shorter-stepped copies of the walks among `takes` (of `splits`, held-out
+    styles never): features recomputed from the edited joints, joints recovered from them."""
+    from smoogpt.motion.gait import gait_variant
+
+    out = []
+    for take in takes:
+        if (take.content not in contents or take.split not in splits or take.style in HELDOUT_STYLES
+                or GAIT_ID_SEPARATOR in take.take_id):
+            continue
+        for stride, tempo in variants:
+            features = features_from_joints(gait_variant(take.joints, stride, tempo))
+            out.append(Take(gait_variant_id(take.take_id, stride, tempo), take.dataset, take.content, take.style,
+                            take.split, features, joints_from_features(features).astype(np.float32)))
+    return out
 
 
 def load_normalizer(cache_dir: Path | None = None) -> Normalizer:

@@ -25,12 +25,15 @@ one part's stream of N tokens from its text, always with constrained decoding. T
 text prompts of a step are decoded as one batch. The paper's six-part answer formats exist
 in smoogpt.lm.prompts, but the shipped model was not trained on them (configs/lm.json says
 why). The streams' code vectors are optionally harmonised by the diffusion head, then
-decoded by the part decoders.
+decoded by the part decoders. Last, pace control (smoogpt.refine.pace) rescales the
+decoded walk's stride where the root and leg texts ask for a slow pace or short steps (or
+a fast pace, long steps) and the walk does not show it: the model ignores those words.
 """
 
 from __future__ import annotations
 
 import logging
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,7 +44,7 @@ import torch
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.motion.io import LoadedMotion, load_motion_array, load_motion_file
-from smoogpt.motion.representation import joints_from_features
+from smoogpt.motion.representation import features_from_joints, joints_from_features
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +68,30 @@ DEFAULT_COMPOSER = "rules"
 # on sentences that also name a style it lowers the checks, so reason() is greedy by default.
 REASON_CANDIDATES = 6
 REASON_SAMPLE_TEMPERATURE = 0.8
-REASON_TOGETHER = ("left_leg", "right_leg")   # taken from one answer draw (by their summed score)
+_GAIT_WORD = re.compile(r"\b(walks|runs|jogs|hops|skips|marches|stands|kicks|steps)\b")
+
+
+def _gait_word(text: str) -> str | None:
+    match = _GAIT_WORD.search(text)
+    return match.group(1) if match else None
+
+
+def _agreeing_legs(left: list[str], right: list[str], left_scores, right_scores) -> tuple[str, str]:
+    """Leg answers from candidates: the single best-scoring leg answer decides the gait, the
+    other leg takes its best answer with that gait word, or the mirror of the first one.
+    (Picking each leg on its own gave "walks" + "runs" for "a person walks forward";
+    taking both from one sampled draw still could, and preferring draws that agree made
+    the walk run, because agreeing draws were mostly running ones.)"""
+    from smoogpt.text.describer import swap_sides
+
+    best_left, best_right = int(np.argmax(left_scores)), int(np.argmax(right_scores))
+    lead_is_left = left_scores[best_left] >= right_scores[best_right]
+    lead, other, other_scores = ((left[best_left], right, right_scores) if lead_is_left
+                                 else (right[best_right], left, left_scores))
+    gait = _gait_word(lead)
+    same = [k for k, text in enumerate(other) if text and _gait_word(text) == gait]
+    follow = other[max(same, key=lambda k: other_scores[k])] if same else swap_sides(lead)
+    return (lead, follow) if lead_is_left else (follow, lead)
 
 
 def tidy_part_text(text: str) -> str:
@@ -160,6 +186,7 @@ class Generation:
     used_diffusion: bool
     regenerated: tuple[str, ...]
     timings: dict[str, float] = field(default_factory=dict)
+    pace: dict | None = None     # smoogpt.refine.pace.PaceReport.to_json() when pace control ran
 
 
 @dataclass
@@ -293,8 +320,7 @@ class SMooGPT:
     def _rerank(self, text: str, prompts: list[str], first: list[str], candidates: int, seed: int,
                 encoder) -> list[str]:
         """The candidate answers closest to the sentence in the encoder's space, per part; the
-        two legs take one draw together (best summed score). That draw can still give the
-        legs different gaits: preferring draws whose legs agree made "walks forward" run."""
+        legs must agree on the gait (see _agreeing_legs)."""
         from smoogpt.lm.decoding import generate_text
 
         sampled = generate_text(self.lm, prompts * (candidates - 1), max_tokens=MAX_PART_TOKENS,
@@ -304,9 +330,10 @@ class SMooGPT:
         vectors = encoder.encode([text] + [o for opts in options for o in opts])
         scores = (vectors[1:] @ vectors[0]).reshape(n, candidates)
         scores[np.array([[not o for o in opts] for opts in options])] = -np.inf   # empty answers lose
-        together = [sk.PART_NAMES.index(p) for p in REASON_TOGETHER]
-        draw = int(np.argmax(scores[together].sum(axis=0)))
-        return [options[i][draw] if i in together else options[i][int(np.argmax(scores[i]))] for i in range(n)]
+        answers = [options[i][int(np.argmax(scores[i]))] for i in range(n)]
+        left, right = sk.PART_NAMES.index("left_leg"), sk.PART_NAMES.index("right_leg")
+        answers[left], answers[right] = _agreeing_legs(options[left], options[right], scores[left], scores[right])
+        return answers
 
     def reason_tokens(self, tokens: dict, seed: int = 0, temperature: float = 0.0) -> PartTexts:
         """Six part token streams {part: codes (N,)} → six part texts (first MAX_REASON_TOKENS)."""
@@ -391,11 +418,14 @@ class SMooGPT:
     def generate(self, parts: dict | None, seconds: float = 6.0, seed: int = 0, global_text: str | None = None,
                  keep_tokens: dict | None = None, regenerate: list[str] | tuple[str, ...] | None = None,
                  use_diffusion: bool = True, temperature: float = GENERATE_TEMPERATURE, top_k: int = GENERATE_TOP_K,
-                 style_motion=None, style_guidance: float = DEFAULT_STYLE_GUIDANCE) -> Generation:
+                 style_motion=None, style_guidance: float = DEFAULT_STYLE_GUIDANCE,
+                 pace_control: bool = True) -> Generation:
         """Part texts → motion. With keep_tokens and regenerate, only the listed parts are
         generated again; the others keep exactly the given tokens. parts=None with a
         global_text generates from the global sentence alone (every part text masked), the
-        task the global-text baseline runs."""
+        task the global-text baseline runs. pace_control: rescale the decoded walk's stride
+        (and a hurried cadence) to the pace and step length the root and leg texts name
+        (smoogpt.refine.pace; the language model does not follow those words)."""
         from smoogpt.lm.decoding import generate_part_motion
         from smoogpt.lm.prompts import text_to_part_prompt
 
@@ -455,13 +485,26 @@ class SMooGPT:
                 features = self.tokenizer.decode_latents(latents).cpu().numpy().astype(np.float32)
         with _Timer(timings, "joints"):
             joints = joints_from_features(features)
-        return Generation(parts, tokens, features, joints, float(seconds), int(seed), applied, regenerated, timings)
+        pace = None
+        if pace_control and any(parts.values()):
+            from smoogpt.refine.pace import control_pace
+
+            with _Timer(timings, "pace"):
+                controlled, report = control_pace(joints, parts)
+                if controlled is not joints:
+                    edited = features_from_joints(controlled)   # one frame fewer: repeat the last one
+                    features = np.concatenate([edited, edited[-1:]]).astype(np.float32)
+                    joints = joints_from_features(features)
+                pace = report.to_json()
+        return Generation(parts, tokens, features, joints, float(seconds), int(seed), applied, regenerated, timings,
+                          pace)
 
     # --- the whole chain ----------------------------------------------------------------
     def stylize(self, content: str | None = None, style: str | None = None, content_motion=None,
                 style_motion=None, seconds: float = 6.0, seed: int = 0, use_diffusion: bool = True,
                 style_guidance: float = DEFAULT_STYLE_GUIDANCE, temperature: float = GENERATE_TEMPERATURE,
-                top_k: int = GENERATE_TOP_K, composer: str = DEFAULT_COMPOSER) -> Stylization:
+                top_k: int = GENERATE_TOP_K, composer: str = DEFAULT_COMPOSER,
+                pace_control: bool = True) -> Stylization:
         """Content (text or motion) + style (text or motion) → stylized motion, all intermediates kept."""
         timings: dict[str, float] = {}
         if (content is None) == (content_motion is None):
@@ -478,7 +521,7 @@ class SMooGPT:
             composed = self.compose(content_texts.parts, style_texts.parts, seed=seed, composer=composer)
         generation = self.generate(composed, seconds=seconds, seed=seed, use_diffusion=use_diffusion,
                                    style_motion=style_motion, style_guidance=style_guidance,
-                                   temperature=temperature, top_k=top_k)
+                                   temperature=temperature, top_k=top_k, pace_control=pace_control)
         timings.update(generation.timings)
         timings["total"] = round(sum(v for k, v in timings.items() if k != "total"), 4)
         return Stylization(content_texts, style_texts, composed, generation, timings)

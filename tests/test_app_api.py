@@ -230,6 +230,22 @@ def test_handlers_never_touch_the_shared_pipeline(pipeline, tmp_path):
     assert new_session()["results"] == []
 
 
+def test_the_texts_used_say_what_pace_control_did(pipeline, tmp_path):
+    from dataclasses import replace
+
+    handlers = AppHandlers(pipeline, Workspace(tmp_path / "ws"))
+    session = new_session()
+    handlers.reason(session, "text", "a person walks forward", None, "text", "old", None, 0)
+    generation = pipeline.generate(session["style"]["parts"], seconds=1.0, seed=0)
+    untouched = replace(generation, pace={"stride_factor": 1.0, "tempo": 1.0, "reason": "no pace asked"})
+    assert "Pace control" not in handlers.texts_markdown(session, [untouched])
+    slowed = replace(generation, pace={"stride_factor": 0.5, "tempo": 0.9, "speed_after": 0.7, "step_after": 0.33,
+                                       "reason": "root asks slow: 1.40 m/s → stride × 0.50, tempo × 0.90"})
+    text = handlers.texts_markdown(session, [slowed])
+    assert "*Pace control*" in text and "stride × 0.50" in text and "0.70 m/s" in text
+    assert handlers.texts_json(session, [slowed])["pace_control"]["stride_factor"] == 0.5
+
+
 def test_bad_upload_changes_nothing(pipeline, tmp_path):
     handlers = AppHandlers(pipeline, Workspace(tmp_path / "ws"))
     session = new_session()

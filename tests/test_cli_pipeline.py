@@ -58,8 +58,11 @@ def test_generate_writes_every_file(assets, tmp_path, capsys):
     texts = json.loads((out / "parts.json").read_text())
     assert texts["style"]["source"] == "lexicon" and texts["style"]["grounded_to"] == "Old"
     assert set(texts["composed"]) == set(sk.PART_NAMES)
+    # What pace control read from the composed texts and did (the tiny model's texts vary).
+    assert set(texts["pace_control"]["request"]) == {"travels", "walks", "pace", "steps"}
+    assert texts["pace_control"]["reason"] and texts["pace_control"]["stride_factor"] > 0
     timings = json.loads((out / "timings.json").read_text())
-    assert {"reason", "compose", "generate_tokens", "decode", "total", "load_models"} <= set(timings)
+    assert {"reason", "compose", "generate_tokens", "decode", "pace", "total", "load_models"} <= set(timings)
     bvh = read_bvh(out / "motion.bvh")
     assert bvh.num_frames == frames
     assert not (out / "video.mp4").exists()

@@ -14,7 +14,7 @@ from smoogpt.lm.prompts import examples_from_record, InMemoryTokenSource, valida
 from smoogpt.lm.motion_tokens import MotionVocab
 from smoogpt.motion.representation import features_from_joints, joints_from_features
 from smoogpt.motion.retarget import load_motion_joints
-from smoogpt.data import HELDOUT_STYLES
+from smoogpt.data import GAIT_VARIANTS, HELDOUT_STYLES, gait_variant_takes, parse_gait_variant_id
 from smoogpt.text.composition import compose_parts
 from smoogpt.text.corpus import TOKEN_STEP, CorpusConfig, build_corpus, read_corpus, write_corpus
 
@@ -38,7 +38,8 @@ def takes(bandai_files):
 
 @pytest.fixture(scope="module")
 def records(takes):
-    return build_corpus(takes, CorpusConfig(recombinations=40, rule_compositions=60), progress=False)
+    return build_corpus(takes, CorpusConfig(recombinations=40, rule_compositions=60, gait_variants=True),
+                        progress=False)
 
 
 def test_every_task_is_present_and_valid(records):
@@ -53,7 +54,7 @@ def test_every_task_is_present_and_valid(records):
 
 
 def test_windows_sit_on_the_token_grid_inside_their_takes(records, takes):
-    lengths = {t.take_id: len(t.features) for t in takes}
+    lengths = {t.take_id: len(t.features) for t in takes + gait_variant_takes(takes)}
     for record in records:
         if "window" not in record:
             continue
@@ -66,7 +67,7 @@ def test_windows_sit_on_the_token_grid_inside_their_takes(records, takes):
 def test_records_resolve_to_prompts(records, takes):
     vocab = MotionVocab()
     source = InMemoryTokenSource({t.take_id: {p: [i % 512 for i in range(len(t.features) // TOKEN_STEP)]
-                                              for p in sk.PART_NAMES} for t in takes})
+                                              for p in sk.PART_NAMES} for t in takes + gait_variant_takes(takes)})
     for record in records[:200]:
         for example in examples_from_record(record, source, vocab):
             assert example.input and example.target
@@ -80,6 +81,25 @@ def test_recombination_splices_parts_of_different_takes(records):
         assert sources["root"] == sources["left_leg"] == sources["right_leg"]
         assert sources["left_arm"] == sources["right_arm"] != sources["root"]
         assert " while " in record["global"] or " with " in record["global"]
+
+
+def test_gait_variants_pair_slowed_walks_with_their_own_texts(records, takes):
+    variant_records = [r for r in records if r["meta"]["kind"] == "gait_variant"]
+    walks = {t.take_id for t in takes if t.split == "train" and t.content in ("walk", "walk-turn-left")}
+    sources = {parse_gait_variant_id(r["meta"]["take_id"])[0] for r in variant_records}
+    assert sources == walks                                     # train walks only: no test, no held-out take
+    assert {r["split"] for r in variant_records} == {"train"}
+    assert {r["task"] for r in variant_records} == {"reason", "part_text"}   # no global sentence fits them
+    for record in variant_records:
+        assert set(record["token_sources"].values()) == {record["meta"]["take_id"]}
+        if record["task"] == "part_text" and record["meta"]["tempo"] == 1.0:
+            assert record["part"] in ("root", "left_leg", "right_leg")   # a stride change leaves the arms as recorded
+    per_variant = Counter((r["meta"]["stride"], r["meta"]["tempo"]) for r in variant_records if r["task"] == "reason")
+    assert set(per_variant) == set(GAIT_VARIANTS)
+    halved = [r["target_parts"] for r in variant_records if r["task"] == "reason" and r["meta"]["stride"] == 0.5]
+    assert sum("short" in parts["left_leg"] for parts in halved) >= len(halved) / 2
+    off = build_corpus(takes, CorpusConfig(recombinations=0, rule_compositions=0), progress=False)   # the default
+    assert not any(r["meta"]["kind"] == "gait_variant" for r in off)
 
 
 def test_composition_targets_are_real_styled_takes(records, takes):
@@ -119,7 +139,7 @@ def test_rule_compositions_follow_the_rules_and_hold_out_styles(takes):
 
 
 def test_deterministic_and_round_trips_through_jsonl(records, takes, tmp_path):
-    again = build_corpus(takes, CorpusConfig(recombinations=40, rule_compositions=60), progress=False)
+    again = build_corpus(takes, CorpusConfig(recombinations=40, rule_compositions=60, gait_variants=True), progress=False)
     assert again == records
     stats = write_corpus(records, tmp_path)
     assert stats["records"] == len(records) and stats["vocabulary_words"] > 20

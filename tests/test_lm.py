@@ -541,10 +541,12 @@ def test_token_source_from_a_saved_part_tokenizer(tmp_path, monkeypatch):
     torch.manual_seed(0)
     part_tokenizer = PartTokenizer(TokenizerConfig.from_dict(model)).eval()
     part_tokenizer.save_pretrained(tmp_path / "tok")
+    from smoogpt.render import synthetic_walk
+
     rng = np.random.default_rng(0)
     takes = {split: [Take(f"{split}_{i}", 1, "walk", "normal", split,
                           rng.normal(size=(18 + 4 * i, FEATURE_DIM)).astype(np.float32),
-                          np.zeros((18 + 4 * i, NUM_JOINTS, 3), np.float32)) for i in range(2)]
+                          synthetic_walk(frames=18 + 4 * i).astype(np.float32)) for i in range(2)]
              for split in smoogpt.data.SPLITS}
     monkeypatch.setattr(smoogpt.data, "load_takes", lambda split, cache_dir=None: takes[split])
     source = train_lm_module.token_source_from_tokenizer(tmp_path / "tok", token_cache=tmp_path / "c")
@@ -554,6 +556,13 @@ def test_token_source_from_a_saved_part_tokenizer(tmp_path, monkeypatch):
             expected = saved.encode(take.features)
             got = source.tokens(take.take_id)
             assert all(np.array_equal(got[p], expected[p].numpy()) for p in PART_NAMES)
+    # The gait variants of the train walks are encoded too (and only those).
+    variants = smoogpt.data.gait_variant_takes(takes["train"])
+    assert len(variants) == 2 * len(smoogpt.data.GAIT_VARIANTS)
+    for variant in variants:
+        expected = saved.encode(variant.features)
+        assert all(np.array_equal(source.tokens(variant.take_id)[p], expected[p].numpy()) for p in PART_NAMES)
+    assert not any("~" in take_id and not take_id.startswith("train_") for take_id in source._streams)
     assert len(list((tmp_path / "c").glob("tokens-*.npz"))) == 1
 
     def no_loading(split, cache_dir=None):

@@ -92,13 +92,30 @@ def test_style_effect_sets_generated_beside_real_walks(pipeline):  # noqa: F811
     rows = lm_bench.style_effect_probe(pipeline, seconds=1.0, seeds=2, real_walks={"normal": [real_walk]},
                                        probes=(("normal", "normal"), ("old", "old")), composers=("rules",),
                                        progress=False)
-    assert [(r["style"], r["composer"]) for r in rows] == [("normal", None), ("old", "rules")]
+    assert [(r["style"], r["composer"], r["pace_control"]) for r in rows] == [
+        ("normal", None, True), ("old", "rules", True), ("old", "rules", False)]   # old also without pace control
     assert rows[0]["real"]["speed"] == pytest.approx(measure(real_walk).summary()["speed"])
     assert rows[1]["real"] is None and rows[1]["real_takes"] == 0      # no old walks given
     assert set(rows[1]["generated"]) == set(lm_bench.STYLE_MEASURES) and rows[1]["seeds"] == 2
     markdown = lm_bench.to_markdown({"splits": {}, "combinations": [], "style_effect": rows,
                                      "speed": lm_bench.speed(pipeline, repeats=1, seconds=1.0)})
-    assert "| old | rules | " in markdown and " / –" in markdown
+    assert "| old | rules | " in markdown and "| old | rules, no pace control | " in markdown and " / –" in markdown
+
+
+def test_pace_probe_measures_each_text_pair(pipeline):  # noqa: F811
+    from smoogpt.text.kinematics import measure
+
+    probes = lm_bench.PACE_PROBES[:2]
+    rows = lm_bench.pace_probe(pipeline, seconds=1.0, seeds=2, probes=probes)
+    assert [(r["root"], r["legs"]) for r in rows] == list(probes)
+    parts = {"root": probes[0][0], **lm_bench.PACE_WALK_PARTS, "left_leg": probes[0][1], "right_leg": probes[0][1]}
+    for key, control in (("model", False), ("controlled", True)):
+        expected = np.mean([measure(pipeline.generate(parts, seconds=1.0, seed=s, pace_control=control).joints
+                                    ).summary()["speed"] for s in range(2)])
+        assert rows[0][key]["speed"] == pytest.approx(expected)   # the seeded pipeline, mean of seeds
+    markdown = lm_bench.to_markdown({"splits": {}, "combinations": [], "pace": rows,
+                                     "speed": lm_bench.speed(pipeline, repeats=1, seconds=1.0)})
+    assert f"| {probes[0][0]} | {probes[0][1]} | " in markdown
 
 
 def test_text_sensitivity_counts_distinct_streams(pipeline, walk):  # noqa: F811

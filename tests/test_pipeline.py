@@ -128,15 +128,21 @@ class _WordEncoder:
         return vectors / np.linalg.norm(vectors, axis=1, keepdims=True)
 
 
-def test_reasoning_reranks_candidates_and_keeps_the_legs_together(pipeline, monkeypatch):
+def test_reasoning_reranks_candidates_and_the_legs_agree_on_the_gait(pipeline, monkeypatch):
     import smoogpt.lm.decoding as decoding
 
-    greedy = ["stays in place", "upright", "hangs at the side", "hangs at the side", "runs fast", "walks"]
-    # Two sampled rounds (the prompts repeated): the second holds a walk for both legs.
-    sampled = ["moves ahead", "upright", "hangs", "waves it", "stands", "runs fast",
-               "walks forward", "upright", "hangs", "hangs", "walks, short steps", "walks, short steps"]
+    greedy = ["stays in place", "upright", "hangs at the side", "hangs at the side", "runs fast", "runs"]
+    # Two sampled rounds (the prompts repeated); each leg's own best could be a walk for one
+    # and a run for the other only if they were picked apart.
+    sampled = ["moves ahead", "upright", "hangs", "waves it", "stands", "walks",
+               "walks forward", "upright", "hangs", "hangs", "walks, short steps", "runs fast"]
     monkeypatch.setattr(decoding, "generate_text", lambda lm, prompts, **kw: sampled[:len(prompts)])
     chosen = pipeline._rerank("a person walks and waves", [f"p{i}" for i in range(6)], greedy, 3, 0, _WordEncoder())
     assert chosen[0] == "walks forward"                              # root: the closest candidate
     assert chosen[3] == "waves it"                                   # right arm, from another draw
-    assert chosen[4] == chosen[5] == "walks, short steps"            # both legs from one draw
+    assert chosen[4] == "walks, short steps" and chosen[5] == "walks"   # legs from different draws, one gait
+    # No walking answer for the right leg at all: it mirrors the left leg's.
+    sampled[5], sampled[11] = "runs", "stands"
+    greedy[4] = "walks, left leg leading"
+    chosen = pipeline._rerank("a person walks", [f"p{i}" for i in range(6)], greedy, 3, 0, _WordEncoder())
+    assert chosen[4] == "walks, left leg leading" and chosen[5] == "walks, right leg leading"

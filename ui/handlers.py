@@ -454,6 +454,7 @@ class AppHandlers:
             "diffusion_applied": bool(results[0].used_diffusion),
             "style_adapter_applied": bool(results[0].used_diffusion and self.has_style_adapter
                                           and session.get("style_motion")),
+            "pace_control": results[0].pace,
             "results": [{"seed": g.seed, "regenerated": list(g.regenerated),
                          "tokens": {p: [int(x) for x in g.tokens[p]] for p in PARTS}} for g in results],
         }
@@ -485,4 +486,9 @@ class AppHandlers:
         plural = "s" if len(results) > 1 else ""
         head = (f"**Result {session.get('result_count', 1)}** ({what}) — texts used, {first.seconds:.1f} s, "
                 f"seed{plural} {seeds}, {adapter}.")
+        pace = first.pace or {}
+        if pace.get("stride_factor", 1.0) != 1.0 or pace.get("tempo", 1.0) != 1.0:
+            rows.append(f"\n*Pace control* (the texts' pace and step length; the language model ignores those "
+                        f"words): {pace['reason']}, now {pace['speed_after']:.2f} m/s with "
+                        f"{pace['step_after']:.2f} m steps.")
         return head + "\n\n" + "\n".join(rows)

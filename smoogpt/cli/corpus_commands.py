@@ -19,6 +19,9 @@ def register(commands, train, bench) -> None:
     build.add_argument("--recombinations", type=int, default=None, help="spliced train records (default 4000)")
     build.add_argument("--rule-compositions", type=int, default=None,
                        help="rule-composed train composition records (default 12000)")
+    build.add_argument("--gait-variants", action="store_true",
+                       help="add records of the train walks replayed slower and with shorter strides "
+                            "(smoogpt.data.GAIT_VARIANTS; the shipped model was not trained on them, docs/lm.md)")
     build.set_defaults(func=_build)
     stats = sub.add_parser("stats", help="print the statistics of a built corpus")
     stats.add_argument("--out", type=Path, default=DEFAULT_CORPUS_DIR)
@@ -29,7 +32,7 @@ def _build(args) -> int:
     from smoogpt.data import load_takes
     from smoogpt.text.corpus import CorpusConfig, build_corpus, write_corpus
 
-    overrides = {"seed": args.seed}
+    overrides = {"seed": args.seed, "gait_variants": args.gait_variants}
     if args.recombinations is not None:
         overrides["recombinations"] = args.recombinations
     if args.rule_compositions is not None:

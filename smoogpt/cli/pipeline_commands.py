@@ -59,6 +59,9 @@ def register(commands, train, bench) -> None:
     generate.add_argument("--no-video", dest="video", action="store_false", help="do not render video.mp4")
     generate.add_argument("--no-diffusion", dest="diffusion", action="store_false",
                           help="decode the language model's tokens without the diffusion head")
+    generate.add_argument("--no-pace-control", dest="pace_control", action="store_false",
+                          help="keep the decoded walk's stride as generated, even where the texts ask for "
+                               "another pace or step length (see docs/lm.md)")
     generate.add_argument("--temperature", type=float, default=GENERATE_TEMPERATURE,
                           help=f"motion-token sampling temperature (default {GENERATE_TEMPERATURE}; 0 = greedy)")
     generate.add_argument("--top-k", type=int, default=GENERATE_TOP_K,
@@ -174,7 +177,7 @@ def _generate(args) -> int:
     start = time.perf_counter()
     pipeline = _load_pipeline(args)
     load_seconds = time.perf_counter() - start
-    options = dict(seed=args.seed, use_diffusion=args.diffusion)
+    options = dict(seed=args.seed, use_diffusion=args.diffusion, pace_control=args.pace_control)
     if parts is not None:
         generation = pipeline.generate(parts, seconds=args.seconds, temperature=args.temperature,
                                        top_k=args.top_k, style_motion=args.style_motion,
@@ -189,6 +192,7 @@ def _generate(args) -> int:
                                   top_k=args.top_k, composer=args.composer, **options)
         generation, texts, timings = result.generation, result.texts_json(), dict(result.timings)
     texts["used_diffusion"] = generation.used_diffusion
+    texts["pace_control"] = generation.pace
     timings["load_models"] = round(load_seconds, 4)
     title = args.content or (args.content_motion.name if args.content_motion else "part texts")
     written = write_generation_files(args.out, generation.features, generation.joints, texts, timings,

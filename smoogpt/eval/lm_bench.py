@@ -21,6 +21,9 @@ On the corpus records of `test` and `heldout_test` (the held-out styles never tr
   seeds, and the measured speed, step length, lean, hunch, head pitch and arm swing of the
   result beside the unstyled walk, and beside real walks of that style where the data has
   them (Bandai: old, elderly, tired, proud);
+- pace: walks generated from root texts of three paces and legs texts of three step
+  lengths (`PACE_PROBES`): measured speed, step length and cadence, as the language model
+  decodes them and after the pipeline's pace control (`smoogpt.refine.pace`);
 - speed on this CPU: per-stage seconds and end-to-end for 6-second clips, the ratio
   end-to-end / clip duration, models kept in memory (loading timed separately).
 Texts are decoded greedily, motion tokens sampled with the pipeline's defaults (seed 0);
@@ -63,6 +66,16 @@ TARGETS = {"end_to_end_ratio_6s": 0.33}
 STYLE_PROBES = (("normal", "normal"), ("old", "old"), ("elderly", "elderly"), ("tired", "tired"),
                 ("proud", "proud"), ("like a zombie", None))
 STYLE_MEASURES = ("speed", "step_length", "lean_deg", "hunch_deg", "head_pitch_deg", "arm_swing")
+# Pace probe: (root text, legs text) pairs, the other parts a plain walk's texts. Which part
+# texts does the generated walk's speed follow?
+PACE_PROBES = (("moves forward at a slow pace", "walks, taking short steps"),
+               ("moves forward at an even pace", "walks, taking normal steps"),
+               ("moves forward at a fast pace", "walks, taking long steps"),
+               ("moves forward at a slow pace", "walks, taking normal steps"),
+               ("moves forward at an even pace", "walks, taking short steps"))
+PACE_WALK_PARTS = {"backbone": "keeps the back upright", "left_arm": "swings forward and back with the steps",
+                   "right_arm": "swings forward and back with the steps"}
+PACE_MEASURES = ("speed", "step_length", "cadence")
 
 
 def _chrf(hypotheses: list[str], references: list[str]) -> float:
@@ -266,9 +279,11 @@ def combination_probe(pipeline, takes: list, seconds: float = 4.0, per_combinati
 
 def style_effect_probe(pipeline, content: str = "a person walks forward", seconds: float = 6.0,
                        seeds: int = 3, data_cache=None, real_walks: dict | None = None,
-                       probes=STYLE_PROBES, composers=("rules", "model"), progress: bool = True) -> list[dict]:
+                       probes=STYLE_PROBES, composers=("rules", "model"), without_pace_control=("old",),
+                       progress: bool = True) -> list[dict]:
     """Measured walk qualities per style: generated (mean of seeds) and real walks of that
-    style (real_walks: style → joint arrays; default every Bandai walk take)."""
+    style (real_walks: style → joint arrays; default every Bandai walk take). Styles in
+    without_pace_control get one more row (first composer) with the pace control off."""
     from smoogpt.text.kinematics import measure
 
     if real_walks is None:
@@ -280,24 +295,46 @@ def style_effect_probe(pipeline, content: str = "a person walks forward", second
                 real_walks.setdefault(take.style, []).append(take.joints)
     real = {style: [measure(j).summary() for j in joints] for style, joints in real_walks.items()}
     rows = []
-    runs = [(style, data_style, composer) for style, data_style in probes
+    runs = [(style, data_style, composer, True) for style, data_style in probes
             for composer in ((None,) if style == "normal" else composers)]
-    for style, data_style, composer in tqdm(runs, desc="style effect", disable=not progress, dynamic_ncols=True):
+    runs += [(style, data_style, composers[0], False) for style, data_style in probes if style in without_pace_control]
+    for style, data_style, composer, control in tqdm(runs, desc="style effect", disable=not progress,
+                                                     dynamic_ncols=True):
         measured, composed = [], None
         for seed in range(seeds):
             if style == "normal":
                 parts = pipeline.reason_content(content, seed=seed).parts
-                generation = pipeline.generate(parts, seconds=seconds, seed=seed)
+                generation = pipeline.generate(parts, seconds=seconds, seed=seed, pace_control=control)
                 composed = parts
             else:
-                result = pipeline.stylize(content=content, style=style, seconds=seconds, seed=seed, composer=composer)
+                result = pipeline.stylize(content=content, style=style, seconds=seconds, seed=seed, composer=composer,
+                                          pace_control=control)
                 generation, composed = result.generation, result.composed
             measured.append(measure(generation.joints).summary())
-        row = {"style": style, "composer": composer, "data_style": data_style, "seeds": seeds, "composed": composed,
+        row = {"style": style, "composer": composer, "pace_control": control, "data_style": data_style,
+               "seeds": seeds, "composed": composed,
                "generated": {k: float(np.mean([m[k] for m in measured])) for k in STYLE_MEASURES}}
         takes = real.get(data_style or "", [])
         row["real"] = {k: float(np.mean([m[k] for m in takes])) for k in STYLE_MEASURES} if takes else None
         row["real_takes"] = len(takes)
+        rows.append(row)
+    return rows
+
+
+def pace_probe(pipeline, seconds: float = 6.0, seeds: int = 3, probes=PACE_PROBES) -> list[dict]:
+    """Measured speed, step length and cadence of walks generated (diffusion head as
+    shipped) from each (root text, legs text) pair, mean of `seeds` seeds: as the language
+    model decodes them ("model") and after the pipeline's pace control ("controlled")."""
+    from smoogpt.text.kinematics import measure
+
+    rows = []
+    for root_text, legs_text in probes:
+        parts = {"root": root_text, **PACE_WALK_PARTS, "left_leg": legs_text, "right_leg": legs_text}
+        row = {"root": root_text, "legs": legs_text, "seeds": seeds}
+        for key, control in (("model", False), ("controlled", True)):
+            measured = [measure(pipeline.generate(parts, seconds=seconds, seed=seed, pace_control=control).joints
+                                ).summary() for seed in range(seeds)]
+            row[key] = {k: float(np.mean([m[k] for m in measured])) for k in PACE_MEASURES}
         rows.append(row)
     return rows
 
@@ -371,6 +408,7 @@ def benchmark_lm(pipeline, corpus_dir: str | Path, splits: tuple[str, ...] = ("t
                                                 progress=progress)
     results["content_reasoning"] = content_reasoning(pipeline)
     results["style_effect"] = style_effect_probe(pipeline, data_cache=data_cache, progress=progress)
+    results["pace"] = pace_probe(pipeline)
     results["speed"] = speed(pipeline, repeats=speed_repeats)
     results["machine"] = {"cpu_count": os.cpu_count(), "load_average_1min": os.getloadavg()[0],
                           "torch_threads": torch.get_num_threads(), "machine": platform.machine()}
@@ -438,7 +476,18 @@ def to_markdown(results: dict) -> str:
         for row in results["style_effect"]:
             real = row["real"]
             cells = [f"{row['generated'][k]:.2f} / " + (f"{real[k]:.2f}" if real else "–") for k in STYLE_MEASURES]
-            lines.append(f"| {row['style']} | {row.get('composer') or '–'} | " + " | ".join(cells) + " |")
+            composer = (row.get("composer") or "–") + ("" if row.get("pace_control", True) else ", no pace control")
+            lines.append(f"| {row['style']} | {composer} | " + " | ".join(cells) + " |")
+    if results.get("pace"):
+        lines += ["", f"Pace: walks generated from a root text and a legs text (the other parts a plain walk's; "
+                  f"mean of {results['pace'][0]['seeds']} seeds, 6 s, diffusion head on), as the language model "
+                  "decodes them / after pace control (m/s, m, steps per minute):", "",
+                  "| root text | legs text | " + " | ".join(f"{k} model / controlled" for k in PACE_MEASURES) + " |",
+                  "|---|---|" + "---|" * len(PACE_MEASURES)]
+        for row in results["pace"]:
+            digits = {k: 0 if k == "cadence" else 2 for k in PACE_MEASURES}
+            lines.append(f"| {row['root']} | {row['legs']} | " + " | ".join(
+                f"{row['model'][k]:.{digits[k]}f} / {row['controlled'][k]:.{digits[k]}f}" for k in PACE_MEASURES) + " |")
     s = results["speed"]
     lines += ["", f"Speed, {s['runs']} clips of {s['clip_seconds']:g} s (median seconds per stage; "
               f"diffusion head {'on' if s['used_diffusion'] else 'not shipped'}):", "",

@@ -25,7 +25,10 @@ sometimes the backbone from a styled walk) with the matching part texts, so the 
 sees part combinations the recordings never show together. Rule-composed records add
 compositions whose answer the clause rules of smoogpt.text.composition write (most styled
 takes are described with the same words as their normal take, so the real pairs alone
-teach a composer to copy the content).
+teach a composer to copy the content). Gait-variant records pair the describer's texts
+with the train walks replayed with shorter strides or a slower tempo
+(`smoogpt.data.gait_variant_takes`): motion → part texts and the part-text pairs (root and
+legs only where just the stride changed), because no walk a model may train on is slow.
 
 Held-out-styles protocol: a take of a held-out style only ever appears in `heldout_test`
 records; training records never contain its motion or its describer output, nor a
@@ -44,7 +47,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from smoogpt import skeleton as sk
-from smoogpt.data import HELDOUT_STYLES, LOCOMOTION_CONTENTS, PACKAGE_ROOT, Take
+from smoogpt.data import (HELDOUT_STYLES, LOCOMOTION_CONTENTS, PACKAGE_ROOT, Take, gait_variant_takes,
+                          parse_gait_variant_id)
 from smoogpt.text.describer import describe
 from smoogpt.text.composition import compose_parts
 from smoogpt.text.lexicon import load_content_lexicon, load_style_lexicon, normalise_phrase
@@ -86,6 +90,7 @@ class CorpusConfig:
     recombinations: int = 4000            # spliced generate records (train); val/test get 5% each
     rule_compositions: int = 12000        # rule-composed records (train); val/test/heldout_test get 5% each
     part_text_windows: int = 1            # pre-training windows per take (× 6 parts)
+    gait_variants: bool = False           # slowed / shorter-stepped walks (smoogpt.data.GAIT_VARIANTS; docs/lm.md)
 
 
 def _windows(num_frames: int, cfg: CorpusConfig) -> list[tuple[int, int]]:
@@ -189,10 +194,35 @@ def build_corpus(takes: list[Take], cfg: CorpusConfig = CorpusConfig(), progress
                                     "meta": meta(take, "part_text")})
         records.extend(_compose_records(take, windows, by_group, describe_window, styles, rng, cfg))
 
+    if cfg.gait_variants:
+        variants = gait_variant_takes(takes)
+        by_id.update({t.take_id: t for t in variants})
+        windows.update({t.take_id: _windows(len(t.features), cfg) for t in variants})
+        for take in tqdm(variants, desc="gait variants", unit="take", disable=not progress):
+            records.extend(_gait_variant_records(take, windows[take.take_id], describe_window, cfg))
     records.extend(_recombination_records(takes, windows, describe_window, content_phrases, rng, cfg))
     records.extend(_rule_compose_records(takes, windows, describe_window, styles, rng, cfg))
     _check_heldout_protocol(records, by_id)
     return records
+
+
+def _gait_variant_records(take: Take, windows, describe_window, cfg: CorpusConfig) -> list[dict]:
+    """Motion ↔ part-text pairs of a slowed or shorter-stepped walk. A stride change leaves
+    the arms and the backbone as recorded, so only root and legs get records then; the
+    global sentence ("walks like an active person") no longer fits, so no generate record."""
+    _, stride, tempo = parse_gait_variant_id(take.take_id)
+    parts = sk.PART_NAMES if tempo != 1.0 else LOCOMOTION_PARTS
+    meta = {"kind": "gait_variant", "take_id": take.take_id, "content": take.content, "style": take.style,
+            "dataset": take.dataset, "heldout": False, "stride": stride, "tempo": tempo}
+    out = []
+    for w_index, window in enumerate(windows[:cfg.part_text_windows]):
+        sources = {part: take.take_id for part in sk.PART_NAMES}
+        desc = describe_window(take.take_id, window, seed=w_index)
+        out.append({"task": "reason", "source": "motion", "token_sources": sources, "window": list(window),
+                    "target_parts": desc["parts"], "split": take.split, "meta": meta})
+        out.extend({"task": "part_text", "part": part, "token_sources": sources, "window": list(window),
+                    "text": desc["parts"][part], "split": take.split, "meta": meta} for part in parts)
+    return out
 
 
 def _compose_records(take, windows, by_group, describe_window, styles, rng, cfg) -> list[dict]:

@@ -201,10 +201,12 @@ def token_source_from_tokenizer(checkpoint_dir: str | Path, cache_dir: str | Pat
                                 device: str = "cpu") -> InMemoryTokenSource:
     """Token streams of every take of the built dataset, encoded by a saved PartTokenizer.
 
-    cache_dir: the built dataset (default: smoogpt.data's default). The encodings are
-    cached in token_cache (default .cache/smoogpt-lm-tokens) under the digest of the
-    tokenizer weights, so a retrained tokenizer never reuses stale codes."""
-    from smoogpt.data import PACKAGE_ROOT, SPLITS, load_takes
+    cache_dir: the built dataset (default: smoogpt.data's default). The gait variants of
+    the walks (smoogpt.data.gait_variant_takes) are encoded with them. The encodings are
+    cached in token_cache (default .cache/smoogpt-lm-tokens) under a digest of the
+    tokenizer weights and the variant settings, so a retrained tokenizer never reuses
+    stale codes."""
+    from smoogpt.data import GAIT_CONTENTS, GAIT_VARIANTS, PACKAGE_ROOT, SPLITS, gait_variant_takes, load_takes
     from smoogpt.tokenizer import PartTokenizer
     from smoogpt.tokenizer.model import WEIGHTS_FILE
 
@@ -212,7 +214,7 @@ def token_source_from_tokenizer(checkpoint_dir: str | Path, cache_dir: str | Pat
     weights = checkpoint_dir / WEIGHTS_FILE
     if not weights.is_file():
         raise InputError(f"{checkpoint_dir} is not a saved part tokenizer (no {WEIGHTS_FILE})")
-    digest = hashlib.sha256(weights.read_bytes()).hexdigest()[:16]
+    digest = hashlib.sha256(weights.read_bytes() + repr((GAIT_VARIANTS, GAIT_CONTENTS)).encode()).hexdigest()[:16]
     token_cache = Path(token_cache or PACKAGE_ROOT / ".cache" / "smoogpt-lm-tokens")
     path = token_cache / f"tokens-{digest}.npz"
     if path.is_file():
@@ -224,8 +226,8 @@ def token_source_from_tokenizer(checkpoint_dir: str | Path, cache_dir: str | Pat
         dtype = np.int16 if max(tokenizer.config.codebook_sizes.values()) <= 2**15 else np.int32
         flat = {}
         for split in SPLITS:
-            for take in tqdm(load_takes(split, cache_dir=cache_dir), desc=f"encode {split}",
-                             dynamic_ncols=True):
+            takes = load_takes(split, cache_dir=cache_dir)
+            for take in tqdm(takes + gait_variant_takes(takes), desc=f"encode {split}", dynamic_ncols=True):
                 codes = tokenizer.encode(take.features)
                 for part in PART_NAMES:
                     flat[f"{take.take_id}/{part}"] = codes[part].cpu().numpy().astype(dtype)

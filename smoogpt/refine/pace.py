@@ -1,0 +1,143 @@
+"""Pace control: a generated walk as slow, or as short-stepped, as its part texts say.
+
+    controlled, report = control_pace(joints, parts)     # (T, 22, 3) → (T, 22, 3), PaceReport
+    report.stride_factor, report.speed_before, report.speed_after, report.reason
+
+Why this exists: the language model does not read pace or step-length words. Its root
+stream for "moves forward at a slow pace", "... at an even pace" and "... at a fast pace"
+is the same code for code, and the loss of a slow walk's root codes is equal to three
+decimals under the three prompts (docs/lm.md), even after a tuning run on slowed and
+shorter-stepped walks. So the pipeline enforces what the texts ask after decoding.
+
+What it does: it reads the root text's pace (`slowly`, `at a slow pace` / `quickly`, `at a
+fast pace`) and the legs' step length (`short` / `long` steps or strides) with the clause
+grammar of `smoogpt.text.composition`, measures the walk with the describer's kinematics
+(`smoogpt.text.kinematics.measure`), and when the measurement contradicts the text it
+rescales the stride with `smoogpt.motion.gait.scale_stride` (the cadence stays, planted
+feet stay planted, knees by two-bone IK) to a value inside the category the text names,
+with the describer's own thresholds: slow → 0.8 × `Thresholds.slow_speed`, short steps →
+0.8 × `Thresholds.step_short`; a slowed walk whose cadence is hurried (above CALM_CADENCE)
+is also played slower (`change_tempo`, at most down to MIN_TEMPO, cropped back to the
+clip's length), so an old man does not shuffle at 140 steps a minute. Fast / long steps
+lengthen the stride at most by MAX_LENGTHEN (a longer stride than the leg reaches would
+slide the feet). Motions that do not walk
+(standing, running, too few steps) and walks already in the asked category are left as
+they are.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from smoogpt.motion.gait import change_tempo, scale_stride
+from smoogpt.text.composition import split_clauses
+from smoogpt.text.kinematics import THRESHOLDS, Thresholds, measure
+
+SLOW_MARGIN = 0.8        # slow / short targets sit this far inside the describer's category
+FAST_MARGIN = 1.1        # fast / long targets sit this far above the threshold
+TOLERANCE = 1.1          # a walk within 10 % of its slow / short target is left as it is
+MAX_SHORTEN, MAX_LENGTHEN = 0.35, 1.25
+CALM_CADENCE, MIN_TEMPO = 115.0, 0.7   # steps/min of an unhurried walk (Bandai normal walks: 95–115)
+_SLOW = re.compile(r"\b(slowly|slow pace)\b")
+_FAST = re.compile(r"\b(quickly|fast pace|fast|at full speed)\b")
+_SHORT = re.compile(r"\b(short|small) (steps|strides)\b")
+_LONG = re.compile(r"\b(long|big) (steps|strides)\b")
+_RUN = re.compile(r"\b(runs|jogs|sprints|hops|jumps)\b")
+
+
+@dataclass(frozen=True)
+class PaceRequest:
+    """What the texts ask: pace "slow" | "fast" | None, steps "short" | "long" | None."""
+
+    travels: bool
+    walks: bool
+    pace: str | None
+    steps: str | None
+
+
+@dataclass(frozen=True)
+class PaceReport:
+    """What control_pace measured and did (speeds m/s, step lengths m)."""
+
+    request: dict
+    stride_factor: float
+    tempo: float
+    speed_before: float
+    speed_after: float
+    step_before: float
+    step_after: float
+    cadence_before: float
+    cadence_after: float
+    reason: str
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def pace_request(parts: dict[str, str]) -> PaceRequest:
+    """The pace and step length the root and leg texts ask for."""
+    root = split_clauses("root", parts.get("root") or "")
+    travels = any(c.slot == "travel" for c in root) and not any(c.slot == "stay" for c in root)
+    root_text = " ".join(c.text for c in root if c.slot == "travel")
+    legs = [parts.get(p) or "" for p in ("left_leg", "right_leg")]
+    # A walk when a leg walks (the reasoner can give the other leg a run) and the root does not run.
+    walks = any(re.search(r"\b(walks|takes|taking|steps)\b", leg) and not _RUN.search(leg) for leg in legs) \
+        and not _RUN.search(parts.get("root") or "")
+    pace = "slow" if _SLOW.search(root_text) else "fast" if _FAST.search(root_text) else None
+    steps = ("short" if any(_SHORT.search(leg) for leg in legs)
+             else "long" if any(_LONG.search(leg) for leg in legs) else None)
+    return PaceRequest(travels, walks, pace, steps)
+
+
+def control_pace(joints: np.ndarray, parts: dict[str, str],
+                 thresholds: Thresholds = THRESHOLDS) -> tuple[np.ndarray, PaceReport]:
+    """(T, 22, 3) generated joints + the part texts they were generated from → joints with
+    the stride rescaled where the texts ask for another pace or step length, and a report."""
+    request = pace_request(parts)
+    stats = measure(joints, thresholds)
+    speed, step = stats.root.speed, float(np.mean([stats.left_leg.step_length, stats.right_leg.step_length]))
+    steps_taken = stats.left_leg.steps + stats.right_leg.steps
+
+    def report(factor: float, tempo: float, after: np.ndarray | None, reason: str) -> PaceReport:
+        measured = stats if after is None else measure(after, thresholds)
+        after_step = float(np.mean([measured.left_leg.step_length, measured.right_leg.step_length]))
+        return PaceReport(asdict(request), factor, tempo, speed, measured.root.speed, step, after_step,
+                          stats.left_leg.cadence, measured.left_leg.cadence, reason)
+
+    if not (request.travels and request.walks) or (request.pace is None and request.steps is None):
+        return joints, report(1.0, 1.0, None, "the texts ask for no pace or step length of a walk")
+    if (speed < thresholds.still_speed or speed >= thresholds.run_speed
+            or steps_taken < 2 * thresholds.gait_min_steps or step <= 0):
+        return joints, report(1.0, 1.0, None, "the generated motion does not walk")
+    speed_goal = step_goal = 1.0             # wanted factors on the speed and on the step length
+    why = []
+    if request.pace == "slow" and speed > TOLERANCE * SLOW_MARGIN * thresholds.slow_speed:
+        speed_goal = SLOW_MARGIN * thresholds.slow_speed / speed
+        why.append(f"root asks slow: {speed:.2f} m/s")
+    if request.steps == "short" and step > TOLERANCE * SLOW_MARGIN * thresholds.step_short:
+        step_goal = SLOW_MARGIN * thresholds.step_short / step
+        why.append(f"legs ask short steps: {step:.2f} m")
+    tempo = 1.0
+    if speed_goal < 1.0 or step_goal < 1.0:   # a slow or short request wins over a fast or long one
+        speed_goal = min(speed_goal, step_goal)
+        if stats.left_leg.cadence > CALM_CADENCE:   # a hurried cadence is slowed too, not only the stride
+            tempo = max(MIN_TEMPO, CALM_CADENCE / stats.left_leg.cadence, speed_goal)
+        factor = max(MAX_SHORTEN, min(step_goal, speed_goal / tempo))
+    else:
+        if request.pace == "fast" and speed < thresholds.fast_speed:
+            speed_goal = FAST_MARGIN * thresholds.fast_speed / speed
+            why.append(f"root asks fast: {speed:.2f} m/s")
+        if request.steps == "long" and step < thresholds.step_long:
+            step_goal = FAST_MARGIN * thresholds.step_long / step
+            why.append(f"legs ask long steps: {step:.2f} m")
+        factor = min(MAX_LENGTHEN, max(speed_goal, step_goal))
+    if factor == 1.0 and tempo == 1.0:
+        return joints, report(1.0, 1.0, None, "the generated walk already has the asked pace and steps")
+    controlled = scale_stride(joints, factor)
+    if tempo != 1.0:   # played slower, cropped back to the asked duration
+        controlled = change_tempo(controlled, tempo)[:len(joints)]
+    done = f"stride × {factor:.2f}" + (f", tempo × {tempo:.2f}" if round(tempo, 2) != 1.0 else "")
+    return controlled, report(float(factor), float(tempo), controlled, "; ".join(why) + f" → {done}")

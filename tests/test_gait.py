@@ -1,0 +1,89 @@
+"""Gait variants on recorded Bandai walks: the stride or the tempo changes by the asked
+factor, the rest of the walk does not, and planted feet stay planted."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smoogpt import skeleton as sk
+from smoogpt.errors import InputError
+from smoogpt.eval.metrics import fs_ratio
+from smoogpt.motion.gait import change_tempo, gait_variant, scale_stride
+from smoogpt.motion.representation import features_from_joints, joints_from_features
+from smoogpt.motion.retarget import load_motion_joints
+from smoogpt.text.describer import describe
+from smoogpt.text.kinematics import measure
+
+J = sk.JOINT_INDEX
+
+
+@pytest.fixture(scope="module")
+def walk(bandai_files) -> np.ndarray:
+    """A normal Bandai walk as the dataset stores it (features → canonical joints)."""
+    features = features_from_joints(load_motion_joints(bandai_files["dataset-2_walk_normal_001"]))
+    return joints_from_features(features)
+
+
+def _stored(joints: np.ndarray) -> np.ndarray:
+    return joints_from_features(features_from_joints(joints))
+
+
+def test_shorter_strides_keep_the_cadence_and_the_bones(walk):
+    shorter = scale_stride(walk, 0.6)
+    before, after = measure(walk).summary(), measure(_stored(shorter)).summary()
+    assert 0.5 < after["step_length"] / before["step_length"] < 0.7
+    assert 0.5 < after["speed"] / before["speed"] < 0.7
+    assert after["cadence"] == pytest.approx(before["cadence"], rel=0.05)
+    for child in ("left_knee", "left_ankle", "right_knee", "right_ankle"):
+        parent = sk.PARENTS[J[child]]
+        length = lambda j: np.linalg.norm(j[:, J[child]] - j[:, parent], axis=-1)
+        np.testing.assert_allclose(length(shorter), length(walk), atol=1e-6)
+    # The upper body is carried along unchanged relative to the pelvis.
+    relative = lambda j: j[:, [J["head"], J["left_wrist"]]] - j[:, :1]
+    np.testing.assert_allclose(relative(shorter), relative(walk), atol=1e-9)
+    # Planted feet stay planted: no more foot skating than the recording (plus a margin).
+    assert fs_ratio(_stored(shorter)) <= fs_ratio(walk) + 0.05
+
+
+def test_slower_tempo_stretches_time_only(walk):
+    slower = change_tempo(walk, 0.7)
+    assert len(slower) == int(np.floor((len(walk) - 1) / 0.7)) + 1
+    np.testing.assert_allclose(slower[0], walk[0])
+    np.testing.assert_allclose(slower[10], walk[7], atol=1e-9)     # frame 10 plays source frame 7
+    before, after = measure(walk).summary(), measure(_stored(slower)).summary()
+    assert after["speed"] / before["speed"] == pytest.approx(0.7, abs=0.05)
+    assert after["cadence"] / before["cadence"] == pytest.approx(0.7, abs=0.07)
+    assert after["step_length"] == pytest.approx(before["step_length"], rel=0.1)
+
+
+def test_unit_factors_are_the_identity_and_bad_factors_are_refused(walk):
+    np.testing.assert_array_equal(gait_variant(walk, 1.0, 1.0), walk)
+    for bad in (0.0, -1.0, 5.0, float("nan")):
+        with pytest.raises(InputError, match="must lie in"):
+            scale_stride(walk, bad)
+        with pytest.raises(InputError, match="must lie in"):
+            change_tempo(walk, bad)
+
+
+def test_the_describer_calls_the_variant_slow_and_short_stepped(walk):
+    normal = describe(walk, seed=0)["parts"]
+    old_like = describe(_stored(gait_variant(walk, stride=0.5)), seed=0)["parts"]
+    assert "short" not in normal["left_leg"] and "short" in old_like["left_leg"]
+    assert "slow" not in normal["root"] and "slow" in old_like["root"]
+
+
+def test_variant_takes_are_walks_of_seen_styles_in_train_only(walk):
+    from smoogpt.data import GAIT_VARIANTS, Take, gait_variant_takes, parse_gait_variant_id
+
+    features = features_from_joints(walk)
+    make = lambda take_id, content, style, split: Take(take_id, 2, content, style, split, features, walk)
+    takes = [make("a", "walk", "normal", "train"), make("b", "walk", "elderly", "heldout_test"),
+             make("c", "bow", "normal", "train"), make("d", "walk", "active", "test")]
+    variants = gait_variant_takes(takes)
+    assert len(variants) == len(GAIT_VARIANTS)
+    assert {parse_gait_variant_id(v.take_id) for v in variants} == {("a", s, t) for s, t in GAIT_VARIANTS}
+    assert all(v.split == "train" and v.style == "normal" and v.features.shape[1] == sk.FEATURE_DIM
+               for v in variants)
+    assert parse_gait_variant_id("dataset-2_walk_normal_001") is None
+    assert gait_variant_takes(variants) == []                   # no variant of a variant

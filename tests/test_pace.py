@@ -1,0 +1,91 @@
+"""Pace control on a recorded walk: the texts' pace and step length are read from the
+clauses, a walk that contradicts them gets the stride (and a hurried cadence) changed, and
+everything else is left alone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smoogpt import skeleton as sk
+from smoogpt.motion.representation import features_from_joints, joints_from_features
+from smoogpt.motion.retarget import load_motion_joints
+from smoogpt.refine.pace import MAX_LENGTHEN, SLOW_MARGIN, control_pace, pace_request
+from smoogpt.text.kinematics import THRESHOLDS, measure
+from smoogpt.text.lexicon import load_style_lexicon
+
+J = sk.JOINT_INDEX
+WALK = {"root": "moves forward at a steady pace", "backbone": "keeps the back upright",
+        "left_arm": "swings forward and back with the steps", "right_arm": "swings forward and back with the steps",
+        "left_leg": "walks, taking normal steps", "right_leg": "walks, taking normal steps"}
+
+
+@pytest.fixture(scope="module")
+def walk(bandai_files) -> np.ndarray:
+    return joints_from_features(features_from_joints(load_motion_joints(bandai_files["dataset-2_walk_normal_001"])))
+
+
+def test_requests_are_read_from_the_clauses():
+    from smoogpt.text.composition import compose_parts
+
+    old = compose_parts(WALK, load_style_lexicon().get("Old").parts)
+    assert pace_request(old) == pace_request(dict(old)) and pace_request(old).pace == "slow"
+    assert pace_request(old).steps == "short" and pace_request(old).walks and pace_request(old).travels
+    plain = pace_request(WALK)
+    assert (plain.pace, plain.steps, plain.walks) == (None, None, True)
+    running = dict(WALK, left_leg="runs, taking long strides", right_leg="runs, taking long strides")
+    assert not pace_request(running).walks
+    one_leg_runs = dict(WALK, right_leg="runs, taking long strides")       # the reasoner can do this
+    assert pace_request(one_leg_runs).walks
+    assert not pace_request(dict(WALK, root="stays in place")).travels
+    assert pace_request(dict(WALK, root="goes ahead quickly", left_leg="walks with long strides")).pace == "fast"
+
+
+def test_a_brisk_walk_asked_to_be_slow_and_short_stepped_becomes_it(walk):
+    parts = dict(WALK, root="moves forward slowly", left_leg="walks with short steps, knee bent",
+                 right_leg="walks with short steps, knee bent")
+    before = measure(walk).summary()
+    assert before["speed"] > THRESHOLDS.slow_speed and before["step_length"] > THRESHOLDS.step_short
+    controlled, report = control_pace(walk, parts)
+    assert controlled.shape == walk.shape
+    after = measure(joints_from_features(features_from_joints(controlled))).summary()
+    assert after["speed"] < THRESHOLDS.slow_speed and after["step_length"] < THRESHOLDS.step_short
+    assert report.speed_before == pytest.approx(before["speed"]) and report.stride_factor < 1.0
+    assert report.speed_after < SLOW_MARGIN * THRESHOLDS.slow_speed + 0.1
+    # Bones keep their lengths (to the interpolation of a slowed tempo).
+    thigh = lambda j: np.linalg.norm(j[:, J["left_knee"]] - j[:, J["left_hip"]], axis=-1)
+    np.testing.assert_allclose(thigh(controlled), np.median(thigh(walk)), atol=5e-3)
+    assert "root asks slow" in report.reason and "legs ask short steps" in report.reason
+
+
+def test_walks_that_already_match_and_non_walks_are_left_alone(walk):
+    same, report = control_pace(walk, WALK)
+    assert same is walk and report.stride_factor == 1.0 and "no pace" in report.reason
+    slow = dict(WALK, root="moves forward slowly")
+    slowed, report = control_pace(walk, slow)                        # the brisk walk asked slow changes ...
+    assert report.stride_factor < 1.0
+    again, report = control_pace(slowed, slow)                       # ... once: then it is slow
+    assert again is slowed and "already" in report.reason
+    standing = np.repeat(walk[:1], 60, axis=0)                       # a body standing still is no walk
+    kept, report = control_pace(standing, slow)
+    assert kept is standing and "does not walk" in report.reason
+
+
+def test_fast_or_long_requests_lengthen_the_stride_at_most_by_the_cap(walk):
+    parts = dict(WALK, root="goes forward quickly", left_leg="walks with long strides",
+                 right_leg="walks with long strides")
+    controlled, report = control_pace(walk, parts)
+    assert 1.0 < report.stride_factor <= MAX_LENGTHEN and report.tempo == 1.0
+    assert report.speed_after > report.speed_before
+
+
+def test_the_pipeline_reports_pace_control_and_keeps_the_tokens(tmp_path):
+    from tests.tiny_pipeline import tiny_pipeline
+
+    pipeline = tiny_pipeline(tmp_path)
+    parts = load_style_lexicon().get("Old").parts
+    on = pipeline.generate(parts, seconds=1.0, seed=0)
+    off = pipeline.generate(parts, seconds=1.0, seed=0, pace_control=False)
+    assert off.pace is None and on.pace is not None and on.pace["request"]["pace"] == "slow"
+    assert all(np.array_equal(on.tokens[p], off.tokens[p]) for p in sk.PART_NAMES)
+    assert on.features.shape == off.features.shape and "pace" in on.timings
