@@ -120,8 +120,9 @@ def harmonisation(head, tokenizer, takes, rate: float = BENCH_RATE, seed: int = 
 @torch.no_grad()
 def lm_harmonisation(pipeline, takes, seed: int = 0) -> dict:
     """Tokens from the language model (part texts of the describer → generate), decoded
-    without and with the pipeline's head: FS-Ratio, jerk and discontinuity (no MPJPE: the
-    generated motion is not aligned with the take)."""
+    without and with the pipeline's head (pace control off in both, so only the head
+    differs): FS-Ratio, jerk and discontinuity (no MPJPE: the generated motion is not
+    aligned with the take)."""
     from smoogpt.text.describer import describe
 
     rows = defaultdict(list)
@@ -129,7 +130,7 @@ def lm_harmonisation(pipeline, takes, seed: int = 0) -> dict:
         parts = describe(np.asarray(take.features))["parts"]
         seconds = min(max(len(take.features) / sk.FPS, 1.0), 12.0)
         # One generation; the head refines the same tokens, so only the head differs.
-        first = pipeline.generate(parts, seconds=seconds, seed=seed + k, use_diffusion=False)
+        first = pipeline.generate(parts, seconds=seconds, seed=seed + k, use_diffusion=False, pace_control=False)
         latents = pipeline.tokenizer.latents(_split_tokens(first.tokens))
         refined = pipeline.diffusion.refine(latents, seed=seed + k)
         with_head = pipeline.tokenizer.decode_latents(refined).cpu().numpy()
