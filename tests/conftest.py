@@ -3,17 +3,35 @@
 from __future__ import annotations
 
 import os
+import random
 import tarfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("SMOOGPT_SHARED_DATA", REPO.parent / "shared" / "data"))
 HUMANML3D_REFERENCE = SHARED_DATA / "humanml3d-reference"
 BANDAI = SHARED_DATA / "bandai-namco"
 RAW_CACHE = REPO / ".cache" / "smoogpt-data" / "raw"   # unpacked by `data build`, when it ran
+
+# Tests that train a tiny model and compare results (two runs of a resume, ranks of a DDP run)
+# must not depend on how many cores this machine has or on OMP_NUM_THREADS: torch's CPU
+# kernels split their sums by thread count, and a different split is a different float
+# result. So every test runs its torch ops on one thread (as the CI machine would with one
+# core), and every test starts from the same seeds whatever ran before it.
+torch.set_num_threads(1)
+
+
+@pytest.fixture(autouse=True)
+def _same_seeds_for_every_test():
+    random.seed(0)
+    np.random.seed(0)
+    torch.manual_seed(0)
+    yield
+
 
 # A few takes the tests use; unpacked from the archives into a session temp folder.
 BANDAI_TEST_TAKES = {

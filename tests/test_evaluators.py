@@ -23,7 +23,6 @@ from smoogpt.train.evaluators import (CHECKPOINT_FILE, CURVE_FILE, EvaluatorTrai
                                       load_retrieval_recipe, load_style_recipe, train_retrieval,
                                       train_style_classifier)
 
-torch.set_num_threads(1)
 
 TINY_RETRIEVAL = RetrievalConfig(d_model=32, layers=1, heads=2, ff_dim=64, dropout=0.1,
                                  num_down=1, latent_dim=32, text_hidden=64, max_frames=40)

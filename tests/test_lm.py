@@ -38,14 +38,6 @@ HOW = ["forward", "backward", "slowly", "quickly", "to the left", "to the right"
        "with big steps", "in a steady rhythm", "high above the head"]
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def _text(rng: np.random.Generator) -> str:
     words = [str(rng.choice(SUBJECTS)), str(rng.choice(VERBS)), str(rng.choice(HOW))]
     if rng.random() < 0.4:
@@ -380,7 +372,27 @@ def test_kv_cache_matches_full_forward(untrained):
 
 
 # --- learning -----------------------------------------------------------------------------
+def _teacher_forced_margin(lm, inputs, labels) -> float:
+    """The smallest lead of the right answer token's logit over the best other token, over
+    every answer position (teacher forcing). Above 0 the greedy decode is the answer; a
+    clear lead makes that true on any CPU, whatever its BLAS kernels or thread count."""
+    with torch.no_grad():
+        logits = lm(**inputs, labels=labels).logits
+    real = labels != -100
+    right = logits.gather(-1, labels.clamp(min=0).unsqueeze(-1)).squeeze(-1)
+    others = logits.scatter(-1, labels.clamp(min=0).unsqueeze(-1), float("-inf")).amax(-1)
+    return float((right - others)[real].min())
+
+
+# A lead of this many logits cannot flip between machines (float differences are ~1e-4).
+OVERFIT_MARGIN = 2.0
+
+
 def test_tiny_model_overfits_one_example_per_answer_kind(tokenizer):
+    """The model can learn one reason answer and one motion answer exactly: trained until
+    every answer token leads its runner-up by OVERFIT_MARGIN under teacher forcing, then
+    greedy constrained decoding reproduces both. (An exact greedy decode after a fixed 80
+    steps hinged on a near-tie — "bends" vs "bends backward" — and failed on another CPU.)"""
     torch.manual_seed(0)
     lm = SMooGPTLanguageModel.from_config(tiny_config(), tokenizer)
     vocab = lm.vocab
@@ -391,16 +403,21 @@ def test_tiny_model_overfits_one_example_per_answer_kind(tokenizer):
                generate_prompt(target_parts, 4, "a person walks slowly")]
     answers = [format_part_texts(target_parts), vocab.format_motion(codes)]
     inputs, labels = lm.encode_inputs(prompts), lm.encode_targets(answers)
-    optimizer = torch.optim.AdamW(lm.parameters(), lr=1e-2)
-    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda i: 1 - i / 80)
-    lm.train()
-    for _ in range(80):
+    # Counter-check: the same network before training fails the assertion below.
+    assert _teacher_forced_margin(lm.eval(), inputs, labels) < 0
+    optimizer = torch.optim.AdamW(lm.parameters(), lr=3e-3)
+    margin = float("-inf")
+    for step in range(400):
+        lm.train()
         loss = lm(**inputs, labels=labels).loss
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-        schedule.step()
-    assert float(loss.detach()) < 0.3
+        if step % 10 == 9:
+            margin = _teacher_forced_margin(lm.eval(), inputs, labels)
+            if margin > 2 * OVERFIT_MARGIN:   # stop with room to spare
+                break
+    assert margin > OVERFIT_MARGIN, f"after {step + 1} steps the answers lead by only {margin:.2f}"
     assert decoding.generate_part_texts(lm, prompts[:1], max_part_tokens=8)[0] == target_parts
     motion = decoding.generate_motion(lm, prompts[1:], 4)
     assert all(motion[p][0].tolist() == codes[p].tolist() for p in PART_NAMES)

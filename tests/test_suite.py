@@ -20,7 +20,6 @@ from smoogpt.eval.baselines import RetrievalBaseline, using_baseline
 from smoogpt.eval.methods import method_names, run_method
 from tests.conftest import convert_bandai1_takes
 
-torch.set_num_threads(1)
 
 REPO = Path(__file__).resolve().parents[1]
 EVALUATORS = REPO / "assets" / "evaluators"

@@ -21,7 +21,6 @@ from smoogpt.train import distributed as ddp
 from smoogpt.train.tokenizer import (WindowSampler, load_recipe, reconstruction_losses,
                                      synthetic_features, train_tokenizer)
 
-torch.set_num_threads(1)
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = REPO / "configs" / "tokenizer_tiny.json"
