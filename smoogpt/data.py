@@ -38,13 +38,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from smoogpt.paths import REPO_ROOT
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.motion.representation import Normalizer, features_from_joints, joints_from_features
 
 log = logging.getLogger(__name__)
 
-PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 HELDOUT_STYLES = ("old", "elderly", "giant", "musical")
 SPLITS = ("train", "val", "test", "heldout_test")
 LOCOMOTION_CONTENTS = ("walk", "walk-back", "walk-left", "walk-right", "walk-turn-left",
@@ -64,12 +64,12 @@ _SPLIT_SEED = "smoogpt-splits-v1"
 
 def default_source_dir() -> Path:
     """Where the Bandai archives are: $SMOOGPT_DATA_SOURCE, else ../shared/data/bandai-namco."""
-    return Path(os.environ.get("SMOOGPT_DATA_SOURCE", PACKAGE_ROOT.parent / "shared" / "data" / "bandai-namco"))
+    return Path(os.environ.get("SMOOGPT_DATA_SOURCE", REPO_ROOT.parent / "shared" / "data" / "bandai-namco"))
 
 
 def default_cache_dir() -> Path:
     """Where the built dataset lives: $SMOOGPT_DATA_CACHE, else .cache/smoogpt-data in the project."""
-    return Path(os.environ.get("SMOOGPT_DATA_CACHE", PACKAGE_ROOT / ".cache" / "smoogpt-data"))
+    return Path(os.environ.get("SMOOGPT_DATA_CACHE", REPO_ROOT / ".cache" / "smoogpt-data"))
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,12 @@
 Style text: a lexicon name or alias answers from the lexicon (no model call); other text
 is grounded to the nearest lexicon entries by the sentence encoder and, when it lands
 close enough, answered with that entry; free descriptions go to the model's reasoner.
-Content text goes to the reasoner; its nearest known content is reported so users see
-what was understood.
+Content text is grounded first (smoogpt.text.reasoning): near a known content it gets the
+describer's texts of a representative real take of that content, with the sentence's
+modifiers (direction, turn, side, speed, repeats) written in; a sentence outside the data
+is said to be so and goes to the model's reasoner. A motion is read by the kinematic
+describer (the model's motion reasoner on request). Each reasoned set carries an
+`understanding` that says how the input was read.
 
 Every model call is part-wise: reasoning asks "reason out the <part> text" of a global
 sentence (or "describe the <part> motion" of a motion's part stream), composition asks for
@@ -41,6 +45,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from smoogpt.paths import ASSETS_DIR
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.motion.io import LoadedMotion, load_motion_array, load_motion_file
@@ -48,8 +53,7 @@ from smoogpt.motion.representation import features_from_joints, joints_from_feat
 
 log = logging.getLogger(__name__)
 
-PACKAGE_ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_ASSETS = PACKAGE_ROOT / "assets"
+DEFAULT_ASSETS = ASSETS_DIR
 MIN_SECONDS, MAX_SECONDS = 1.0, 12.0
 MAX_TEXT_CHARS = 1000
 MAX_PART_TEXT_CHARS = MAX_TEXT_CHARS
@@ -68,6 +72,12 @@ DEFAULT_COMPOSER = "rules"
 # on sentences that also name a style it lowers the checks, so reason() is greedy by default.
 REASON_CANDIDATES = 6
 REASON_SAMPLE_TEMPERATURE = 0.8
+# Who reads an uploaded motion: the kinematic describer (exact by construction: it measures
+# the motion) or the model's motion reasoner (bench reason compares them on real takes).
+MOTION_REASONERS = ("describer", "model")
+DEFAULT_MOTION_REASONER = "describer"
+# The nearest known style of an uploaded motion is named by the evaluators' style classifier.
+STYLE_CLASSIFIER_DIR = Path("evaluators") / "style_classifier"
 _GAIT_WORD = re.compile(r"\b(walks|runs|jogs|hops|skips|marches|stands|kicks|steps)\b")
 
 
@@ -155,8 +165,10 @@ def check_seconds(seconds) -> float:
 class PartTexts:
     """A global sentence and six body-part texts, with where they came from.
 
-    source: "lexicon" (a style entry), "model" (the reasoner), "describer" (measured from
-    a motion without the model) or "user".
+    source: "lexicon" (a style entry), "model" (the reasoner), "grounded" (a content
+    template of real takes, smoogpt.text.reasoning), "describer" (measured from a motion
+    without the model) or "user". understanding: how the input was read, in words
+    (smoogpt.text.reasoning.Understanding.to_json()), shown in the app and parts.json.
     """
 
     global_text: str | None
@@ -164,10 +176,12 @@ class PartTexts:
     source: str
     grounding: tuple[tuple[str, float], ...] = ()
     grounded_to: str | None = None
+    understanding: dict | None = field(default=None, compare=False)
 
     def to_json(self) -> dict:
         return {"global": self.global_text, "parts": dict(self.parts), "source": self.source,
-                "grounding": [list(m) for m in self.grounding], "grounded_to": self.grounded_to}
+                "grounding": [list(m) for m in self.grounding], "grounded_to": self.grounded_to,
+                "understanding": self.understanding}
 
 
 @dataclass
@@ -204,6 +218,18 @@ class Stylization:
                 "composed": dict(self.composed), "seconds": self.generation.seconds, "seed": self.generation.seed}
 
 
+def _upload_words(details: dict) -> str:
+    """", a bandai rig at 30 fps resampled to 20 fps, in centimetres" for a BVH's details."""
+    if "rig" not in details:
+        return f" ({details['array']})" if "array" in details else ""
+    words = f", a {details['rig']} rig at {details['source_fps']:g} fps"
+    if details["source_fps"] != details["fps"]:
+        words += f" resampled to {details['fps']} fps"
+    words += f", in {details['units']}"
+    fixes = [w for w, on in (("turned Y up", details.get("turned_y_up")), ("mirrored back", details.get("mirrored"))) if on]
+    return words + (f" ({', '.join(fixes)})" if fixes else "")
+
+
 class _Timer:
     def __init__(self, timings: dict, name: str):
         self.timings, self.name = timings, name
@@ -220,14 +246,19 @@ class SMooGPT:
     because nothing it holds is mutated by a request (torch modules run in eval mode)."""
 
     def __init__(self, lm, tokenizer, style_lexicon, style_grounder=None, content_grounder=None,
-                 diffusion=None, describer=None):
+                 diffusion=None, content_reasoner=None, style_classifier=None):
         self.lm = lm
         self.tokenizer = tokenizer
         self.style_lexicon = style_lexicon
         self.style_grounder = style_grounder
         self.content_grounder = content_grounder
         self.diffusion = diffusion
-        self._describe = describer
+        # smoogpt.text.reasoning.ContentReasoner: content sentences from real takes' texts
+        # (None: the language model reasons every sentence).
+        self.content_reasoner = content_reasoner
+        # A style classifier (smoogpt.eval.style_classifier) that names the nearest known
+        # style of an uploaded motion; None: not reported.
+        self.style_classifier = style_classifier
         self.frames_per_token = tokenizer.downsample
         lm_sizes = dict(lm.vocab.codebook_sizes)
         tokenizer_sizes = {p: int(n) for p, n in tokenizer.config.codebook_sizes.items()}
@@ -243,7 +274,6 @@ class SMooGPT:
         """Load the shipped models from `path` (default: the project's assets/ folder):
         lm/, tokenizer/ and, when present, diffusion/. The lexicon comes from assets/lexicon."""
         from smoogpt.lm.model import SMooGPTLanguageModel
-        from smoogpt.text.describer import describe
         from smoogpt.text.lexicon import load_style_lexicon
         from smoogpt.tokenizer.model import PartTokenizer
 
@@ -260,14 +290,21 @@ class SMooGPT:
             diffusion = DiffusionHead.from_pretrained(root / "diffusion", device=device).eval()
             diffusion.check_tokenizer(tokenizer)
         lexicon = load_style_lexicon()
-        style_grounder = content_grounder = None
+        style_grounder = content_grounder = reasoner = None
         if grounding:
             from smoogpt.text.grounding import ContentGrounder, SentenceEncoder, StyleGrounder
             from smoogpt.text.lexicon import load_content_lexicon
+            from smoogpt.text.reasoning import DEFAULT_UNKNOWN_CONTENTS, ContentReasoner, load_content_templates
             encoder = SentenceEncoder()
             style_grounder = StyleGrounder(lexicon, encoder)
             content_grounder = ContentGrounder(load_content_lexicon(), encoder)
-        return cls(lm, tokenizer, lexicon, style_grounder, content_grounder, diffusion, describe)
+            unknown_grounder = ContentGrounder(load_content_lexicon(DEFAULT_UNKNOWN_CONTENTS), encoder)
+            reasoner = ContentReasoner(load_content_templates(), content_grounder, unknown_grounder)
+        classifier = None
+        if (root / STYLE_CLASSIFIER_DIR).is_dir():
+            from smoogpt.eval.style_classifier import StyleClassifier
+            classifier = StyleClassifier.from_pretrained(root / STYLE_CLASSIFIER_DIR, device=device)
+        return cls(lm, tokenizer, lexicon, style_grounder, content_grounder, diffusion, reasoner, classifier)
 
     # --- motion inputs ------------------------------------------------------------------
     @staticmethod
@@ -287,13 +324,18 @@ class SMooGPT:
 
     # --- step 1: reason -----------------------------------------------------------------
     def reason(self, text: str | None = None, motion=None, seed: int = 0,
-               temperature: float = 0.0, candidates: int = 1) -> PartTexts:
-        """Content or style → six part texts, with the model's reasoner.
+               temperature: float = 0.0, candidates: int = 1,
+               reasoner: str = DEFAULT_MOTION_REASONER) -> PartTexts:
+        """Text or motion → six part texts.
 
-        text: a global sentence (six part-wise prompts "reason out the <part> text");
-        motion: a path or array, read as its part token streams (six "describe the <part>
+        text: a global sentence, read by the model's reasoner (six part-wise prompts
+        "reason out the <part> text"; for content sentences, `reason_content` grounds them
+        in real takes first). motion: a path, array or LoadedMotion; reasoner="describer"
+        (default) measures it with the kinematic describer, the whole clip; "model" reads
+        its part token streams with the model's motion reasoner (six "describe the <part>
         motion" prompts), at most the first MAX_REASON_TOKENS tokens (the longest windows
-        the model was trained on). The six prompts are decoded as one batch.
+        the model was trained on). Either way the result says how the upload was read
+        (rig, frame rate, units, length, nearest known style).
 
         With a sentence encoder loaded and candidates > 1, a text input gets `candidates`
         answers per part (the greedy one and samples at REASON_SAMPLE_TEMPERATURE) and each
@@ -306,16 +348,53 @@ class SMooGPT:
 
         if (text is None) == (motion is None):
             raise InputError("reason needs exactly one of text or motion")
-        if text is not None:
-            text = check_text(text, "the text")
-            prompts = [reason_part_prompt(text, p) for p in sk.PART_NAMES]
-        else:
-            return self.reason_tokens(self.motion_tokens(motion), seed=seed, temperature=temperature)
+        if motion is not None:
+            return self.reason_motion(motion, seed=seed, temperature=temperature, reasoner=reasoner)
+        text = check_text(text, "the text")
+        prompts = [reason_part_prompt(text, p) for p in sk.PART_NAMES]
         answers = generate_text(self.lm, prompts, max_tokens=MAX_PART_TOKENS, temperature=temperature, seed=seed)
         encoder = self.content_grounder.encoder if self.content_grounder is not None else None
         if candidates > 1 and encoder is not None:
             answers = self._rerank(text, prompts, answers, candidates, seed, encoder)
         return PartTexts(text, self._non_empty(answers), "model")
+
+    def reason_motion(self, motion, seed: int = 0, temperature: float = 0.0,
+                      reasoner: str = DEFAULT_MOTION_REASONER) -> PartTexts:
+        """A motion (path, array or LoadedMotion) → six part texts, with how it was read."""
+        from smoogpt.text.describer import describe
+
+        if reasoner not in MOTION_REASONERS:
+            raise InputError(f"reasoner must be one of {list(MOTION_REASONERS)}, got {reasoner!r}")
+        loaded = self.load_motion(motion)
+        details = {"kind": loaded.kind, **loaded.info, "seconds_read": round(loaded.seconds, 2)}
+        described = describe(loaded.joints, seed=seed)
+        if reasoner == "model":
+            texts = self.reason_tokens(self.motion_tokens(loaded), seed=seed, temperature=temperature)
+            read = min(loaded.seconds, MAX_REASON_TOKENS * self.frames_per_token / sk.FPS)
+            details["seconds_read"] = round(read, 2)
+            who = "the model's motion reasoner"
+            parts, source = texts.parts, "model"
+        else:
+            who = "the kinematic describer (it measures the motion)"
+            parts, source = described["parts"], "describer"
+        style = self.nearest_style(loaded)
+        if style is not None:
+            details["nearest_style"] = style
+        note = f"Read by {who} from {details['seconds_read']:.1f} s of motion" + _upload_words(details) + "."
+        if style is not None:
+            note += f" Nearest known style: {style[0][0]} ({style[0][1]:.2f})."
+        understanding = {"method": source, "note": note, "content": None, "gesture": None, "similarity": None,
+                         "known": False, "nearest": [], "modifiers": {}, "edits": [], "details": details}
+        return PartTexts(described["global"], parts, source, understanding=understanding)
+
+    def nearest_style(self, motion, top_k: int = 3) -> list[list] | None:
+        """The style classifier's top styles of a motion: [[label, probability], ...]."""
+        if self.style_classifier is None:
+            return None
+        loaded = self.load_motion(motion)
+        probs = self.style_classifier.predict_proba([loaded.features])[0]
+        order = np.argsort(-probs)[:top_k]
+        return [[self.style_classifier.labels[i], round(float(probs[i]), 3)] for i in order]
 
     def _rerank(self, text: str, prompts: list[str], first: list[str], candidates: int, seed: int,
                 encoder) -> list[str]:
@@ -380,13 +459,29 @@ class SMooGPT:
         reasoned = self.reason(text=text, seed=seed)
         return PartTexts(text, reasoned.parts, "model", matches, None)
 
-    def reason_content(self, text: str, seed: int = 0) -> PartTexts:
-        """A content text → part texts with the reasoner; its nearest known content attached."""
+    def reason_content(self, text: str, seed: int = 0, grounded: bool = True) -> PartTexts:
+        """A content sentence → part texts. Grounded first (smoogpt.text.reasoning): a
+        sentence near a known content gets the texts of real takes of it, with the
+        sentence's modifiers (direction, turn, side, speed, repeats) written in; anything
+        else (or grounded=False) goes to the model's reasoner, with its nearest known
+        content and a "not a known content" note attached."""
         text = check_text(text, "the content text")
+        answer = None
+        if grounded and self.content_reasoner is not None:
+            answer = self.content_reasoner.reason(text)
+            if answer.parts is not None:
+                u = answer.understanding
+                return PartTexts(text, dict(answer.parts), "grounded", u.nearest, u.content, u.to_json())
         grounding = self.ground_content(text)
         reasoned = self.reason(text=text, seed=seed, candidates=REASON_CANDIDATES)
         matches = tuple(grounding.matches) if grounding is not None else ()
-        return PartTexts(text, reasoned.parts, "model", matches, grounding.best if grounding is not None else None)
+        understanding = answer.understanding.to_json() if answer is not None else {
+            "method": "model", "note": "The language model wrote these texts (grounded reasoning is off).",
+            "content": None, "gesture": None, "similarity": matches[0][1] if matches else None,
+            "known": bool(grounding is not None and grounding.known), "nearest": [list(m) for m in matches[:3]],
+            "modifiers": {}, "edits": []}
+        return PartTexts(text, reasoned.parts, "model", matches, grounding.best if grounding is not None else None,
+                         understanding)
 
     # --- step 2: compose ----------------------------------------------------------------
     def compose(self, content_parts: dict, style_parts: dict, seed: int = 0,
@@ -514,9 +609,9 @@ class SMooGPT:
         check_seconds(seconds)
         with _Timer(timings, "reason"):
             content_texts = (self.reason_content(content, seed=seed) if content is not None
-                             else self.reason(motion=content_motion, seed=seed))
+                             else self.reason_motion(content_motion, seed=seed))
             style_texts = (self.reason_style(style, seed=seed) if style is not None
-                           else self.reason(motion=style_motion, seed=seed))
+                           else self.reason_motion(style_motion, seed=seed))
         with _Timer(timings, "compose"):
             composed = self.compose(content_texts.parts, style_texts.parts, seed=seed, composer=composer)
         generation = self.generate(composed, seconds=seconds, seed=seed, use_diffusion=use_diffusion,

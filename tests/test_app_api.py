@@ -324,23 +324,22 @@ def test_do_it_all_keeps_step_1_when_a_later_step_fails(pipeline, tmp_path):
     assert video == {"__type__": "update"}               # left as it was: nothing generated
 
 
-def test_long_uploads_are_read_from_their_start(pipeline, tmp_path):
-    from smoogpt.pipeline import MAX_REASON_TOKENS
-    from ui.handlers import load_upload, reasoning_window
+def test_uploads_are_read_whole_by_the_describer_and_say_how(pipeline, tmp_path):
+    from ui.handlers import describe_reasoning, load_upload
 
-    short, long = tmp_path / "short.bvh", tmp_path / "long.bvh"
-    write_bvh(short, synthetic_walk(frames=60))
-    write_bvh(long, synthetic_walk(frames=900))            # 45 s: longer than the reasoner reads
-    window, _ = reasoning_window(pipeline, load_upload(short, "style"))
-    assert len(window.features) == len(load_motion_file(short).features)
+    long = tmp_path / "long.bvh"
+    write_bvh(long, synthetic_walk(frames=900))            # 45 s: longer than the model's reasoner reads
     upload = load_upload(long, "style")
-    window, seconds = reasoning_window(pipeline, upload)
-    assert len(window.features) == MAX_REASON_TOKENS * pipeline.frames_per_token
-    assert np.array_equal(window.features, upload["features"][:len(window.features)])
     session = new_session()
-    AppHandlers(pipeline, Workspace(tmp_path / "ws")).reason(session, "text", "a person walks", None,
-                                                              "motion file", "", str(long), 0)
-    assert session["style"]["read_seconds"] == round(seconds, 2) < upload["seconds"]
+    content, style, _ = AppHandlers(pipeline, Workspace(tmp_path / "ws")).reason(
+        session, "text", "a person walks", None, "motion file", "", str(long), 0)
+    understanding = style["understanding"]
+    assert style["source"] == "describer" and understanding["method"] == "describer"
+    details = understanding["details"]
+    assert details["seconds_read"] == upload["seconds"] and details["kind"] == "bvh"
+    assert details["source_fps"] > 0 and details["units"] and details["rig"]
+    shown = describe_reasoning(content, style)
+    assert "kinematic describer" in shown and f"{upload['seconds']:.1f} s" in shown
 
 
 def test_style_strength_steers_the_style_adapter(pipeline, walk_bvh, tmp_path):

@@ -87,8 +87,19 @@ def test_partial_regeneration_keeps_other_parts(pipeline):
 
 
 def test_reason_from_motion(pipeline, humanml3d_reference):
-    texts = pipeline.reason(motion=humanml3d_reference["features"][:40])
-    assert texts.source == "model" and set(texts.parts) == set(sk.PART_NAMES)
+    """The describer reads an upload by default (its texts are the measured ones); the
+    model's motion reasoner stays available; both say how the motion was read."""
+    from smoogpt.text.describer import describe
+
+    features = humanml3d_reference["features"][:40]
+    texts = pipeline.reason(motion=features)
+    assert texts.source == "describer" and texts.parts == describe(features)["parts"]
+    assert texts.understanding["details"]["seconds_read"] == round(len(features) / sk.FPS, 2)
+    assert "kinematic describer" in texts.understanding["note"]
+    model = pipeline.reason(motion=features, reasoner="model")
+    assert model.source == "model" and set(model.parts) == set(sk.PART_NAMES)
+    with pytest.raises(InputError, match="reasoner must be one of"):
+        pipeline.reason(motion=features, reasoner="oracle")
 
 
 @pytest.mark.parametrize("call", [

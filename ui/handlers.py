@@ -132,19 +132,28 @@ def _read(texts: dict) -> str:
     return f" (its first {seconds:.1f} s)" if seconds else ""
 
 
+def _understood(texts: dict) -> str:
+    """How an input was read, in the reasoner's own words (the pipeline's "understanding")."""
+    understanding = texts.get("understanding") or {}
+    return understanding.get("note", "")
+
+
 def describe_reasoning(content: dict, style: dict) -> str:
-    """Markdown: what each input was understood as (grounding with scores, who wrote the texts)."""
+    """Markdown: how each input was understood — known content or not, the sentence's
+    modifiers, who wrote the texts; for uploads the rig, frame rate, units, length read and
+    nearest known style."""
     lines = []
     if content.get("motion"):
-        lines.append(f"**Content** — part texts read from the uploaded motion *{content['motion']}*{_read(content)} "
-                     f"by the model's reasoner; the global sentence was measured from it by the kinematic describer.")
+        lines.append(f"**Content** — the uploaded motion *{content['motion']}*. {_understood(content)}")
     else:
+        note = _understood(content)
         matches = content.get("grounding") or []
-        nearest = f" Nearest known content: {_matches_text(matches)}." if matches else ""
-        lines.append(f"**Content** “{content['global']}” — part texts written by the model's reasoner.{nearest}")
+        if not note:
+            nearest = f" Nearest known content: {_matches_text(matches)}." if matches else ""
+            note = f"Part texts written by the model's reasoner.{nearest}"
+        lines.append(f"**Content** “{content['global']}” — {note}")
     if style.get("motion"):
-        lines.append(f"**Style** — part texts read from the uploaded style motion *{style['motion']}*{_read(style)} "
-                     f"by the model's reasoner.")
+        lines.append(f"**Style** — the uploaded style motion *{style['motion']}*. {_understood(style)}")
     else:
         matches = style.get("grounding") or []
         grounded = f" Grounded to: {_matches_text(matches)}." if matches else " Not close to any lexicon style."
@@ -161,7 +170,7 @@ def _loaded(motion: dict | None) -> LoadedMotion | None:
     if motion is None:
         return None
     return LoadedMotion(np.asarray(motion["features"], dtype=np.float32),
-                        np.asarray(motion["joints"], dtype=np.float32), motion["kind"])
+                        np.asarray(motion["joints"], dtype=np.float32), motion["kind"], dict(motion.get("info") or {}))
 
 
 def _remembered(generation) -> dict:
@@ -171,24 +180,13 @@ def _remembered(generation) -> dict:
 
 
 def load_upload(path, what: str) -> dict:
-    """An uploaded motion file → {"name", "kind", "seconds", "features", "joints"} (checked by content)."""
+    """An uploaded motion file → {"name", "kind", "seconds", "info", "features", "joints"}
+    (checked by content; info: how it was read, see LoadedMotion.info)."""
     if not path:
         raise InputError(f"no {what} motion file: upload a BVH or .npy file, or switch the {what} to text")
     loaded = load_motion_file(path)
     return {"name": Path(path).name, "kind": loaded.kind, "seconds": round(loaded.seconds, 2),
-            "features": loaded.features, "joints": loaded.joints}
-
-
-def reasoning_window(pipeline, motion: dict) -> tuple[LoadedMotion, float]:
-    """The part of an uploaded motion the reasoner reads (the pipeline reads at most the
-    first MAX_REASON_TOKENS tokens of each part, the longest windows it was trained on) and
-    its length in seconds."""
-    from smoogpt.pipeline import MAX_REASON_TOKENS
-
-    loaded = _loaded(motion)
-    frames = min(len(loaded.features), MAX_REASON_TOKENS * pipeline.frames_per_token)
-    window = LoadedMotion(loaded.features[:frames], loaded.joints[:frames], loaded.kind)
-    return window, window.seconds
+            "info": dict(loaded.info), "features": loaded.features, "joints": loaded.joints}
 
 
 def user_facing_errors(step: str):
@@ -275,33 +273,19 @@ class AppHandlers:
                 texts = self.pipeline.reason_content(content_text or "", seed=seed)
                 content = {**texts.to_json(), "motion": None}
             else:
-                from smoogpt.text.describer import describe
-                window, read_seconds = self._window(content_upload, "content")
-                texts = self.pipeline.reason(motion=window, seed=seed)
-                measured = describe(window.features, seed=seed)["global"]
-                content = {**texts.to_json(), "global": measured, "motion": content_upload["name"],
-                           "read_seconds": read_seconds}
+                texts = self.pipeline.reason_motion(_loaded(content_upload), seed=seed)
+                content = {**texts.to_json(), "motion": content_upload["name"]}
         progress(0.55, desc="Reasoning the style into six part texts")
         with _Clock(timings, "reason_style"):
             if style_upload is None:
                 texts = self.pipeline.reason_style(style_text or "", seed=seed)
                 style = {**texts.to_json(), "motion": None}
             else:
-                window, read_seconds = self._window(style_upload, "style")
-                texts = self.pipeline.reason(motion=window, seed=seed)
-                style = {**texts.to_json(), "motion": style_upload["name"], "read_seconds": read_seconds}
+                texts = self.pipeline.reason_motion(_loaded(style_upload), seed=seed)
+                style = {**texts.to_json(), "motion": style_upload["name"]}
         session.update(content=content, style=style, content_motion=content_upload, style_motion=style_upload)
         progress(1.0, desc="Reasoned")
         return content, style, timings
-
-    def _window(self, upload: dict, what: str) -> tuple[LoadedMotion, float | None]:
-        """The part of an upload the model reads, and its length when that is not all of it."""
-        window, seconds = reasoning_window(self.pipeline, upload)
-        if len(window.features) >= len(upload["features"]):
-            return window, None
-        gr.Info(f"The {what} motion is {upload['seconds']:.1f} s long; the model reads its first "
-                f"{seconds:.1f} s (the longest piece it was trained on).")
-        return window, round(seconds, 2)
 
     # Step 2 ---------------------------------------------------------------------------------
     def compose(self, session: dict, content_parts: dict, style_parts: dict, current: dict | None = None,

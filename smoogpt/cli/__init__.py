@@ -29,6 +29,7 @@ COMMAND_MODULES = (
     "smoogpt.cli.text_space_commands",
     "smoogpt.cli.examples_commands",
     "smoogpt.cli.pipeline_commands",
+    "smoogpt.cli.reason_commands",
     "smoogpt.cli.study_commands",
 )
 

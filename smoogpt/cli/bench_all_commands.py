@@ -85,7 +85,8 @@ def run_bench_all(args) -> int:
             raise CommandError(f"--no-pretrain-lm {args.no_pretrain_lm} is not a folder")
         lm = SMooGPTLanguageModel.from_pretrained(args.no_pretrain_lm).eval()
         no_pretrain = SMooGPT(lm, pipeline.tokenizer, pipeline.style_lexicon, pipeline.style_grounder,
-                              pipeline.content_grounder, pipeline.diffusion, pipeline._describe)
+                              pipeline.content_grounder, pipeline.diffusion, pipeline.content_reasoner,
+                              pipeline.style_classifier)
     try:
         retrieval = TextMotionRetrieval.from_pretrained(args.retrieval)
         classifier = StyleClassifier.from_pretrained(args.classifier)

@@ -45,11 +45,31 @@ def register(commands, train, bench) -> None:
     doc.add_argument("--out", type=Path, default=Path("docs/data.md"))
     doc.set_defaults(func=_doc)
 
+    templates = sub.add_parser("templates", help="content templates for grounded reasoning: the describer's texts of "
+                                                 "one representative normal train take per content (texts only)")
+    templates.add_argument("--cache", type=Path, default=None)
+    templates.add_argument("--out", type=Path, default=None,
+                           help="output JSON (default assets/lexicon/content_templates.json)")
+    templates.set_defaults(func=_templates)
+
 
 def _build(args) -> int:
     manifest = data.build_dataset(args.source, args.cache, workers=args.workers)
     print(f"{len(manifest['takes'])} takes built, {len(manifest['failed'])} skipped, "
           f"{manifest['build_seconds']} s, cache {args.cache or data.default_cache_dir()}")
+    return 0
+
+
+def _templates(args) -> int:
+    import json
+
+    from smoogpt.text.reasoning import DEFAULT_TEMPLATES, build_content_templates
+
+    document = build_content_templates(data.load_takes("train", cache_dir=args.cache))
+    out = args.out or DEFAULT_TEMPLATES
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(document, indent=1, ensure_ascii=False) + "\n")
+    print(f"{len(document['contents'])} content templates written to {out}")
     return 0
 
 

@@ -2,7 +2,7 @@
 
     reason --text "a person waves with the right hand"          → JSON {"global", "parts"}
     reason --text "old" --style                                 (style: lexicon first)
-    reason --motion take.bvh                                    (a BVH or .npy motion)
+    reason --motion take.bvh [--reasoner describer|model]       (a BVH or .npy motion)
     compose --content-json content.json --style-json style.json → JSON of six part texts
     generate --content "a person walks forward" --style old --out out/ [--seconds 6] [--seed 0]
     generate --content-motion walk.bvh --style-motion zombie.bvh --out out/ --no-video
@@ -23,8 +23,8 @@ from pathlib import Path
 
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
-from smoogpt.pipeline import (COMPOSERS, DEFAULT_COMPOSER, DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE,
-                              GENERATE_TOP_K)
+from smoogpt.pipeline import (COMPOSERS, DEFAULT_COMPOSER, DEFAULT_MOTION_REASONER, DEFAULT_STYLE_GUIDANCE,
+                              GENERATE_TEMPERATURE, GENERATE_TOP_K, MOTION_REASONERS)
 
 
 def register(commands, train, bench) -> None:
@@ -34,6 +34,11 @@ def register(commands, train, bench) -> None:
     source.add_argument("--motion", type=Path, help="a BVH or .npy motion file")
     reason.add_argument("--style", action="store_true",
                         help="the text is a style: answered from the style lexicon when it grounds to an entry")
+    reason.add_argument("--reasoner", choices=MOTION_REASONERS, default=DEFAULT_MOTION_REASONER,
+                        help=f"who reads --motion (default {DEFAULT_MOTION_REASONER}): the kinematic describer, "
+                             "which measures the motion, or the model's motion reasoner")
+    reason.add_argument("--model-reasoner", action="store_true",
+                        help="content text: skip the grounded reasoning and ask the model's reasoner")
     _common(reason)
     reason.set_defaults(func=_reason)
 
@@ -134,11 +139,11 @@ def _reason(args) -> int:
         _check_motion_file(args.motion)
     pipeline = _load_pipeline(args)
     if args.motion is not None:
-        texts = pipeline.reason(motion=args.motion, seed=args.seed)
+        texts = pipeline.reason_motion(args.motion, seed=args.seed, reasoner=args.reasoner)
     elif args.style:
         texts = pipeline.reason_style(args.text, seed=args.seed)
     else:
-        texts = pipeline.reason_content(args.text, seed=args.seed)
+        texts = pipeline.reason_content(args.text, seed=args.seed, grounded=not args.model_reasoner)
     _print_json(texts.to_json())
     return 0
 

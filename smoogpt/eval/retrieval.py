@@ -50,6 +50,7 @@ from safetensors.torch import load_file, save_file
 from torch import nn
 from torch.nn import functional as F
 
+from smoogpt.paths import ASSETS_DIR
 from smoogpt.errors import InputError
 from smoogpt.eval import metrics
 from smoogpt.motion.representation import Normalizer, validate_features
@@ -57,8 +58,7 @@ from smoogpt.skeleton import FEATURE_DIM, FPS, PART_LABELS, PART_NAMES
 
 log = logging.getLogger(__name__)
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-STYLE_PHRASES_FILE = REPO_ROOT / "assets" / "corpus" / "style_phrases.json"
+STYLE_PHRASES_FILE = ASSETS_DIR / "corpus" / "style_phrases.json"
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
 FORMAT_NAME = "smoogpt-text-motion-retrieval"

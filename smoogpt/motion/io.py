@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import io
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +40,9 @@ class LoadedMotion:
     features: np.ndarray
     joints: np.ndarray
     kind: str  # "bvh", "features" or "joints"
+    # How the file was read, for the user: the rig, frame rate, units and fixes of a BVH
+    # (smoogpt.motion.retarget.RetargetReport), or the array's shape; plus "seconds".
+    info: dict = field(default_factory=dict, compare=False)
 
     @property
     def seconds(self) -> float:
@@ -59,10 +62,12 @@ def sniff_kind(head: bytes) -> str:
 def _from_array(array: np.ndarray) -> LoadedMotion:
     if array.ndim == 2 and array.shape[1] == sk.FEATURE_DIM:
         features = validate_features(array).astype(np.float32)
-        return LoadedMotion(features, joints_from_features(features), "features")
+        return LoadedMotion(features, joints_from_features(features), "features",
+                            {"array": f"({len(features)}, {sk.FEATURE_DIM}) features, taken to be {sk.FPS} fps"})
     if array.ndim == 3 and array.shape[1:] == (sk.NUM_JOINTS, 3):
         joints = validate_joints(array)
-        return LoadedMotion(features_from_joints(joints), joints.astype(np.float32), "joints")
+        return LoadedMotion(features_from_joints(joints), joints.astype(np.float32), "joints",
+                            {"array": f"({len(joints)}, {sk.NUM_JOINTS}, 3) joints in metres, taken to be {sk.FPS} fps"})
     raise MotionFileError(f"expected a motion array of (T, {sk.FEATURE_DIM}) features or (T, {sk.NUM_JOINTS}, 3) "
                           f"joints in metres; got shape {array.shape}")
 
@@ -105,7 +110,7 @@ def load_motion_file(path: str | os.PathLike, max_bytes: int = MAX_FILE_BYTES,
             raise MotionFileError(f"{path.name}: unreadable .npy file ({type(error).__name__}: {error})") from None
         return load_motion_array(array, max_seconds)
     from smoogpt.motion.bvh import parse_bvh
-    from smoogpt.motion.retarget import bvh_to_smpl_joints
+    from smoogpt.motion.retarget import retarget_bvh
 
     try:
         text = data.decode("utf-8-sig")
@@ -114,5 +119,6 @@ def load_motion_file(path: str | os.PathLike, max_bytes: int = MAX_FILE_BYTES,
     motion = parse_bvh(text, source=path.name)
     if motion.duration > max_seconds:
         raise MotionFileError(f"{path.name} is {motion.duration:.1f} s long; at most {max_seconds:.0f} s are accepted")
-    joints = bvh_to_smpl_joints(motion)
-    return _check_length(LoadedMotion(features_from_joints(joints), joints.astype(np.float32), "bvh"), max_seconds)
+    joints, report = retarget_bvh(motion)
+    return _check_length(LoadedMotion(features_from_joints(joints), joints.astype(np.float32), "bvh",
+                                      report.to_json()), max_seconds)

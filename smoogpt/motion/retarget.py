@@ -242,8 +242,41 @@ SMPL_LEG_LENGTH = float(np.mean([
     for side in ("left", "right")]))
 
 
-def bvh_to_smpl_joints(motion: BVHMotion, target_fps: float = sk.FPS, fix_axes: bool = True) -> np.ndarray:
-    """(T, 22, 3) SMPL joint positions in metres, Y up, at `target_fps`, from a BVHMotion.
+def _units(scale: float) -> str:
+    """The length unit a BVH was most likely written in, from the scale that gives it SMPL
+    legs (performers' heights vary by about ±15 %, so the ranges are wide)."""
+    for unit, metres in (("metres", 1.0), ("decimetres", 0.1), ("inches", 0.0254), ("centimetres", 0.01),
+                         ("millimetres", 0.001)):
+        if 0.75 * metres <= scale <= 1.3 * metres:
+            return unit
+    return "unknown units"
+
+
+@dataclass(frozen=True)
+class RetargetReport:
+    """How a BVH was read: rig, frame rate, length, units and the fixes applied."""
+
+    scheme: str
+    source_fps: float
+    source_frames: int
+    frames: int
+    seconds: float
+    scale: float
+    units: str
+    turned_up: bool
+    mirrored: bool
+
+    def to_json(self) -> dict:
+        return {"rig": self.scheme, "source_fps": round(self.source_fps, 3), "source_frames": self.source_frames,
+                "frames": self.frames, "fps": sk.FPS, "seconds": round(self.seconds, 2),
+                "scale": float(f"{self.scale:.4g}"), "units": self.units, "turned_y_up": self.turned_up,
+                "mirrored": self.mirrored}
+
+
+def retarget_bvh(motion: BVHMotion, target_fps: float = sk.FPS, fix_axes: bool = True
+                 ) -> tuple[np.ndarray, RetargetReport]:
+    """(T, 22, 3) SMPL joint positions in metres, Y up, at `target_fps`, from a BVHMotion,
+    and a RetargetReport of what was found and fixed.
 
     T = ⌊duration · target_fps⌋ + 1. `fix_axes=False` trusts the file to be Y up and
     right-handed (see the module docstring for what is checked otherwise).
@@ -264,20 +297,30 @@ def bvh_to_smpl_joints(motion: BVHMotion, target_fps: float = sk.FPS, fix_axes: 
             joints[:, j] = a + source.t * (b - a)
         else:
             joints[:, j] = world[:, _source_index(motion.names, source)]
+    turned = mirrored = False
     if fix_axes:
         turn = _up_rotation(joints)
         if not np.allclose(turn, np.eye(3)):
             logger.warning("BVH is not Y up: turned it so the head is above the feet along +Y")
             joints = joints @ turn.T
+            turned = True
         if _is_left_handed(joints):
             logger.warning("BVH is mirrored (left joints on the performer's right): mirrored it back in X")
             joints[..., 0] *= -1.0
+            mirrored = True
     leg = _leg_length(joints)
     if not leg > 0:
         raise MotionFileError("the skeleton's legs have zero length: cannot tell its scale")
-    logger.debug("retargeted %s skeleton: %d → %d frames, scale %.5g", scheme, motion.num_frames, len(joints),
-                 SMPL_LEG_LENGTH / leg)
-    return joints * (SMPL_LEG_LENGTH / leg)
+    scale = SMPL_LEG_LENGTH / leg
+    logger.debug("retargeted %s skeleton: %d → %d frames, scale %.5g", scheme, motion.num_frames, len(joints), scale)
+    report = RetargetReport(scheme, float(motion.fps), motion.num_frames, len(joints), (len(joints) - 1) / target_fps,
+                            float(scale), _units(scale), turned, mirrored)
+    return joints * scale, report
+
+
+def bvh_to_smpl_joints(motion: BVHMotion, target_fps: float = sk.FPS, fix_axes: bool = True) -> np.ndarray:
+    """The joints of `retarget_bvh` without its report."""
+    return retarget_bvh(motion, target_fps, fix_axes)[0]
 
 
 def load_motion_joints(path: str | os.PathLike, target_fps: float = sk.FPS) -> np.ndarray:

@@ -47,7 +47,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from smoogpt import skeleton as sk
-from smoogpt.data import (HELDOUT_STYLES, LOCOMOTION_CONTENTS, PACKAGE_ROOT, Take, gait_variant_takes,
+from smoogpt.paths import ASSETS_DIR
+from smoogpt.data import (HELDOUT_STYLES, LOCOMOTION_CONTENTS, Take, gait_variant_takes,
                           parse_gait_variant_id)
 from smoogpt.text.describer import describe
 from smoogpt.text.composition import compose_parts
@@ -55,7 +56,7 @@ from smoogpt.text.lexicon import load_content_lexicon, load_style_lexicon, norma
 
 log = logging.getLogger(__name__)
 
-STYLE_PHRASES_PATH = PACKAGE_ROOT / "assets" / "corpus" / "style_phrases.json"
+STYLE_PHRASES_PATH = ASSETS_DIR / "corpus" / "style_phrases.json"
 TOKEN_STEP = 4  # frames per motion token (the tokenizer's temporal downsampling)
 
 # Gerund phrases for the arm contents, used to write compositional sentences

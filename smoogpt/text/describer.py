@@ -66,6 +66,14 @@ def _rng(seed: int, key: str, frames: int) -> random.Random:
     return random.Random(f"smoogpt-describer:{seed}:{key}:{frames}")
 
 
+class _FirstWording(random.Random):
+    """Always the first of a clause's wordings: one canonical text per measured motion, so
+    texts of takes that do the same thing compare equal (the content templates use it)."""
+
+    def randrange(self, *args, **kwargs) -> int:
+        return 0
+
+
 def _pick(rng: random.Random, options: Sequence[str]) -> str:
     return options[rng.randrange(len(options))]
 
@@ -651,27 +659,36 @@ def _global_text(stats: MotionStats, rng: random.Random, th: Thresholds) -> str:
 
 
 # --- public API -------------------------------------------------------------------------
-def describe_stats(stats: MotionStats, seed: int = 0, thresholds: Thresholds = THRESHOLDS) -> dict:
-    """Texts of measured MotionStats: {"global": str, "parts": {part: str for PART_NAMES}}."""
+def describe_stats(stats: MotionStats, seed: int = 0, thresholds: Thresholds = THRESHOLDS,
+                   canonical: bool = False) -> dict:
+    """Texts of measured MotionStats: {"global": str, "parts": {part: str for PART_NAMES}}.
+
+    canonical=True always takes the first wording of every clause (seed is ignored)."""
     th, n = thresholds, stats.frames
+
+    def rng(key: str) -> random.Random:
+        return _FirstWording() if canonical else _rng(seed, key, n)
+
     parts = {
-        "root": _root_text(stats, _rng(seed, "root", n), th),
-        "backbone": _backbone_text(stats, _rng(seed, "backbone", n), th),
-        "left_arm": _arm_text(stats, "left", _rng(seed, "arm", n), th),
-        "right_arm": _arm_text(stats, "right", _rng(seed, "arm", n), th),
-        "left_leg": _leg_text(stats, "left", _rng(seed, "leg", n), th),
-        "right_leg": _leg_text(stats, "right", _rng(seed, "leg", n), th),
+        "root": _root_text(stats, rng("root"), th),
+        "backbone": _backbone_text(stats, rng("backbone"), th),
+        "left_arm": _arm_text(stats, "left", rng("arm"), th),
+        "right_arm": _arm_text(stats, "right", rng("arm"), th),
+        "left_leg": _leg_text(stats, "left", rng("leg"), th),
+        "right_leg": _leg_text(stats, "right", rng("leg"), th),
     }
-    return {"global": _global_text(stats, _rng(seed, "global", n), th), "parts": {p: parts[p] for p in sk.PART_NAMES}}
+    return {"global": _global_text(stats, rng("global"), th), "parts": {p: parts[p] for p in sk.PART_NAMES}}
 
 
-def describe(motion: np.ndarray, seed: int = 0, thresholds: Thresholds = THRESHOLDS) -> dict:
+def describe(motion: np.ndarray, seed: int = 0, thresholds: Thresholds = THRESHOLDS,
+             canonical: bool = False) -> dict:
     """Describe a motion: joints (T, 22, 3) metres, Y up, at FPS, or features (T, 263).
 
     Returns {"global": str, "parts": {"root", "backbone", "left_arm", "right_arm",
     "left_leg", "right_leg": str}}. Raises MotionFileError for other shapes.
+    canonical=True: the first wording of every clause (see describe_stats).
     """
-    return describe_stats(measure(motion_to_joints(motion), thresholds), seed, thresholds)
+    return describe_stats(measure(motion_to_joints(motion), thresholds), seed, thresholds, canonical)
 
 
 # --- agreement with content labels ------------------------------------------------------

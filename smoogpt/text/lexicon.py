@@ -32,13 +32,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Generic, Iterable, Iterator, Mapping, Sequence, TypeVar
 
+from smoogpt.paths import ASSETS_DIR
 from smoogpt.errors import InputError
 from smoogpt.skeleton import MIRROR_PARTS, PART_NAMES
 
 logger = logging.getLogger(__name__)
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-LEXICON_DIR = REPO_ROOT / "assets" / "lexicon"
+LEXICON_DIR = ASSETS_DIR / "lexicon"
 DEFAULT_STYLE_LEXICON = LEXICON_DIR / "styles.json"
 DEFAULT_CONTENT_LEXICON = LEXICON_DIR / "contents.json"
 

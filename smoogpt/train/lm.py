@@ -206,7 +206,8 @@ def token_source_from_tokenizer(checkpoint_dir: str | Path, cache_dir: str | Pat
     cached in token_cache (default .cache/smoogpt-lm-tokens) under a digest of the
     tokenizer weights and the variant settings, so a retrained tokenizer never reuses
     stale codes."""
-    from smoogpt.data import GAIT_CONTENTS, GAIT_VARIANTS, PACKAGE_ROOT, SPLITS, gait_variant_takes, load_takes
+    from smoogpt.paths import REPO_ROOT
+    from smoogpt.data import GAIT_CONTENTS, GAIT_VARIANTS, SPLITS, gait_variant_takes, load_takes
     from smoogpt.tokenizer import PartTokenizer
     from smoogpt.tokenizer.model import WEIGHTS_FILE
 
@@ -215,7 +216,7 @@ def token_source_from_tokenizer(checkpoint_dir: str | Path, cache_dir: str | Pat
     if not weights.is_file():
         raise InputError(f"{checkpoint_dir} is not a saved part tokenizer (no {WEIGHTS_FILE})")
     digest = hashlib.sha256(weights.read_bytes() + repr((GAIT_VARIANTS, GAIT_CONTENTS)).encode()).hexdigest()[:16]
-    token_cache = Path(token_cache or PACKAGE_ROOT / ".cache" / "smoogpt-lm-tokens")
+    token_cache = Path(token_cache or REPO_ROOT / ".cache" / "smoogpt-lm-tokens")
     path = token_cache / f"tokens-{digest}.npz"
     if path.is_file():
         with np.load(path, allow_pickle=False) as arrays:

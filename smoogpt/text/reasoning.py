@@ -1,0 +1,549 @@
+"""Content reasoning grounded in real takes: a content sentence → six part texts that say
+what the sentence says.
+
+    reasoner = ContentReasoner(load_content_templates(), content_grounder, unknown_grounder)
+    answer = reasoner.reason("a person walks backward slowly")
+    answer.parts            # six part texts, or None: the caller's language model answers
+    answer.understanding    # Understanding: how the sentence was read (shown in the app, parts.json)
+
+Why: the shipped language model, trained here for ~1.5k steps, wrote "moves ahead at a
+fast pace" for "a person walks backward" and "turns to the right" for "turns left"
+(content checks 0.64-0.79 in docs/lm.md). Everything the data covers has a real answer:
+what the describer writes for real takes of that content. So:
+
+1. **Grounding.** The sentence encoder finds the nearest known content (the content
+   lexicon). A second lexicon of everyday motions the data does not have
+   (`assets/lexicon/unknown_contents.json`: jumping, sitting, throwing, ...) is scored the
+   same way; a sentence that lands closer to one of those than to every known content, or
+   on nothing above the grounder's threshold, is *not a known content*: the note says so and
+   the language model reasons it (similarity alone cannot tell "throws a ball" from a
+   punch: both land near 0.58).
+2. **Modifiers are binding** (`parse_modifiers`): travel direction, turn side and angle,
+   the limb's side, walk vs run, speed words and repetition. They first pick the content
+   within its family (walk + "backward" is walk-back, wave + "both hands" is
+   wave-both-hands, walk + "turns left" is walk-turn-left); what no content has is then
+   written into the template's texts in the describer's own clause vocabulary (a run
+   backward, a left kick mirrored from the data's right kick, "slowly", "twice").
+3. **Templates** (`build_content_templates`): per content, the describer's texts of one
+   representative `normal` train take, in canonical wording: the take whose six texts
+   agree most often with those of the content's other normal takes, so the six texts come
+   from one coherent real motion, not a mix.
+4. **Composition of a locomotion and a gesture** ("walks forward while waving the right
+   hand"): root, backbone and legs from the locomotion, the gesturing arm(s) from the
+   gesture's template.
+
+Written by hand: no library maps sentences onto body-part clause templates.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections import Counter, defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from smoogpt.errors import InputError
+from smoogpt.paths import ASSETS_DIR
+from smoogpt.skeleton import PART_NAMES
+
+DEFAULT_TEMPLATES = ASSETS_DIR / "lexicon" / "content_templates.json"
+DEFAULT_UNKNOWN_CONTENTS = ASSETS_DIR / "lexicon" / "unknown_contents.json"
+TEMPLATE_STYLE = "normal"
+TEMPLATES_VERSION = 1
+# A known content must beat the best unknown motion by this much to be claimed (a tie is
+# not knowledge).
+UNKNOWN_MARGIN = 0.0
+
+SIDES = ("left", "right")
+LOCOMOTION_BY_DIRECTION = {"forward": "walk", "backward": "walk-back", "left": "walk-left",
+                           "right": "walk-right"}
+WALK_CONTENTS = ("walk", "walk-back", "walk-left", "walk-right", "walk-turn-left", "walk-turn-right")
+RUN_CONTENTS = ("run", "dash")
+# Gestures whose side is part of the content's name.
+SIDED_FAMILIES = {"wave": ("wave-left-hand", "wave-right-hand", "wave-both-hands"),
+                  "raise-up": ("raise-up-left-hand", "raise-up-right-hand", "raise-up-both-hands")}
+GESTURE_CONTENTS = tuple(c for family in SIDED_FAMILIES.values() for c in family)
+
+
+# --- reading the sentence ------------------------------------------------------------------
+@dataclass(frozen=True)
+class Modifiers:
+    """What a content sentence states beyond the content itself (None: not stated)."""
+
+    direction: str | None = None      # forward | backward | left | right (travel)
+    turn: str | None = None           # left | right
+    turn_degrees: int | None = None
+    sides: tuple[str, ...] | None = None   # the gesturing limb(s): ("left",), ("right",), both
+    gait: str | None = None           # walk | run
+    speed: str | None = None          # slow | fast
+    repeats: int | None = None
+
+    def to_json(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items() if v is not None}
+
+
+_RUN_WORDS = re.compile(r"\b(runs?|running|jogs?|jogging|sprints?|sprinting|dash(?:es|ing)?|races?|racing|"
+                        r"trots?|trotting|bolts?|bolting|rushes|rushing)\b")
+_WALK_WORDS = re.compile(r"\b(walks?|walking|strolls?|strolling|steps?|stepping|paces?|pacing|wanders?|"
+                         r"wandering|ambles?|ambling|marches|marching|sidesteps?|side-?steps?|side-?stepping|"
+                         r"treads?|strides?|striding|shuffles?|shuffling|backs?|backing|heads?|heading|"
+                         r"goes|going|moves?|moving|travels?|travelling|retreats?|retreating)\b")
+_BACKWARD = re.compile(r"\bbackwards?\b|\bin reverse\b|\b(?:steps?|stepping|walks?|walking|moves?|moving|"
+                       r"goes|going|backs?|backing|retreats?|retreating)\s+(?:\w+\s+)?(?:back|away)\b"
+                       r"|\bbacks?\s+up\b|\bretreats?\b|\bretreating\b")
+_SIDEWAYS = re.compile(r"\b(sideways|sidesteps?|side-?steps?|side-?stepping|strafes?|strafing|crab-?walks?)\b")
+_LATERAL = re.compile(r"\b(?:sideways|sidesteps?|side-?steps?|side-?stepping|strafes?|strafing|steps?|stepping|"
+                      r"walks?|walking|moves?|moving|shuffles?|shuffling|goes|going|travels?|heads?|heading|"
+                      r"crab-?walks?)\s+(?:\w+\s+){0,2}?(?:to(?:wards?)?\s+)?(?:the\s+|his\s+|her\s+|their\s+)?"
+                      r"(left|right)\b(?!\s+(?:hand|arm|leg|foot|fist|side of))|\b(left|right)wards?\b")
+_TURN = re.compile(r"\b(?:turns?|turning|curves?|curving|veers?|veering|pivots?|pivoting|rotates?|rotating|"
+                   r"bends?|swings?\s+round|swings?\s+around|rounds?\s+a\s+corner)\b(?:\s+[\w-]+){0,5}?\s+"
+                   r"(left|right)\b(?!\s+(?:hand|arm|leg|foot|fist))|\b(left|right)(?:-hand)?\s+turn\b")
+_TURN_AROUND = re.compile(r"\bturns?\s+(?:all\s+the\s+way\s+)?(?:a)?round\b|\babout-?face\b|\bu-?turn\b|"
+                          r"\bhalf\s+turn\b|\bturns?\s+back\b")
+_QUARTER = re.compile(r"\bquarter[\s-]turn\b|\bright\s+angle\b")
+_DEGREES = re.compile(r"\b(\d{2,3})\s*(?:degrees?|°)")
+_LIMB = r"(?:hands?|arms?|legs?|foot|feet|fists?|palms?)"
+_SIDE_LIMB = re.compile(rf"\b(left|right)\s+{_LIMB}\b|\bwith\s+(?:the\s+|his\s+|her\s+|their\s+)?(left|right)\b"
+                        rf"(?!\s*(?:side|turn))")
+_BOTH_LIMBS = re.compile(rf"\b(?:both|two)\s+(?:\w+\s+)?{_LIMB}\b|\bleft\s+and\s+right\s+{_LIMB}\b|"
+                         rf"\b{_LIMB}\s+both\b|\bboth\s+of\s+(?:his|her|their)\s+{_LIMB}")
+_SLOW = re.compile(r"\b(slowly|slow|leisurely|unhurried(?:ly)?|lazily|sluggishly|gently|calmly)\b")
+_FAST = re.compile(r"\b(quickly|quick|fast|briskly|brisk|rapidly|hurriedly|hastily|swiftly|speedily|"
+                   r"in a hurry|at full speed|as fast as)\b")
+_COUNTS = {"once": 1, "twice": 2, "thrice": 3, "two times": 2, "three times": 3, "four times": 4,
+           "2 times": 2, "3 times": 3, "4 times": 4}
+_REPEATS = re.compile(r"\b(once|twice|thrice|two times|three times|four times|[234] times)\b")
+
+
+def parse_modifiers(sentence: str) -> Modifiers:
+    """The modifiers a content sentence states (lower-cased, whole words)."""
+    text = " ".join(sentence.lower().replace(",", " , ").split())
+    turn_match = _TURN.search(text)
+    turn = (turn_match.group(1) or turn_match.group(2)) if turn_match else None
+    degrees = None
+    if (m := _DEGREES.search(text)) and turn is not None:
+        degrees = int(m.group(1))
+    elif _TURN_AROUND.search(text):
+        degrees = 180
+    elif _QUARTER.search(text):
+        degrees = 90
+    if degrees is not None and turn is None and _TURN_AROUND.search(text):
+        turn = None   # "turns around" with no side: the angle alone is stated
+    direction = None
+    travels = bool(_RUN_WORDS.search(text) or _WALK_WORDS.search(text))
+    lateral = _LATERAL.search(text)
+    lateral_side = (lateral.group(1) or lateral.group(2)) if lateral else None
+    if _BACKWARD.search(text):
+        direction = "backward"
+    elif lateral_side and (_SIDEWAYS.search(text) or not turn_match or turn_match.start() > lateral.start()
+                           and turn != lateral_side):
+        direction = lateral_side
+    elif re.search(r"\b(forwards?|ahead|straight|onward|along)\b", text) or travels:
+        direction = "forward"
+    if direction == "forward" and not travels:
+        direction = None     # "bends forward", "punches straight": no travel
+    sides: tuple[str, ...] | None = None
+    if _BOTH_LIMBS.search(text):
+        sides = SIDES
+    else:
+        found = {m.group(1) or m.group(2) for m in _SIDE_LIMB.finditer(text)}
+        if found:
+            sides = tuple(s for s in SIDES if s in found)
+    gait = "run" if _RUN_WORDS.search(text) else "walk" if _WALK_WORDS.search(text) else None
+    speed = "fast" if _FAST.search(text) else "slow" if _SLOW.search(text) else None
+    repeats = _COUNTS[m.group(1)] if (m := _REPEATS.search(text)) else None
+    return Modifiers(direction, turn, degrees, sides, gait, speed, repeats)
+
+
+# --- templates -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ContentTemplate:
+    """The six texts of one representative real take of a content, and how typical they are."""
+
+    content: str
+    parts: dict[str, str] = field(hash=False)
+    global_text: str
+    take: str
+    takes: int
+    agreement: dict[str, float] = field(hash=False)   # per part: share of the content's takes with this text
+
+    def to_dict(self) -> dict:
+        return {"parts": dict(self.parts), "global": self.global_text, "take": self.take, "takes": self.takes,
+                "agreement": dict(self.agreement)}
+
+
+def build_content_templates(takes, progress: bool = True) -> dict:
+    """Content templates from real takes (`smoogpt.data.Take`s): for each content, the
+    `TEMPLATE_STYLE` takes of the train split are described in canonical wording and the
+    take whose six texts are most often shared by the others is kept (ties: take id).
+    → the JSON document of `assets/lexicon/content_templates.json`."""
+    from tqdm import tqdm
+
+    from smoogpt.text.describer import describe
+
+    groups: dict[str, list] = defaultdict(list)
+    for take in takes:
+        if take.split == "train" and take.style == TEMPLATE_STYLE:
+            groups[take.content].append(take)
+    if not groups:
+        raise InputError(f"no {TEMPLATE_STYLE!r} train takes to build content templates from")
+    contents = {}
+    for content in tqdm(sorted(groups), desc="content templates", disable=not progress, dynamic_ncols=True):
+        group = sorted(groups[content], key=lambda t: t.take_id)
+        described = [describe(t.joints, canonical=True) for t in group]
+        counts = {p: Counter(d["parts"][p] for d in described) for p in PART_NAMES}
+        score = [sum(counts[p][d["parts"][p]] for p in PART_NAMES) for d in described]
+        best = max(range(len(group)), key=lambda i: (score[i], -i))
+        chosen = described[best]
+        contents[content] = ContentTemplate(
+            content, chosen["parts"], chosen["global"], group[best].take_id, len(group),
+            {p: round(counts[p][chosen["parts"][p]] / len(group), 3) for p in PART_NAMES}).to_dict()
+    return {"version": TEMPLATES_VERSION,
+            "about": ("SMooGPT content templates: for each content of the Bandai Namco Research Motion "
+                      "Dataset 1 and 2 (Bandai Namco Research Inc., CC BY-NC 4.0), the describer's texts "
+                      f"(canonical wording) of one representative {TEMPLATE_STYLE!r} train take. Texts only; "
+                      "made by `python -m smoogpt data templates`."),
+            "contents": contents}
+
+
+def load_content_templates(path: str | Path | None = None) -> dict[str, ContentTemplate]:
+    path = Path(path) if path is not None else DEFAULT_TEMPLATES
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found: build it with `python -m smoogpt data templates`")
+    data = json.loads(path.read_text())
+    if data.get("version") != TEMPLATES_VERSION or not isinstance(data.get("contents"), dict):
+        raise InputError(f"{path} is not a content template file of version {TEMPLATES_VERSION}")
+    out = {}
+    for name, raw in data["contents"].items():
+        if set(raw["parts"]) != set(PART_NAMES):
+            raise InputError(f"{path}: template {name!r} does not have the six parts {list(PART_NAMES)}")
+        out[name] = ContentTemplate(name, {p: raw["parts"][p] for p in PART_NAMES}, raw["global"], raw["take"],
+                                    int(raw["takes"]), dict(raw["agreement"]))
+    return out
+
+
+# --- editing texts in the describer's vocabulary --------------------------------------------
+def mirror_parts(parts: dict[str, str]) -> dict[str, str]:
+    """The texts of the mirrored motion: left and right parts exchanged, side words swapped."""
+    from smoogpt.text.describer import swap_sides
+
+    swapped = {p: swap_sides(t) for p, t in parts.items()}
+    return {**swapped, "left_arm": swapped["right_arm"], "right_arm": swapped["left_arm"],
+            "left_leg": swapped["right_leg"], "right_leg": swapped["left_leg"]}
+
+
+_TRAVEL_DIRECTION = re.compile(r"\b(moves|travels|goes)\s+((?:diagonally\s+)?(?:forward and to the (?:left|right)|"
+                               r"backward and to the (?:left|right)|forward to the (?:left|right)|"
+                               r"backward to the (?:left|right)|sideways to the (?:left|right)|to the (?:left|right)|"
+                               r"forwards?|backwards?|ahead))")
+_LEG_DIRECTION = re.compile(r"\b(walks|runs|takes (?:short|normal|long) steps)(\s+(?:forward and to the (?:left|right)|"
+                            r"backward and to the (?:left|right)|to the (?:left|right)|backward|forward))?\b")
+_DIRECTION_PHRASE = {"forward": "forward", "backward": "backward", "left": "to the left", "right": "to the right"}
+_ROOT_PACE = re.compile(r"\s*\b(at an? (?:steady|even|moderate|slow|fast|quick|normal) pace|at full speed|"
+                        r"very quickly|very fast|very slowly|quickly|slowly|fast)\b")
+_PACE_WORD = {"slow": "slowly", "fast": "quickly"}
+_TURN_CLAUSE = re.compile(r"\bturns (?:to the )?(left|right)(?: by about (\d+) degrees)?|"
+                          r"\bturns about (\d+) degrees to the (left|right)")
+_COUNT_WORD = re.compile(r"\b(once|twice|three times|several times)\b")
+
+
+def _count_word(n: int) -> str:
+    return {1: "once", 2: "twice", 3: "three times"}.get(n, "several times")
+
+
+def set_direction(parts: dict[str, str], direction: str) -> dict[str, str]:
+    """Root and legs travelling in `direction` (the root's first travel clause and the legs'
+    walk/run clauses); a root that does not travel is left alone."""
+    phrase = _DIRECTION_PHRASE[direction]
+    out = dict(parts)
+    out["root"] = _TRAVEL_DIRECTION.sub(lambda m: f"{m.group(1)} {phrase}", parts["root"], count=1)
+    where = "" if direction == "forward" else f" {phrase}"
+    for leg in ("left_leg", "right_leg"):
+        out[leg] = _LEG_DIRECTION.sub(lambda m: f"{m.group(1)}{where}", parts[leg], count=1)
+    return out
+
+
+def set_pace(root: str, speed: str) -> str:
+    """The root's travel clause at `speed` ("slow" | "fast")."""
+    word = _PACE_WORD[speed]
+    if not _TRAVEL_DIRECTION.search(root):
+        return root
+    if _ROOT_PACE.search(root):
+        return _ROOT_PACE.sub(f" {word}", root, count=1)
+    return _TRAVEL_DIRECTION.sub(lambda m: f"{m.group(0)} {word}", root, count=1)
+
+
+def set_turn(root: str, side: str, degrees: int | None) -> str:
+    """The root's turn clause turning to `side` (by `degrees` when given); added if missing."""
+    angle = degrees
+    match = _TURN_CLAUSE.search(root)
+    if match is None:
+        return f"{root}, turns {side} by about {angle or 90} degrees"
+    old = match.group(2) or match.group(3)
+    angle = angle if angle is not None else (int(old) if old else 90)
+    return root[:match.start()] + f"turns {side} by about {angle} degrees" + root[match.end():]
+
+
+_ACTION_WORDS = {"kick": re.compile(r"\bkicks\b"), "punch": re.compile(r"\bpunch")}
+
+
+def _active_sides(parts: dict[str, str], group: str, content: str | None = None) -> set[str]:
+    """Which arms (group "arm") or legs ("leg") carry the content's action: those that name
+    it (a kick, a punch), else those with a gesture (arms) or kick (legs) clause."""
+    from smoogpt.text.composition import split_clauses
+
+    if content in _ACTION_WORDS:
+        named = {side for side in SIDES if _ACTION_WORDS[content].search(parts[f"{side}_{group}"])}
+        if named:
+            return named
+    active = set()
+    for side in SIDES:
+        part = f"{side}_{group}"
+        slots = {c.slot for c in split_clauses(part, parts[part])}
+        if (group == "arm" and "gesture" in slots) or (group == "leg" and "kick" in slots):
+            active.add(side)
+    return active
+
+
+def hold_in_place(parts: dict[str, str]) -> dict[str, str]:
+    """Texts of the same action done without travelling: the root's travel and stop-start
+    clauses become "stays in place", the legs lose their walking clauses (a kick stays)."""
+    from smoogpt.text.composition import split_clauses
+
+    out = dict(parts)
+    root = [c.text for c in split_clauses("root", parts["root"]) if c.slot not in ("travel", "stop_start", "stay")]
+    out["root"] = ", ".join(["stays in place", *root])
+    for leg in ("left_leg", "right_leg"):
+        kept = [c.text for c in split_clauses(leg, parts[leg]) if c.slot not in ("locomotion", "pace", "length", "stand")]
+        if not any(_ACTION_WORDS["kick"].search(k) for k in kept):
+            kept.insert(0, "stands still")
+        out[leg] = ", ".join(kept)
+    return out
+
+
+_RAISE_CLAUSE = re.compile(r"\b(?:holds|keeps) the (left|right) (hand|arm) raised (?:to )?(above the head|to \w+ height|\w+ height)"
+                           r"|\b(?:raises|lifts) the (left|right) (hand|arm) (above the head|to \w+ height)"
+                           r"(?:, (?:then lowers it(?: again)?|holds it there|keeps it up))?")
+
+
+def raise_repeatedly(text: str, n: int) -> str:
+    """A raising arm's text raised and lowered `n` times, in the describer's words."""
+    match = _RAISE_CLAUSE.search(text)
+    if match is None:
+        return text
+    side, limb = match.group(1) or match.group(4), match.group(2) or match.group(5)
+    target = match.group(3) or match.group(6)
+    if target.endswith("height") and not target.startswith("to "):
+        target = f"to {target}"
+    phrase = (f"raises the {side} {limb} {target}, then lowers it" if n == 1 else
+              f"raises the {side} {limb} {target} and lowers it {_count_word(n)}")
+    return text[:match.start()] + phrase + text[match.end():]
+
+
+def set_repeats(text: str, n: int) -> str:
+    """An action text done `n` times: its count word replaced, or one added to the action."""
+    word = _count_word(n)
+    if _COUNT_WORD.search(text):
+        return _COUNT_WORD.sub(word, text, count=1)
+    for verb in (r"waves (?:it|the hand) (?:from )?side to side", r"punches forward", r"kicks (?:forward|to the side)",
+                 r"bows forward"):
+        match = re.search(rf"\b{verb}\b", text)
+        if match:
+            return text[:match.end()] + f" {word}" + text[match.end():]
+    return text
+
+
+# --- the reasoner ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Understanding:
+    """How an input was understood, in words a user reads (app Step 1, parts.json)."""
+
+    method: str                       # "grounded", "model" (the language model), "describer"
+    note: str
+    content: str | None = None        # the known content used
+    gesture: str | None = None        # a gesture composed onto a locomotion
+    similarity: float | None = None
+    known: bool = False
+    nearest: tuple[tuple[str, float], ...] = ()
+    modifiers: dict = field(default_factory=dict, hash=False)
+    edits: tuple[str, ...] = ()
+    details: dict = field(default_factory=dict, hash=False)   # motion inputs: rig, fps, units...
+
+    def to_json(self) -> dict:
+        out = {"method": self.method, "note": self.note, "content": self.content, "gesture": self.gesture,
+               "similarity": self.similarity, "known": self.known,
+               "nearest": [list(m) for m in self.nearest], "modifiers": dict(self.modifiers),
+               "edits": list(self.edits)}
+        if self.details:
+            out["details"] = dict(self.details)
+        return out
+
+
+@dataclass(frozen=True)
+class ReasonedContent:
+    parts: dict[str, str] | None      # None: not a known content, the language model answers
+    understanding: Understanding
+
+
+_CLAUSE_SPLIT = re.compile(r"\s*(?:,|\bwhile\b|\bwhilst\b|\band then\b|\bthen\b|\band\b|\bas\b|\bwith\b|(?=\b(?:waving|raising|lifting)\b))\s*")
+
+
+class ContentReasoner:
+    """Grounded content reasoning (see the module docstring)."""
+
+    def __init__(self, templates: dict[str, ContentTemplate], grounder, unknown_grounder=None,
+                 locomotion: tuple[str, ...] | None = None):
+        self.templates = templates
+        self.grounder = grounder
+        self.unknown_grounder = unknown_grounder
+        lexicon = grounder.lexicon
+        self.locomotion = set(locomotion if locomotion is not None else lexicon.locomotion_names())
+        missing = [e.name for e in lexicon if e.name not in templates]
+        if missing:
+            raise InputError(f"the content templates lack {missing}: rebuild them (`python -m smoogpt data templates`)")
+
+    # -- grounding -------------------------------------------------------------------------
+    def _ground(self, text: str):
+        """(grounding result, best unknown (name, score) or None)."""
+        result = self.grounder.ground(text)
+        unknown = None
+        if self.unknown_grounder is not None and not result.exact:
+            best = self.unknown_grounder.ground(text, top_k=1).matches[0]
+            unknown = (best[0], float(best[1]))
+        return result, unknown
+
+    def _composition(self, sentence: str, gait: str | None) -> tuple[tuple[str, float], tuple[str, float]] | None:
+        """((locomotion, score), (gesture, score)) when one clause of a sentence that walks or
+        runs grounds to a locomotion and another to a gesture (wave / raise), else None."""
+        if gait is None:
+            return None
+        clauses = [c for c in _CLAUSE_SPLIT.split(sentence.lower()) if len(c.split()) >= 2]
+        if len(clauses) < 2:
+            return None
+        locomotion = gesture = None
+        for index, clause in enumerate(clauses):
+            result = self.grounder.ground(clause)
+            name, score = result.matches[0]
+            if not result.known:
+                continue
+            if name in self.locomotion and (locomotion is None or score > locomotion[1]):
+                locomotion = (name, float(score), index)
+            elif name in GESTURE_CONTENTS and (gesture is None or score > gesture[1]):
+                gesture = (name, float(score), index)
+        if locomotion is None or gesture is None or locomotion[2] == gesture[2]:
+            return None
+        return locomotion[:2], gesture[:2]
+
+    # -- choosing the content ------------------------------------------------------------------
+    def _within_family(self, content: str, mods: Modifiers) -> str:
+        """The content the modifiers ask for inside `content`'s family."""
+        if content in self.locomotion:
+            if mods.gait == "run" and content in WALK_CONTENTS:
+                return "run"
+            if mods.gait == "walk" and content in RUN_CONTENTS and not mods.speed == "fast":
+                content = "walk"
+            if content in WALK_CONTENTS:
+                if mods.turn in SIDES and mods.direction in (None, "forward"):
+                    return f"walk-turn-{mods.turn}"
+                if mods.direction is not None:
+                    return LOCOMOTION_BY_DIRECTION[mods.direction]
+            return content
+        for family in SIDED_FAMILIES.values():
+            if content in family and mods.sides:
+                left, right, both = family
+                return both if len(mods.sides) == 2 else left if mods.sides == ("left",) else right
+        return content
+
+    def _edit(self, content: str, mods: Modifiers) -> tuple[dict[str, str], list[str]]:
+        """The template of `content` with what the sentence states and it lacks written in."""
+        parts = dict(self.templates[content].parts)
+        edits = []
+        if content in self.locomotion:
+            template_direction = {"walk-back": "backward", "walk-left": "left", "walk-right": "right"}.get(content, "forward")
+            if mods.direction and mods.direction != template_direction:
+                parts = set_direction(parts, mods.direction)
+                edits.append(f"travels {_DIRECTION_PHRASE[mods.direction]}")
+            if mods.turn in SIDES or (mods.turn_degrees and "turn" in content):
+                side = mods.turn or ("left" if content.endswith("left") else "right")
+                before = parts["root"]
+                parts["root"] = set_turn(parts["root"], side, mods.turn_degrees)
+                if parts["root"] != before:
+                    edits.append(f"turns {side}" + (f" by about {mods.turn_degrees} degrees" if mods.turn_degrees else ""))
+            if mods.speed:
+                before = parts["root"]
+                parts["root"] = set_pace(parts["root"], mods.speed)
+                if parts["root"] != before:
+                    edits.append(f"pace: {_PACE_WORD[mods.speed]}")
+        else:
+            group = "leg" if content == "kick" else "arm"
+            if content != "dance-short" and _TRAVEL_DIRECTION.search(parts["root"]) and mods.direction is None:
+                # A content that is not locomotion stays in place unless the sentence moves it
+                # (the one normal kick and slash takes of the data step about while they act).
+                parts = hold_in_place(parts)
+                edits.append("stays in place")
+            if mods.sides and len(mods.sides) == 1 and content not in GESTURE_CONTENTS:
+                active = _active_sides(parts, group, content)
+                if active and mods.sides[0] not in active:
+                    parts = mirror_parts(parts)
+                    edits.append(f"mirrored: the {mods.sides[0]} {group} acts")
+            if mods.repeats:
+                if content == "bow":
+                    targets = ["backbone"]
+                else:
+                    targets = [f"{side}_{group}" for side in sorted(_active_sides(parts, group, content) or set(SIDES))]
+                for part in targets:
+                    before = parts[part]
+                    parts[part] = (raise_repeatedly(before, mods.repeats) if content.startswith("raise-up")
+                                   else set_repeats(before, mods.repeats))
+                    if parts[part] != before:
+                        edits.append(f"{part.replace('_', ' ')}: {_count_word(mods.repeats)}")
+            if mods.speed and content in GESTURE_CONTENTS + ("bye", "byebye"):
+                for side in _active_sides(parts, "arm"):
+                    part = f"{side}_arm"
+                    text = re.sub(r"\s+\b(quickly|fast|slowly|at a slow pace)\b", "", parts[part])
+                    word = _PACE_WORD[mods.speed]
+                    new = re.sub(r"(waves (?:it|the hand) (?:from )?side to side)", rf"\1 {word}", text, count=1)
+                    if new != parts[part]:
+                        parts[part] = new
+                        edits.append(f"{part.replace('_', ' ')}: waves {word}")
+        return parts, edits
+
+    def reason(self, sentence: str) -> ReasonedContent:
+        mods = parse_modifiers(sentence)
+        result, unknown = self._ground(sentence)
+        nearest = tuple((n, float(s)) for n, s in result.matches[:3])
+        best, score = result.matches[0][0], float(result.matches[0][1])
+        if not result.known or (unknown is not None and unknown[1] > score + UNKNOWN_MARGIN):
+            why = (f"closer to \"{unknown[0]}\" ({unknown[1]:.2f}), which the data does not have"
+                   if unknown is not None and unknown[1] > score else "nothing known is close")
+            note = (f"Not a known content: {why}; the nearest known content is {best} ({score:.2f}). "
+                    f"The language model wrote these texts.")
+            return ReasonedContent(None, Understanding("model", note, None, None, score, False, nearest,
+                                                       mods.to_json()))
+        composition = self._composition(sentence, mods.gait)
+        gesture = None
+        gesture_mods = mods
+        if composition is not None:
+            (best, score), gesture = composition
+            # A sentence's limb side and count belong to its gesture, not to the locomotion.
+            gesture_mods = Modifiers(sides=mods.sides, repeats=mods.repeats)
+            mods = Modifiers(mods.direction, mods.turn, mods.turn_degrees, None, mods.gait, mods.speed, None)
+        content = self._within_family(best, mods)
+        parts, edits = self._edit(content, mods)
+        if content != best:
+            edits.insert(0, f"{best} → {content} (the sentence's modifiers)")
+        gesture_name = None
+        if gesture is not None:
+            gesture_name = self._within_family(gesture[0], gesture_mods)
+            gesture_parts, gesture_edits = self._edit(gesture_name, gesture_mods)
+            for side in _active_sides(gesture_parts, "arm") or set(SIDES):
+                parts[f"{side}_arm"] = gesture_parts[f"{side}_arm"]
+            edits += [f"arms from {gesture_name}"] + gesture_edits
+        what = content if gesture_name is None else f"{content} with the arms of {gesture_name}"
+        note = f"Reasoned from known content {what}, similarity {score:.2f}" + (
+            f"; the sentence's modifiers: {', '.join(edits)}" if edits else "") + "."
+        return ReasonedContent(parts, Understanding("grounded", note, content, gesture_name, score, True, nearest,
+                                                    mods.to_json() if gesture is None else
+                                                    {**mods.to_json(), **gesture_mods.to_json()}, tuple(edits)))
