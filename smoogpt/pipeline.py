@@ -72,6 +72,11 @@ DEFAULT_COMPOSER = "rules"
 # on sentences that also name a style it lowers the checks, so reason() is greedy by default.
 REASON_CANDIDATES = 6
 REASON_SAMPLE_TEMPERATURE = 0.8
+# Who makes the motion tokens: the language model ("lm") or retrieval from the part-motion
+# memory of real takes ("retrieval", smoogpt.memory). bench fidelity measures both.
+GENERATORS = ("lm", "retrieval")
+DEFAULT_GENERATOR = "retrieval"
+MEMORY_DIR = "memory"
 # Who reads an uploaded motion: the kinematic describer (exact by construction: it measures
 # the motion) or the model's motion reasoner (bench reason compares them on real takes).
 MOTION_REASONERS = ("describer", "model")
@@ -201,6 +206,9 @@ class Generation:
     regenerated: tuple[str, ...]
     timings: dict[str, float] = field(default_factory=dict)
     pace: dict | None = None     # smoogpt.refine.pace.PaceReport.to_json() when pace control ran
+    generator: str = "lm"
+    retrieval: dict | None = None   # smoogpt.memory.Retrieved.to_json(): which takes each part came from
+    constraints: dict | None = None  # smoogpt.refine.constraints.ConstraintReport.to_json()
 
 
 @dataclass
@@ -216,6 +224,26 @@ class Stylization:
     def texts_json(self) -> dict:
         return {"content": self.content.to_json(), "style": self.style.to_json(),
                 "composed": dict(self.composed), "seconds": self.generation.seconds, "seed": self.generation.seed}
+
+
+def _spliced_parts(retrieval: dict | None) -> set[str]:
+    """Parts a retrieval took from another window than the root's (empty: one real body)."""
+    if not retrieval:
+        return set()
+    sources = retrieval["sources"]
+    body = sources.get("root", {}).get("window")
+    return {p for p, src in sources.items() if src.get("window") != body}
+
+
+def rigid_motion(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(features (T, 263), joints (T, 22, 3)) of a motion fitted to one rigid skeleton
+    (smoogpt.motion.bvh.rigid_joints), so that the video, joints.npy, the features and the
+    BVH are one motion: decoded joints do not keep their bone lengths."""
+    from smoogpt.motion.bvh import rigid_joints
+
+    fitted = features_from_joints(rigid_joints(joints))     # one frame fewer: repeat the last one
+    features = np.concatenate([fitted, fitted[-1:]]).astype(np.float32)
+    return features, joints_from_features(features)
 
 
 def _upload_words(details: dict) -> str:
@@ -246,7 +274,7 @@ class SMooGPT:
     because nothing it holds is mutated by a request (torch modules run in eval mode)."""
 
     def __init__(self, lm, tokenizer, style_lexicon, style_grounder=None, content_grounder=None,
-                 diffusion=None, content_reasoner=None, style_classifier=None):
+                 diffusion=None, content_reasoner=None, style_classifier=None, memory=None):
         self.lm = lm
         self.tokenizer = tokenizer
         self.style_lexicon = style_lexicon
@@ -259,6 +287,16 @@ class SMooGPT:
         # A style classifier (smoogpt.eval.style_classifier) that names the nearest known
         # style of an uploaded motion; None: not reported.
         self.style_classifier = style_classifier
+        # The part-motion memory's retriever (smoogpt.memory): None without a memory or encoder.
+        self.retriever = None
+        if memory is not None:
+            from smoogpt.memory import Retriever
+
+            encoder = content_grounder.encoder if content_grounder is not None else None
+            if encoder is None:
+                raise InputError("the part-motion memory needs the sentence encoder (grounding=True)")
+            memory.check_tokenizer(tokenizer)
+            self.retriever = Retriever(memory, encoder, tokenizer)
         self.frames_per_token = tokenizer.downsample
         lm_sizes = dict(lm.vocab.codebook_sizes)
         tokenizer_sizes = {p: int(n) for p, n in tokenizer.config.codebook_sizes.items()}
@@ -304,7 +342,11 @@ class SMooGPT:
         if (root / STYLE_CLASSIFIER_DIR).is_dir():
             from smoogpt.eval.style_classifier import StyleClassifier
             classifier = StyleClassifier.from_pretrained(root / STYLE_CLASSIFIER_DIR, device=device)
-        return cls(lm, tokenizer, lexicon, style_grounder, content_grounder, diffusion, reasoner, classifier)
+        memory = None
+        if grounding and (root / MEMORY_DIR).is_dir():
+            from smoogpt.memory import PartMemory
+            memory = PartMemory.load(root / MEMORY_DIR, tokenizer)
+        return cls(lm, tokenizer, lexicon, style_grounder, content_grounder, diffusion, reasoner, classifier, memory)
 
     # --- motion inputs ------------------------------------------------------------------
     @staticmethod
@@ -507,6 +549,24 @@ class SMooGPT:
         return self._non_empty(generate_text(self.lm, prompts, max_tokens=MAX_PART_TOKENS, seed=seed))
 
     # --- step 3: generate ---------------------------------------------------------------
+    @property
+    def default_generator(self) -> str:
+        return DEFAULT_GENERATOR if self.retriever is not None else "lm"
+
+    def memory_style(self, style_name: str | None) -> str | None:
+        """The memory's style label for a lexicon style name ("Feminine" → "feminine"), or None."""
+        if style_name is None or self.retriever is None:
+            return None
+        label = style_name.strip().lower().replace(" ", "-")
+        return label if label in self.retriever.memory.styles else None
+
+    def _style_hint(self, style: PartTexts) -> str | None:
+        """The memory style a reasoned style names: its lexicon entry, or an upload's nearest style."""
+        if style.grounded_to is not None:
+            return self.memory_style(style.grounded_to)
+        nearest = ((style.understanding or {}).get("details") or {}).get("nearest_style")
+        return self.memory_style(nearest[0][0]) if nearest else None
+
     def num_tokens(self, seconds: float) -> int:
         return max(1, int(round(check_seconds(seconds) * sk.FPS / self.frames_per_token)))
 
@@ -514,16 +574,19 @@ class SMooGPT:
                  keep_tokens: dict | None = None, regenerate: list[str] | tuple[str, ...] | None = None,
                  use_diffusion: bool = True, temperature: float = GENERATE_TEMPERATURE, top_k: int = GENERATE_TOP_K,
                  style_motion=None, style_guidance: float = DEFAULT_STYLE_GUIDANCE,
-                 pace_control: bool = True) -> Generation:
+                 pace_control: bool = True, generator: str | None = None,
+                 style_hint: str | None = None, constraints: bool = True) -> Generation:
         """Part texts → motion. With keep_tokens and regenerate, only the listed parts are
         generated again; the others keep exactly the given tokens. parts=None with a
         global_text generates from the global sentence alone (every part text masked), the
         task the global-text baseline runs. pace_control: rescale the decoded walk's stride
         (and a hurried cadence) to the pace and step length the root and leg texts name
-        (smoogpt.refine.pace; the language model does not follow those words)."""
-        from smoogpt.lm.decoding import generate_part_motion
-        from smoogpt.lm.prompts import text_to_part_prompt
-
+        (smoogpt.refine.pace; the language model does not follow those words).
+        generator: "retrieval" (real part motion from the memory, default when one is loaded)
+        or "lm" (the language model); style_hint: a memory style preferred among equally
+        matching windows (`memory_style`). constraints: enforce the texts' posture and arm
+        claims the motion does not meet (smoogpt.refine.constraints; what was enforced is
+        in Generation.constraints)."""
         timings: dict[str, float] = {}
         if parts is None:   # whole-body generation from the global sentence alone (the baseline)
             if global_text is None:
@@ -554,27 +617,38 @@ class SMooGPT:
         if style_motion is not None:
             style_features = self.load_motion(style_motion).features
 
+        generator = self.default_generator if generator is None else generator
+        if generator not in GENERATORS:
+            raise InputError(f"generator must be one of {list(GENERATORS)}, got {generator!r}")
+        if generator == "retrieval" and self.retriever is None:
+            raise InputError("the retrieval generator needs the part-motion memory (assets/memory; "
+                             "`python -m smoogpt memory build`)")
+        if generator == "retrieval" and any(parts[p] is None for p in sk.PART_NAMES):
+            generator = "lm"    # a global sentence alone has no part texts to retrieve by
+        retrieval = None
         with _Timer(timings, "generate_tokens"):
-            # One "generate the <part> motion" prompt per part, from its text (or, for the
-            # global-text baseline, from the global sentence); fixed parts are not decoded.
-            tokens = {}
-            for index, part in enumerate(sk.PART_NAMES):
-                if fixed is not None and part in fixed:
-                    tokens[part] = fixed[part].cpu().numpy().astype(np.int64)
-                    continue
-                source_text = parts[part] if parts[part] is not None else global_text
-                prompt = text_to_part_prompt(part, source_text, length)
-                stream = generate_part_motion(self.lm, [prompt], part, length, temperature=temperature,
-                                              top_k=top_k, seed=None if seed is None else seed + 7919 * index)
-                tokens[part] = stream[0].cpu().numpy().astype(np.int64)
+            if generator == "retrieval":
+                todo = tuple(p for p in sk.PART_NAMES if fixed is None or p not in fixed)
+                found = self.retriever.retrieve(parts, length, seed=seed or 0, style=style_hint,
+                                                only=None if fixed is None else todo)
+                tokens = {p: (fixed[p].cpu().numpy().astype(np.int64) if fixed is not None and p in fixed
+                              else np.asarray(found.tokens[p], dtype=np.int64)) for p in sk.PART_NAMES}
+                retrieval = found.to_json()
+            else:
+                tokens = self._lm_tokens(parts, global_text, length, fixed, temperature, top_k, seed)
         with torch.no_grad():
             with _Timer(timings, "latents"):
                 latents = self.tokenizer.latents({p: torch.from_numpy(t) for p, t in tokens.items()})
             applied = False
-            if use_diffusion and self.diffusion is not None:
+            # Retrieved parts from one real window are already in harmony (the head, trained on
+            # the language model's corrupted tokens, turned a real slow walk into a backward
+            # one): it harmonises only the parts taken from other windows, with the rest held.
+            spliced = _spliced_parts(retrieval) if generator == "retrieval" else set(sk.PART_NAMES)
+            if use_diffusion and self.diffusion is not None and spliced:
                 with _Timer(timings, "diffusion"):
-                    latents = self.diffusion.refine(latents, seed=seed, style_features=style_features,
+                    refined = self.diffusion.refine(latents, seed=seed, style_features=style_features,
                                                     guidance=style_guidance)
+                latents = {p: (refined[p] if p in spliced else latents[p]) for p in sk.PART_NAMES}
                 applied = True
             with _Timer(timings, "decode"):
                 features = self.tokenizer.decode_latents(latents).cpu().numpy().astype(np.float32)
@@ -591,15 +665,43 @@ class SMooGPT:
                     features = np.concatenate([edited, edited[-1:]]).astype(np.float32)
                     joints = joints_from_features(features)
                 pace = report.to_json()
+        constraint_report = None
+        if constraints and any(parts.values()):
+            from smoogpt.refine.constraints import enforce_claims
+
+            with _Timer(timings, "constraints"):
+                joints, enforced = enforce_claims(joints, {p: t for p, t in parts.items() if t})
+                constraint_report = enforced.to_json()
+        with _Timer(timings, "rigid_fit"):
+            features, joints = rigid_motion(joints)
         return Generation(parts, tokens, features, joints, float(seconds), int(seed), applied, regenerated, timings,
-                          pace)
+                          pace, generator, retrieval, constraint_report)
+
+    def _lm_tokens(self, parts, global_text, length, fixed, temperature, top_k, seed) -> dict[str, np.ndarray]:
+        """One "generate the <part> motion" prompt per part, from its text (or, for the
+        global-text baseline, from the global sentence); fixed parts are not decoded."""
+        from smoogpt.lm.decoding import generate_part_motion
+        from smoogpt.lm.prompts import text_to_part_prompt
+
+        tokens = {}
+        for index, part in enumerate(sk.PART_NAMES):
+            if fixed is not None and part in fixed:
+                tokens[part] = fixed[part].cpu().numpy().astype(np.int64)
+                continue
+            source_text = parts[part] if parts[part] is not None else global_text
+            prompt = text_to_part_prompt(part, source_text, length)
+            stream = generate_part_motion(self.lm, [prompt], part, length, temperature=temperature,
+                                          top_k=top_k, seed=None if seed is None else seed + 7919 * index)
+            tokens[part] = stream[0].cpu().numpy().astype(np.int64)
+        return tokens
 
     # --- the whole chain ----------------------------------------------------------------
     def stylize(self, content: str | None = None, style: str | None = None, content_motion=None,
                 style_motion=None, seconds: float = 6.0, seed: int = 0, use_diffusion: bool = True,
                 style_guidance: float = DEFAULT_STYLE_GUIDANCE, temperature: float = GENERATE_TEMPERATURE,
                 top_k: int = GENERATE_TOP_K, composer: str = DEFAULT_COMPOSER,
-                pace_control: bool = True) -> Stylization:
+                pace_control: bool = True, generator: str | None = None,
+                constraints: bool = True) -> Stylization:
         """Content (text or motion) + style (text or motion) → stylized motion, all intermediates kept."""
         timings: dict[str, float] = {}
         if (content is None) == (content_motion is None):
@@ -616,7 +718,9 @@ class SMooGPT:
             composed = self.compose(content_texts.parts, style_texts.parts, seed=seed, composer=composer)
         generation = self.generate(composed, seconds=seconds, seed=seed, use_diffusion=use_diffusion,
                                    style_motion=style_motion, style_guidance=style_guidance,
-                                   temperature=temperature, top_k=top_k, pace_control=pace_control)
+                                   temperature=temperature, top_k=top_k, pace_control=pace_control,
+                                   generator=generator, style_hint=self._style_hint(style_texts),
+                                   constraints=constraints)
         timings.update(generation.timings)
         timings["total"] = round(sum(v for k, v in timings.items() if k != "total"), 4)
         return Stylization(content_texts, style_texts, composed, generation, timings)

@@ -24,7 +24,7 @@ from smoogpt.study import clips as study_clips
 from smoogpt.study.clips import ClipsNotPreparedError, broken_motion, clip_key, load_manifest, prepare_clips
 from smoogpt.study.definition import StudyDefinitionError, load_study, parse_study
 from smoogpt.study.planning import group_pool, plan_participant, williams_design
-from smoogpt.study.report import build_report, write_report
+from smoogpt.study.report import build_report, preference_chart, write_report
 
 REPO = Path(__file__).resolve().parents[1]
 CRITERIA = ("content", "style", "realism")
@@ -304,8 +304,9 @@ def test_report_numbers_on_a_hand_made_vote_table(tmp_path):
     rows, people = _vote_table()
     report = build_report(study, rows, people)
     assert report.excluded == ["p4"]
-    assert report.participants == {"started": 6, "completed": 5, "excluded": 1, "included": 4, "answers": 55,
-                                   "attention_checks_answered": 5, "include_incomplete": False}
+    assert report.participants == {"started": 6, "started_without_answers": 1, "completed": 5, "excluded": 1,
+                                   "included": 4, "answers": 55, "attention_checks_answered": 5,
+                                   "include_incomplete": False}
     by_criterion = {r["criterion"]: r for r in report.rates}
     expected = {"content": 28, "style": 20, "realism": 38}
     for criterion, wins in expected.items():
@@ -348,3 +349,71 @@ def test_report_files(tmp_path):
         assert image.size[0] > 500 and image.size[1] > 150
         colours = image.convert("RGB").getcolors(1 << 20)
     assert any(c[1] == (0x2f, 0x6d, 0xb3) for c in colours)                  # the bars were drawn
+
+
+def _drawn_chart(monkeypatch, report, study, path):
+    """The matplotlib figure preference_chart saves, for looking at its bars and texts."""
+    from matplotlib.figure import Figure
+
+    drawn, save = [], Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *args, **kwargs: (drawn.append(self),
+                                                                          save(self, *args, **kwargs))[1])
+    preference_chart(report, study, path)
+    return drawn[0]
+
+
+def test_a_comparison_without_answers_is_drawn_empty_and_reported_as_n_0(tmp_path, monkeypatch):
+    """x vs z has no answers: no bar and no interval (a 50/50 bar read as a tie), a "no
+    answers" label, and n = 0 without a share in report.md, report.json and win_rates.csv."""
+    study = _counterbalance_study(tmp_path)                      # comparisons x vs y and x vs z
+    rows, people = _vote_table()                                 # answers for x vs y only
+    report = build_report(study, rows, people)
+    figure = _drawn_chart(monkeypatch, report, study, tmp_path / "chart.png")
+    answered, empty = figure.axes[:2]
+    assert empty.get_title() == "forward vs z"
+    assert len(answered.patches) == 2 * len(CRITERIA) and answered.containers
+    assert len(empty.patches) == 0 and len(empty.containers) == 0  # no bars, no error bars
+    assert [t.get_text() for t in empty.texts] == ["no answers (n = 0)"] * len(CRITERIA)
+    assert [leg.get_text() for leg in empty.get_legend().get_texts()] == ["forward", "z"]
+
+    paths = write_report(report, study, tmp_path / "out")
+    lines = paths["report.md"].read_text().splitlines()
+    assert "| forward vs z | content | no answers (n = 0) | — | 0 | — |" in lines
+    assert "| forward vs backward | content | 70.0% | 54.6–81.9% | 40 | 0.0166 |" in lines
+    def refuse(constant):
+        raise AssertionError(f"{constant} in report.json")
+    rates = json.loads(paths["report.json"].read_text(), parse_constant=refuse)["win_rates"]
+    empty_rates = [r for r in rates if r["other"] == "z"]
+    assert [(r["n"], r["wins"], r["win_rate"], r["ci_low"], r["ci_high"], r["p_value"]) for r in empty_rates] == \
+        [(0, 0, None, None, None, None)] * len(CRITERIA)
+    csv_rows = [r for r in csv.DictReader(paths["win_rates.csv"].open()) if r["other"] == "z"]
+    assert {(r["n"], r["win_rate"], r["p_value"]) for r in csv_rows} == {("0", "", "")}
+
+
+def test_chart_title_is_the_question_with_a_pluralised_count(tmp_path, monkeypatch):
+    study = load_study(make_files_study(tmp_path, extra={"title": "Which motion is better?"}))
+    rows, people = _vote_table()
+    one = build_report(study, [r for r in rows if r["participant"] == "p0"], people[:1])
+    assert _drawn_chart(monkeypatch, one, study, tmp_path / "one.png")._suptitle.get_text() == \
+        "Which motion is better?\n1 participant counted, 0 excluded"
+    assert write_report(one, study, tmp_path / "one")["report.md"].read_text().splitlines()[2].startswith(
+        "1 participant started (0 without answering, never counted), 1 completed")
+    two = build_report(study, [r for r in rows if r["participant"] in ("p0", "p1")], people[:2])
+    assert _drawn_chart(monkeypatch, two, study, tmp_path / "two.png")._suptitle.get_text() == \
+        "Which motion is better?\n2 participants counted, 0 excluded"
+
+
+def test_participants_without_answers_never_count(tmp_path):
+    """p5 consented and answered nothing; p6 answered two of eleven pairs. Only p6 is added
+    by include_incomplete, and the report says one participant started without answering."""
+    study = load_study(make_files_study(tmp_path))
+    rows, people = _vote_table()
+    rows += [_answer("p6", position, "x", "y", ["A", "A", "A"]) for position in range(2)]
+    people.append({"participant": "p6", "sequence": 6, "group_index": 0, "answered": 2, "total": 11})
+    strict, lenient = build_report(study, rows, people), build_report(study, rows, people, include_incomplete=True)
+    assert (strict.participants["included"], lenient.participants["included"]) == (4, 5)
+    assert strict.participants["started_without_answers"] == lenient.participants["started_without_answers"] == 1
+    assert {r["criterion"]: r["n"] for r in lenient.rates} == dict.fromkeys(CRITERIA, 42)
+    markdown = write_report(lenient, study, tmp_path / "out")["report.md"].read_text()
+    assert ("7 participants started (1 without answering, never counted), 5 completed, 1 excluded by attention "
+            "checks, 5 counted (including incomplete ones).") in markdown

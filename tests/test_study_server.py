@@ -9,6 +9,7 @@ import csv
 import io
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -132,7 +133,7 @@ def test_admin_pages_need_the_token(client):
     assert client.get("/study/admin", params={"token": "wrong"}).status_code == 401
     bearer = {"Authorization": f"Bearer {ADMIN_TOKEN}"}
     page = client.get("/study/admin", headers=bearer)
-    assert page.status_code == 200 and "1 participants started" in page.text
+    assert page.status_code == 200 and "1 participant started" in page.text
     table = list(csv.DictReader(io.StringIO(client.get("/study/admin/answers.csv", headers=bearer).text)))
     assert len(table) == len(CRITERIA) and table[0]["comment"] == "a comment"
     progress = client.get("/study/admin/progress.json", headers=bearer).json()
@@ -140,6 +141,34 @@ def test_admin_pages_need_the_token(client):
     login = client.get("/study/admin", params={"token": ADMIN_TOKEN}, follow_redirects=False)
     assert login.status_code == 303 and login.cookies.get("smoogpt_study_admin") == ADMIN_TOKEN
     assert client.get("/study/admin").status_code == 200                    # the cookie now suffices
+
+
+def test_progress_json_before_any_answer(client):
+    """No answers yet: every win rate is null with n = 0 (NaN made this a 500 before)."""
+    _start(client)
+    response = client.get("/study/admin/progress.json", headers={"Authorization": f"Bearer {ADMIN_TOKEN}"})
+    assert response.status_code == 200, response.text
+    body = response.json()
+    assert {(r["n"], r["win_rate"], r["p_value"]) for r in body["win_rates_so_far"]} == {(0, None, None)}
+    assert body["participants"]["started_without_answers"] == 1 and body["participants"]["included"] == 0
+
+
+def test_serve_on_a_busy_port_fails_before_printing_links(prepared, tmp_path):
+    """Another program listens on the port: one line naming port and host, exit status 2, and
+    no participant or admin link (they used to be printed before uvicorn failed)."""
+    study, _, cache = prepared
+    with socket.socket() as occupant:
+        occupant.bind(("127.0.0.1", 0))
+        occupant.listen()
+        port = occupant.getsockname()[1]
+        result = subprocess.run(
+            [sys.executable, "-m", "smoogpt", "study", "serve", str(study.source), "--db",
+             f"sqlite:///{tmp_path / 'busy.sqlite'}", "--cache", str(cache), "--port", str(port)],
+            cwd=REPO, env={**os.environ, "OMP_NUM_THREADS": "1"}, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert result.stderr.strip().splitlines() == [f"error: port {port} on 127.0.0.1 is in use; pick another with --port"]
+    assert "/study/" not in result.stdout + result.stderr and "token" not in result.stdout
+    assert not (tmp_path / "busy.sqlite").exists()                 # checked before the database was opened
 
 
 def test_short_admin_tokens_are_refused(prepared, tmp_path):

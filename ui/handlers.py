@@ -254,6 +254,14 @@ class AppHandlers:
         # The head refuses a style motion without its adapter; then the motion only acts through its texts.
         return _loaded(session.get("style_motion")) if self.has_style_adapter else None
 
+    def _style_hint(self, session: dict) -> str | None:
+        """The memory style the session's style names (lexicon entry or an upload's nearest style)."""
+        style = session.get("style") or {}
+        if style.get("grounded_to"):
+            return self.pipeline.memory_style(style["grounded_to"])
+        nearest = ((style.get("understanding") or {}).get("details") or {}).get("nearest_style")
+        return self.pipeline.memory_style(nearest[0][0]) if nearest else None
+
     # Step 1 ---------------------------------------------------------------------------------
     def reason(self, session: dict, content_from: str, content_text: str | None, content_motion,
                style_from: str, style_text: str | None, style_motion, seed, progress=None) -> tuple[dict, dict, dict]:
@@ -337,7 +345,7 @@ class AppHandlers:
             progress(0.05 + 0.5 * i / variations, desc=f"Generating motion {i + 1} of {variations}")
             generation = self.pipeline.generate(parts, seconds=seconds, seed=seed + i, temperature=temperature,
                                                 style_motion=self._style_reference(session),
-                                                style_guidance=style_strength)
+                                                style_guidance=style_strength, style_hint=self._style_hint(session))
             for name, value in generation.timings.items():
                 timings[name] = round(timings.get(name, 0.0) + value, 3)
             results.append(generation)
@@ -369,7 +377,7 @@ class AppHandlers:
             generation = self.pipeline.generate(parts, seed=previous["seed"], keep_tokens=previous["tokens"],
                                                 regenerate=changed, temperature=temperature,
                                                 style_motion=self._style_reference(session),
-                                                style_guidance=style_strength)
+                                                style_guidance=style_strength, style_hint=self._style_hint(session))
             for name, value in generation.timings.items():
                 timings[name] = round(timings.get(name, 0.0) + value, 3)
             results.append(generation)
@@ -439,6 +447,8 @@ class AppHandlers:
             "style_adapter_applied": bool(results[0].used_diffusion and self.has_style_adapter
                                           and session.get("style_motion")),
             "pace_control": results[0].pace,
+            "generator": results[0].generator,
+            "retrieval": results[0].retrieval,
             "results": [{"seed": g.seed, "regenerated": list(g.regenerated),
                          "tokens": {p: [int(x) for x in g.tokens[p]] for p in PARTS}} for g in results],
         }
@@ -470,6 +480,12 @@ class AppHandlers:
         plural = "s" if len(results) > 1 else ""
         head = (f"**Result {session.get('result_count', 1)}** ({what}) — texts used, {first.seconds:.1f} s, "
                 f"seed{plural} {seeds}, {adapter}.")
+        if first.generator == "retrieval" and first.retrieval:
+            sources = first.retrieval["sources"]
+            takes = sorted({src["take"] for src in sources.values()})
+            replaced = [sk.PART_LABELS[q] for q, src in sources.items() if src["why"].startswith("replaced")]
+            head += (f" Motion retrieved from the memory of real takes: {', '.join(takes)}"
+                     + (f" (replaced to match their texts: {', '.join(replaced)})" if replaced else "") + ".")
         pace = first.pace or {}
         if pace.get("stride_factor", 1.0) != 1.0 or pace.get("tempo", 1.0) != 1.0:
             rows.append(f"\n*Pace control* (the texts' pace and step length; the language model ignores those "

@@ -35,7 +35,7 @@ from starlette.concurrency import run_in_threadpool
 from smoogpt.errors import InputError
 from smoogpt.study.clips import ClipManifest, clip_path
 from smoogpt.study.definition import Study
-from smoogpt.study.report import answers_csv, attention_failures, build_report
+from smoogpt.study.report import answers_csv, attention_failures, build_report, json_rates
 from smoogpt.study.storage import MAX_COMMENT_CHARS, StudyStorageError, StudyStore
 
 logger = logging.getLogger(__name__)
@@ -206,7 +206,8 @@ def build_study_app(study: Study, store: StudyStore, cache_dir: str | Path, mani
             return _error(401, "admin token required")
         rows, people = store.answer_rows(study.id), store.participant_rows(study.id)
         report = build_report(study, rows, people, include_incomplete=True)
-        return {"participants": report.participants, "win_rates_so_far": report.rates}
+        # json_rates: a comparison nobody has answered yet has no win rate (null, not NaN, which is no JSON).
+        return {"participants": report.participants, "win_rates_so_far": json_rates(report)}
 
     return app
 

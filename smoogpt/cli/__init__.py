@@ -30,6 +30,8 @@ COMMAND_MODULES = (
     "smoogpt.cli.examples_commands",
     "smoogpt.cli.pipeline_commands",
     "smoogpt.cli.reason_commands",
+    "smoogpt.cli.memory_commands",
+    "smoogpt.cli.fidelity_commands",
     "smoogpt.cli.study_commands",
 )
 

@@ -24,7 +24,7 @@ from pathlib import Path
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.pipeline import (COMPOSERS, DEFAULT_COMPOSER, DEFAULT_MOTION_REASONER, DEFAULT_STYLE_GUIDANCE,
-                              GENERATE_TEMPERATURE, GENERATE_TOP_K, MOTION_REASONERS)
+                              GENERATE_TEMPERATURE, GENERATE_TOP_K, GENERATORS, MOTION_REASONERS)
 
 
 def register(commands, train, bench) -> None:
@@ -74,6 +74,9 @@ def register(commands, train, bench) -> None:
     generate.add_argument("--style-guidance", type=float, default=DEFAULT_STYLE_GUIDANCE,
                           help="style adapter guidance weight for --style-motion (default 0: the shipped "
                                "adapter does not help yet, see docs/diffusion.md)")
+    generate.add_argument("--generator", choices=GENERATORS, default=None,
+                          help="who makes the motion tokens: retrieval from the part-motion memory of real takes "
+                               "(default when assets/memory exists) or the language model (lm)")
     _composer(generate)
     _common(generate)
     generate.set_defaults(func=_generate)
@@ -182,7 +185,8 @@ def _generate(args) -> int:
     start = time.perf_counter()
     pipeline = _load_pipeline(args)
     load_seconds = time.perf_counter() - start
-    options = dict(seed=args.seed, use_diffusion=args.diffusion, pace_control=args.pace_control)
+    options = dict(seed=args.seed, use_diffusion=args.diffusion, pace_control=args.pace_control,
+                   generator=args.generator)
     if parts is not None:
         generation = pipeline.generate(parts, seconds=args.seconds, temperature=args.temperature,
                                        top_k=args.top_k, style_motion=args.style_motion,
@@ -198,6 +202,8 @@ def _generate(args) -> int:
         generation, texts, timings = result.generation, result.texts_json(), dict(result.timings)
     texts["used_diffusion"] = generation.used_diffusion
     texts["pace_control"] = generation.pace
+    texts["generator"] = generation.generator
+    texts["retrieval"] = generation.retrieval
     timings["load_models"] = round(load_seconds, 4)
     title = args.content or (args.content_motion.name if args.content_motion else "part texts")
     written = write_generation_files(args.out, generation.features, generation.joints, texts, timings,

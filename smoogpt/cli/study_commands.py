@@ -13,8 +13,10 @@ The guide is docs/user_study.md.
 
 from __future__ import annotations
 
+import errno
 import os
 import secrets
+import socket
 from pathlib import Path
 
 from smoogpt.study.clips import DEFAULT_CACHE
@@ -111,6 +113,28 @@ def _open(args, register: bool):
     return study, store, url
 
 
+def check_port(host: str, port: int) -> None:
+    """CommandError unless `port` on `host` can be listened on. Done before anything is printed:
+    otherwise the participant and admin links appear and uvicorn fails only afterwards, so
+    whoever copies a link gets whatever else is on that port. SO_REUSEADDR as uvicorn sets it,
+    so a port left in TIME_WAIT by a stopped server counts as free, as it is for uvicorn."""
+    from smoogpt.cli import CommandError
+
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM,
+                                                             flags=socket.AI_PASSIVE)[0]
+    except socket.gaierror as error:
+        raise CommandError(f"--host {host}: {error.strerror}") from None
+    with socket.socket(family, kind, proto) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(address)
+        except OSError as error:
+            if error.errno == errno.EADDRINUSE:
+                raise CommandError(f"port {port} on {host} is in use; pick another with --port") from None
+            raise CommandError(f"cannot listen on port {port} on {host}: {error.strerror}") from None
+
+
 def _serve(args) -> int:
     from smoogpt.cli import CommandError
     from smoogpt.study.clips import load_manifest
@@ -119,6 +143,7 @@ def _serve(args) -> int:
 
     if not 1 <= args.port <= 65535:
         raise CommandError(f"--port must be 1-65535; got {args.port}")
+    check_port(args.host, args.port)                                  # before any link is printed
     manifest = load_manifest(args.cache, load_study(args.study_file))  # before touching the database
     study, store, url = _open(args, register=True)
     token = os.environ.get(ADMIN_TOKEN_ENV) or secrets.token_urlsafe(18)
@@ -139,10 +164,13 @@ def _report(args) -> int:
                           include_incomplete=args.include_incomplete)
     paths = write_report(report, study, args.out)
     c = report.participants
-    print(f"{c['started']} started, {c['completed']} completed, {c['excluded']} excluded, {c['included']} counted")
+    print(f"{c['started']} started ({c['started_without_answers']} without answering), {c['completed']} completed, "
+          f"{c['excluded']} excluded, {c['included']} counted")
     for r in report.rates:
         if r["n"]:
             print(f"  {r['comparison']:<40} {r['criterion']:<10} {100 * r['win_rate']:5.1f}% "
                   f"[{100 * r['ci_low']:.1f}, {100 * r['ci_high']:.1f}]  n={r['n']:<4} p={r['p_value']:.3g}")
+        else:
+            print(f"  {r['comparison']:<40} {r['criterion']:<10} no answers (n = 0)")
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0

@@ -674,6 +674,17 @@ def motion_from_joints(joints: np.ndarray, fps: float = sk.FPS, rotation_order: 
                      end_site_parents=leaves, end_site_offsets=end_offsets)
 
 
+def rigid_joints(joints: np.ndarray) -> np.ndarray:
+    """The motion fitted to one rigid skeleton: `motion_from_joints` (each bone at its median
+    length, rotations by IK), then forward kinematics, in metres. What a BVH of `joints`
+    holds: joints, features, video and BVH made from this agree to float precision, while
+    predicted joints do not keep their bone lengths (seen: hip-bone angles over 118-150°
+    within one clip, 9.7 mm between a clip and its BVH)."""
+    motion = motion_from_joints(joints)
+    world, _ = forward_kinematics(motion.parents, motion.local_translations(), motion.local_rotation_matrices())
+    return (world / CM_PER_M).astype(np.float32)
+
+
 def write_bvh(path: str | os.PathLike, joints: np.ndarray, fps: float = sk.FPS,
               rotation_order: str = "ZXY") -> BVHMotion:
     """Write (T, 22, 3) joint positions (metres, Y up) as a BVH file in centimetres.

@@ -52,11 +52,12 @@ def change_tempo(joints: np.ndarray, rate: float) -> np.ndarray:
     return (1.0 - weight) * joints[low] + weight * joints[high]
 
 
-def _place_knee(hip: np.ndarray, ankle: np.ndarray, knee_ref: np.ndarray, thigh: np.ndarray,
+def two_bone_ik(hip: np.ndarray, ankle: np.ndarray, knee_ref: np.ndarray, thigh: np.ndarray,
                 shin: np.ndarray, forward: np.ndarray) -> np.ndarray:
-    """Two-bone IK per frame: knee with |knee-hip| = thigh and |ankle-knee| = shin, bent
-    towards the reference knee (forward where the reference leg is straight). All (T, 3)
-    except the (T,) lengths."""
+    """Two-bone IK per frame (a leg's knee, or an arm's elbow between shoulder and wrist):
+    knee with |knee-hip| = thigh and |ankle-knee| = shin, bent towards the reference knee
+    (towards `forward` where the reference limb is straight). All (T, 3) except the (T,)
+    lengths."""
     span = ankle - hip
     dist = np.linalg.norm(span, axis=-1)
     dist = np.clip(dist, np.abs(thigh - shin) + 1e-6, thigh + shin - 1e-6)
@@ -95,7 +96,7 @@ def scale_stride(joints: np.ndarray, factor: float) -> np.ndarray:
         out[:, foot] = new_ankle + (joints[:, foot] - joints[:, ankle])
         thigh = np.linalg.norm(joints[:, knee] - joints[:, hip], axis=-1)
         shin = np.linalg.norm(joints[:, ankle] - joints[:, knee], axis=-1)
-        out[:, knee] = _place_knee(out[:, hip], new_ankle, joints[:, knee] + shift, thigh, shin, forward)
+        out[:, knee] = two_bone_ik(out[:, hip], new_ankle, joints[:, knee] + shift, thigh, shin, forward)
     return out
 
 

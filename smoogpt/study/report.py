@@ -8,7 +8,13 @@
 Attention checks: a check is passed when the intact clip is chosen on every criterion.
 A participant who failed more than `max_attention_failures` checks is excluded from the
 win rates (their answers stay in answers.csv, flagged). By default only participants who
-finished all their pairs count; `include_incomplete=True` also counts partial ones.
+finished all their pairs count; `include_incomplete=True` also counts partial ones. A
+participant who consented but answered nothing never counts (they would only inflate the
+"counted" number); the report says how many there were (`started_without_answers`).
+
+A comparison with no counted answers has n = 0 and no win rate: NaN in `rates`, null in
+report.json and empty in win_rates.csv, "no answers" in report.md and on the chart, which
+draws no bar for it (a 50/50 bar would read as a tie).
 
 Statistics, per comparison (first method vs second) and criterion: the win rate is the
 share of judgements choosing the first method; the 95% interval is Wilson's score interval
@@ -23,6 +29,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,7 +48,7 @@ class Report:
     title: str
     rates: list[dict]
     answer_table: list[dict]            # one row per answer and criterion (ANSWER_COLUMNS)
-    participants: dict = field(default_factory=dict)  # counts: started, completed, excluded, included
+    participants: dict = field(default_factory=dict)  # counts: started, started_without_answers, completed, ...
     excluded: list[str] = field(default_factory=list)  # tokens of excluded participants
 
 
@@ -87,8 +94,10 @@ def build_report(study: Study, answer_rows: list[dict], participant_rows: list[d
     failures = attention_failures(answer_rows)
     excluded = sorted(p for p, n in failures.items() if n > study.max_attention_failures)
     completed = {r["participant"] for r in participant_rows if r["total"] and r["answered"] >= r["total"]}
+    silent = {r["participant"] for r in participant_rows if not r["answered"]}
     included = {r["participant"] for r in participant_rows
-                if r["participant"] not in excluded and (include_incomplete or r["participant"] in completed)}
+                if r["participant"] not in excluded and r["participant"] not in silent
+                and (include_incomplete or r["participant"] in completed)}
 
     table, tallies = [], {}
     for row in answer_rows:
@@ -124,7 +133,8 @@ def build_report(study: Study, answer_rows: list[dict], participant_rows: list[d
                 "criterion": criterion, "wins": wins, "n": n, "win_rate": wins / n if n else float("nan"),
                 "ci_low": low, "ci_high": high, "p_value": binomial_p_value(wins, n) if n else float("nan"),
             })
-    counts = {"started": len(participant_rows), "completed": len(completed), "excluded": len(excluded),
+    counts = {"started": len(participant_rows), "started_without_answers": len(silent),
+              "completed": len(completed), "excluded": len(excluded),
               "included": len(included), "answers": len(answer_rows),
               "attention_checks_answered": sum(1 for r in answer_rows if r["kind"] == "check"),
               "include_incomplete": include_incomplete}
@@ -133,6 +143,18 @@ def build_report(study: Study, answer_rows: list[dict], participant_rows: list[d
 
 def _iso(value) -> str:
     return value.isoformat() if hasattr(value, "isoformat") else str(value or "")
+
+
+def plural(count: int, noun: str) -> str:
+    """'1 participant', '2 participants': counts in the chart title and report.md read as English."""
+    return f"{count} {noun}" + ("" if count == 1 else "s")
+
+
+def json_rates(report: Report) -> list[dict]:
+    """The rates with None where a comparison has no answers: NaN is not JSON (report.json would be
+    unreadable for strict parsers, and the admin's progress.json failed with a 500)."""
+    return [{key: None if isinstance(value, float) and math.isnan(value) else value for key, value in rate.items()}
+            for rate in report.rates]
 
 
 def answers_csv(report: Report) -> str:
@@ -153,14 +175,14 @@ def write_report(report: Report, study: Study, out_dir: str | Path) -> dict[str,
     with paths["win_rates.csv"].open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=RATE_COLUMNS, lineterminator="\n")
         writer.writeheader()
-        writer.writerows(report.rates)
+        writer.writerows(json_rates(report))        # empty cells, not "nan", where n = 0
     paths["report.json"].write_text(json.dumps({
         "study": report.study_id, "title": report.title, "participants": report.participants,
-        "excluded_participants": report.excluded, "win_rates": report.rates,
+        "excluded_participants": report.excluded, "win_rates": json_rates(report),
         "statistics": "win rate = share of judgements preferring `method`; 95% Wilson interval; two-sided exact "
                       "binomial test against 0.5 (scipy.stats.binomtest); participants failing more than "
                       f"{study.max_attention_failures} attention check(s) excluded",
-    }, indent=2, allow_nan=True) + "\n")
+    }, indent=2, allow_nan=False) + "\n")
     paths["report.md"].write_text(report_markdown(report, study))
     preference_chart(report, study, paths["preferences.png"])
     return paths
@@ -169,8 +191,9 @@ def write_report(report: Report, study: Study, out_dir: str | Path) -> dict[str,
 def report_markdown(report: Report, study: Study) -> str:
     c = report.participants
     lines = [f"# {report.title}", "",
-             f"{c['started']} participants started, {c['completed']} completed, {c['excluded']} excluded by attention "
-             f"checks, {c['included']} counted"
+             f"{plural(c['started'], 'participant')} started ({c['started_without_answers']} without answering, "
+             f"never counted), {c['completed']} completed, {c['excluded']} excluded by attention checks, "
+             f"{c['included']} counted"
              + (" (including incomplete ones)." if c["include_incomplete"] else " (completed only)."), "",
              "| comparison | criterion | preferred first | 95% CI (Wilson) | n | p (binomial vs 50%) |",
              "|---|---|---|---|---|---|"]
@@ -179,51 +202,64 @@ def report_markdown(report: Report, study: Study) -> str:
             lines.append(f"| {r['comparison']} | {r['criterion']} | {100 * r['win_rate']:.1f}% | "
                          f"{100 * r['ci_low']:.1f}–{100 * r['ci_high']:.1f}% | {r['n']} | {r['p_value']:.3g} |")
         else:
-            lines.append(f"| {r['comparison']} | {r['criterion']} | — | — | 0 | — |")
+            lines.append(f"| {r['comparison']} | {r['criterion']} | no answers (n = 0) | — | 0 | — |")
     return "\n".join(lines) + "\n"
 
 
 def preference_chart(report: Report, study: Study, path: str | Path) -> Path:
     """Horizontal stacked bars like the paper's user-study figure: per comparison and
-    criterion, the share preferring each method, with the 95% interval and the 50% line."""
+    criterion, the share preferring each method, with the 95% interval and the 50% line.
+    A criterion with no answers gets no bar, only a "no answers" label, so it cannot be
+    mistaken for a tie; the legend is drawn from fixed patches so it is there even then."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
+    colours = ("#2f6db3", "#c9c9c9")
     comparisons = study.comparisons
     criteria = study.criteria
     fig, axes = plt.subplots(len(comparisons), 1, figsize=(9.5, 0.6 + 0.55 * len(criteria) * len(comparisons)
-                                                           + 0.5 * len(comparisons)), squeeze=False)
+                                                           + 0.5 * len(comparisons) + 0.3), squeeze=False)
     by_key = {(r["method"], r["other"], r["criterion"]): r for r in report.rates}
     for ax, (first, second) in zip(axes[:, 0], comparisons):
-        labels, shares, lows, highs, ns = [], [], [], [], []
-        for criterion in criteria:
-            r = by_key[(first, second, criterion.id)]
-            labels.append(criterion.id)
-            shares.append(r["win_rate"] if r["n"] else 0.5)
-            lows.append(r["ci_low"] if r["n"] else 0.5)
-            highs.append(r["ci_high"] if r["n"] else 0.5)
-            ns.append(r["n"])
+        rows = [by_key[(first, second, criterion.id)] for criterion in criteria]
         y = list(range(len(criteria)))[::-1]
-        ax.barh(y, [100 * s for s in shares], color="#2f6db3", label=study.label(first))
-        ax.barh(y, [100 * (1 - s) for s in shares], left=[100 * s for s in shares], color="#c9c9c9",
-                label=study.label(second))
-        ax.errorbar([100 * s for s in shares], y, xerr=[[100 * (s - lo) for s, lo in zip(shares, lows)],
-                                                        [100 * (hi - s) for s, hi in zip(shares, highs)]],
-                    fmt="none", ecolor="black", capsize=4, lw=1)
-        for yy, s, n, criterion in zip(y, shares, ns, criteria):
-            r = by_key[(first, second, criterion.id)]
-            text = f"{100 * s:.0f}%  (n={n}, p={r['p_value']:.2g})" if n else "no answers"
-            ax.text(2, yy, text, va="center", ha="left", color="white" if n and s > 0.35 else "black", fontsize=8)
+        answered = [(yy, r) for yy, r in zip(y, rows) if r["n"]]
+        if answered:
+            ys = [yy for yy, _ in answered]
+            shares = [100 * r["win_rate"] for _, r in answered]
+            ax.barh(ys, shares, color=colours[0])
+            ax.barh(ys, [100 - s for s in shares], left=shares, color=colours[1])
+            ax.errorbar(shares, ys, xerr=[[s - 100 * r["ci_low"] for s, (_, r) in zip(shares, answered)],
+                                          [100 * r["ci_high"] - s for s, (_, r) in zip(shares, answered)]],
+                        fmt="none", ecolor="black", capsize=4, lw=1)
+        for yy, r in zip(y, rows):
+            if r["n"]:
+                ax.text(2, yy, f"{100 * r['win_rate']:.0f}%  (n={r['n']}, p={r['p_value']:.2g})", va="center",
+                        ha="left", color="white" if r["win_rate"] > 0.35 else "black", fontsize=8)
+            else:
+                ax.text(2, yy, "no answers (n = 0)", va="center", ha="left", color="#555555", fontsize=8,
+                        style="italic")
         ax.axvline(50, color="black", ls="--", lw=0.8)
-        ax.set_yticks(y, labels)
+        ax.set_yticks(y, [criterion.id for criterion in criteria])
+        ax.set_ylim(-0.6, len(criteria) - 0.4)
         ax.set_xlim(0, 100)
         ax.set_xlabel("preference (%)")
         ax.set_title(f"{study.label(first)} vs {study.label(second)}", fontsize=10)
-        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
-    fig.suptitle(f"{report.title}: {report.participants['included']} participants", fontsize=11)
+        ax.legend(handles=[Patch(color=colours[0], label=study.label(first)),
+                           Patch(color=colours[1], label=study.label(second))],
+                  loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
+    fig.suptitle(chart_title(report), fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)
+
+
+def chart_title(report: Report) -> str:
+    """The study's title (often a question, so nothing is appended to it) over a line with the
+    counts: "Which motion is better?" / "4 participants counted, 1 excluded"."""
+    c = report.participants
+    return f"{report.title}\n{plural(c['included'], 'participant')} counted, {c['excluded']} excluded"

@@ -545,6 +545,11 @@ def _prepare(joints: np.ndarray, th: Thresholds) -> _Body:
     return _Body(joints, forward, left, moving, contact, flat_ankle)
 
 
+def foot_contacts(joints: np.ndarray, th: Thresholds = THRESHOLDS) -> dict[str, np.ndarray]:
+    """{"left", "right"}: (T,) bool, each foot on the ground (the describer's own contacts)."""
+    return {side: c[:len(joints)] for side, c in _prepare(joints, th).contact.items()}
+
+
 # --- root -------------------------------------------------------------------------------
 def _onsets(contact: np.ndarray) -> list[int]:
     """Frames where a foot lands after at least two frames in the air."""

@@ -255,6 +255,19 @@ class PartTokenizer(nn.Module):
         six streams differ in length or a token is out of range."""
         return self.decode_latents(self.latents(tokens), length=length)
 
+    def fingerprint(self) -> str:
+        """sha256 of the configuration and every weight as stored (fp16): what a checkpoint
+        trained on this tokenizer's codes records, to refuse another tokenizer."""
+        import hashlib
+        import json
+
+        digest = hashlib.sha256(json.dumps(self.config.to_dict(), sort_keys=True).encode())
+        for name, value in sorted(self.state_dict().items()):
+            digest.update(name.encode())
+            digest.update(value.detach().cpu().to(torch.float16 if value.is_floating_point() else value.dtype)
+                          .contiguous().numpy().tobytes())
+        return digest.hexdigest()
+
     @torch.no_grad()
     def reconstruct(self, features) -> torch.Tensor:
         """encode → decode, cropped to the input length: same shape as `features`."""

@@ -1,0 +1,305 @@
+"""Retrieval from the part-motion memory: six part texts and a length → six real token
+streams that do what the texts say.
+
+    retriever = Retriever(memory, encoder)
+    result = retriever.retrieve(parts, length=30, seed=0, style="feminine")
+    result.tokens          # {part: int64 (length,)}
+    result.sources         # per part: take id, first token, score — what was used and why
+
+How (coherent sources first; issue #18 measured why: a whole-body window chosen by its six
+texts gave recognisable styles 0.83 of the time, each part from its own best match 0.38):
+1. **Clause agreement.** Every requested part text is split into clauses
+   (`smoogpt.text.composition.split_clauses`). A memory clause *matches* a requested one
+   when the sentence encoder puts them close (cosine ≥ `MATCH_SIMILARITY`) *and* they carry
+   the same graded words (`value_words`: slow / fast, short / long, left / right, forward /
+   backward, numbers...): "moves forward slowly" and "moves forward quickly" are close for
+   the encoder, but not a match. A window's part score is the share of requested clauses
+   it matches (recall), plus a smaller share for its own clauses the request names
+   (precision), minus a penalty for each of its action clauses the request does not name
+   (a turn, a stop, a gesture, a kick: a bow should not come with a turn), plus a pinch of
+   raw similarity as a tie-breaker.
+2. **One body.** The window with the highest summed score over the six parts gives the
+   whole body. Windows within `TIE_MARGIN` of the best are ties: the style the request
+   names is preferred where the memory records it (`style`), then the seed picks.
+3. **Parts that contradict it** (recall below 1 where another window does better for that
+   part: an edited arm, a style's arm pose) come from the best window for that part alone;
+   arms and legs that swing with the steps are phase-aligned to the body's foot contacts.
+4. **Length.** The streams are read on from the window's start through its take; a take
+   that ends too early is looped at the point whose code vectors are closest to its end.
+
+Written by hand: retrieval over clause-level body-part texts is this project's own design.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from scipy import sparse
+
+from smoogpt import skeleton as sk
+from smoogpt.errors import InputError
+from smoogpt.memory.store import GROUPS, PartMemory, part_group
+
+MATCH_SIMILARITY = 0.8
+SLOT_MISMATCH = 0.15            # a clause of another slot counts this much less similar
+RECALL_WEIGHT, PRECISION_WEIGHT, SIMILARITY_WEIGHT = 1.0, 0.3, 0.05
+TIE_MARGIN = 0.05               # of a whole-body score (six parts, at most ~1.35 each)
+REPLACE_GAIN = 0.34             # a part is replaced when another window's recall beats it by this
+PHASE_SEARCH = 4                # tokens either way when aligning an arm to the legs' steps
+# A window clause that does something the request does not name (a turn, a stop, a gesture,
+# a kick) contradicts it: each costs this much.
+UNNAMED_ACTION_PENALTY = 0.5
+ACTION_SLOTS = {"root": ("travel", "turn", "stay", "hop", "stop_start"), "backbone": ("bow", "twist"),
+                "arm": ("gesture",), "leg": ("kick", "locomotion", "stand")}
+# The root's travel and turns are the content: they weigh most in the whole-body score.
+PART_WEIGHTS = {"root": 3.0, "backbone": 1.0, "left_arm": 1.0, "right_arm": 1.0, "left_leg": 1.5, "right_leg": 1.5}
+# Root and legs always come from the body's window (one gait, planted feet); these may not.
+REPLACEABLE = ("backbone", "left_arm", "right_arm")
+CONTINUE_MARGIN = 0.5           # a take is read past its window while its next windows score this close
+
+_VALUE_SYNONYMS = {
+    "slowly": "slow", "slow": "slow", "quickly": "fast", "quick": "fast", "fast": "fast", "briskly": "fast",
+    "steady": "moderate", "even": "moderate", "moderate": "moderate", "normal": "normal",
+    "short": "short", "small": "small", "long": "long", "big": "large", "large": "large", "wide": "wide",
+    "narrow": "narrow", "left": "left", "right": "right", "forward": "forward", "ahead": "forward",
+    "backward": "backward", "backwards": "backward", "back": "back", "up": "up", "down": "down",
+    "high": "high", "low": "low", "strongly": "strong", "far": "strong", "slightly": "slight", "little": "slight",
+    "bent": "bent", "straight": "straight", "stiff": "stiff", "above": "above", "head": "head", "chest": "chest",
+    "shoulder": "shoulder", "hip": "hip", "side": "side", "once": "1", "twice": "2", "three": "3",
+    "several": "many", "very": "very", "still": "still", "together": "together", "alternating": "alternate",
+    "raised": "raised", "lowers": "lowers",
+}
+_WORD = re.compile(r"[a-z]+|\d+")
+
+
+def value_words(clause: str) -> frozenset[str]:
+    """The graded words of a clause, synonyms merged (numbers rounded to tens)."""
+    out = set()
+    for word in _WORD.findall(clause.lower()):
+        if word.isdigit():
+            out.add(str(int(round(int(word), -1))))
+        elif word in _VALUE_SYNONYMS:
+            out.add(_VALUE_SYNONYMS[word])
+    return frozenset(out)
+
+
+@dataclass
+class Retrieved:
+    tokens: dict[str, np.ndarray]
+    sources: dict[str, dict] = field(default_factory=dict)
+    score: float = 0.0
+
+    def to_json(self) -> dict:
+        return {"score": round(self.score, 3), "sources": self.sources}
+
+
+class Retriever:
+    """Scores memory windows against part texts; see the module docstring."""
+
+    def __init__(self, memory: PartMemory, encoder, tokenizer=None):
+        self.memory = memory
+        self.encoder = encoder
+        self.tokenizer = tokenizer
+        if encoder.fingerprint != memory.encoder_fingerprint:
+            raise InputError("the part-motion memory's clause embeddings come from another sentence encoder; "
+                             "rebuild it with `python -m smoogpt memory build`")
+        self._embeddings = {g: memory.clause_embeddings[g].astype(np.float32) for g in GROUPS}
+        self._values = {g: [value_words(c) for c in memory.clauses[g]] for g in GROUPS}
+        self._matrix = {}
+        self._counts = {}
+        for p in sk.PART_NAMES:
+            offsets, ids = memory.window_clauses[p]
+            rows = np.repeat(np.arange(memory.num_windows), np.diff(offsets))
+            size = len(memory.clauses[part_group(p)])
+            self._matrix[p] = sparse.csr_matrix((np.ones(len(ids), dtype=np.float32), (rows, ids)),
+                                                shape=(memory.num_windows, size))
+            self._counts[p] = np.maximum(np.diff(offsets), 1).astype(np.float32)
+        self._take_styles = memory.take_styles[memory.window_take]
+        self._take_latents = {}
+
+    # -- scoring ------------------------------------------------------------------------------
+    def part_scores(self, part: str, text: str, vectors: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(total score (W,), recall (W,)) of every window's `part` against `text`."""
+        from smoogpt.text.composition import split_clauses
+
+        memory, group = self.memory, part_group(part)
+        requested = split_clauses(part, text)
+        if not requested:   # the text leaves the part open ("moves as the content needs")
+            ones = np.ones(memory.num_windows, dtype=np.float32)
+            return ones * RECALL_WEIGHT, ones
+        if vectors is None:
+            vectors = self.encoder.encode([c.text for c in requested])
+        sims = self._embeddings[group] @ vectors.T                                   # (U, Q)
+        slots = memory.clause_slots[group]
+        for q, clause in enumerate(requested):
+            sims[slots != clause.slot, q] -= SLOT_MISMATCH
+            want = value_words(clause.text)
+            same = np.fromiter((v == want for v in self._values[group]), bool, len(slots))
+            sims[~same, q] = np.minimum(sims[~same, q], MATCH_SIMILARITY - 0.01)
+        matches = (sims >= MATCH_SIMILARITY).astype(np.float32)
+        matrix = self._matrix[part]
+        per_query = np.stack([matrix.multiply(matches[:, q]).max(axis=1).toarray().ravel()
+                              for q in range(len(requested))], axis=1)               # (W, Q) in {0, 1}
+        best_sim = np.stack([matrix.multiply(np.clip(sims[:, q], 0, None)).max(axis=1).toarray().ravel()
+                             for q in range(len(requested))], axis=1)
+        recall = per_query.mean(axis=1)
+        named = matches.max(axis=1)                                                  # (U,) some request matches it
+        precision = (matrix @ named) / self._counts[part]
+        unnamed_actions = matrix @ (np.isin(slots, ACTION_SLOTS[group]) & (named == 0)).astype(np.float32)
+        total = (RECALL_WEIGHT * recall + PRECISION_WEIGHT * precision + SIMILARITY_WEIGHT * best_sim.mean(axis=1)
+                 - UNNAMED_ACTION_PENALTY * unnamed_actions)
+        return total.astype(np.float32), recall.astype(np.float32)
+
+    def score(self, parts: dict[str, str]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        from smoogpt.text.composition import split_clauses
+
+        texts = [(p, c.text) for p in sk.PART_NAMES for c in split_clauses(p, parts[p])]
+        vectors = self.encoder.encode([t for _, t in texts]) if texts else np.zeros((0, 1), np.float32)
+        totals, recalls, row = {}, {}, 0
+        for p in sk.PART_NAMES:
+            n = sum(1 for q, _ in texts if q == p)
+            totals[p], recalls[p] = self.part_scores(p, parts[p], vectors[row:row + n] if n else None)
+            row += n
+        return totals, recalls
+
+    # -- choosing ---------------------------------------------------------------------------------
+    def _pick(self, scores: np.ndarray, rng: np.random.Generator, style: str | None) -> int:
+        best = float(scores.max())
+        ties = np.flatnonzero(scores >= best - TIE_MARGIN)
+        if style is not None:
+            styled = ties[self._take_styles[ties] == style]
+            if len(styled):
+                ties = styled
+        return int(rng.choice(ties))
+
+    def retrieve(self, parts: dict[str, str], length: int, seed: int = 0, style: str | None = None,
+                 only: tuple[str, ...] | None = None) -> Retrieved:
+        """Six token streams of `length` tokens for six part texts (see the module docstring).
+        style: a memory style label preferred among ties (None: no prior). only: retrieve
+        just these parts, each from its own best window (partial regeneration)."""
+        if length < 1:
+            raise InputError(f"length must be at least one token, got {length}")
+        rng = np.random.default_rng(seed)
+        if style is not None and style not in self.memory.styles:
+            style = None
+        totals, recalls = self.score(parts)
+        body = sum(PART_WEIGHTS[p] * totals[p] for p in sk.PART_NAMES)
+        locomotion = sum(PART_WEIGHTS[p] * totals[p] for p in ("root", "left_leg", "right_leg"))
+        if only is not None:
+            tokens, sources = {}, {}
+            for p in only:
+                w = self._pick(self._best_for(p, totals, recalls, locomotion), rng, style)
+                tokens[p] = self._read_streams(w, length, body=body)[p]
+                sources[p] = self._source(w, totals[p][w], recalls[p][w], "best window for this part")
+            return Retrieved(tokens, sources, float(np.mean([totals[p].max() for p in only])))
+        w = self._pick(body, rng, style)
+        tokens = self._read_streams(w, length, body=body)
+        sources = {p: self._source(w, totals[p][w], recalls[p][w], "whole-body window") for p in sk.PART_NAMES}
+        for p in REPLACEABLE:
+            if float(recalls[p].max()) - float(recalls[p][w]) < REPLACE_GAIN:
+                continue
+            other = self._pick(self._best_for(p, totals, recalls, locomotion), rng, style)
+            shift = self._phase_shift(w, other, length) if p.endswith("_arm") else 0
+            tokens[p] = self._read_streams(other, length, shift, body=body)[p]
+            sources[p] = self._source(other, totals[p][other], recalls[p][other],
+                                      f"replaced: the body's window says \"{self.memory.window_text(w, p)}\""
+                                      + (f"; phase-aligned by {shift} tokens" if shift else ""))
+        return Retrieved(tokens, sources, float(body[w]))
+
+    @staticmethod
+    def _best_for(part: str, totals: dict, recalls: dict, locomotion: np.ndarray) -> np.ndarray:
+        """Scores for taking `part` alone: windows that match it best, ranked by how well their
+        root and legs match the request too (a replaced arm comes from a similar gait)."""
+        best = float(recalls[part].max())
+        return np.where(recalls[part] >= best - 1e-6, locomotion + totals[part], -np.inf)
+
+    def _source(self, window: int, total: float, recall: float, why: str) -> dict:
+        m = self.memory
+        take = int(m.window_take[window])
+        return {"take": str(m.take_ids[take]), "style": str(m.take_styles[take]), "start_token": int(m.window_start[window]),
+                "window": int(window), "score": round(float(total), 3), "recall": round(float(recall), 3), "why": why}
+
+    # -- reading streams ------------------------------------------------------------------------
+    def _span(self, window: int, body: np.ndarray | None) -> tuple[int, int]:
+        """(first, end) tokens of the window's take that may be read: the window, extended
+        through the take's following windows while they score within CONTINUE_MARGIN of it
+        (the rest of a take is undescribed: a walk may turn after its window)."""
+        m = self.memory
+        take, start = int(m.window_take[window]), int(m.window_start[window])
+        end = start + int(m.window_length[window])
+        if body is None:
+            return start, end
+        following = np.flatnonzero((m.window_take == take) & (m.window_start > start))
+        for other in following[np.argsort(m.window_start[following])]:
+            if body[other] < body[window] - CONTINUE_MARGIN:
+                break
+            end = max(end, int(m.window_start[other] + m.window_length[other]))
+        return start, end
+
+    def _read_streams(self, window: int, length: int, shift: int = 0,
+                      body: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Six streams of `length` tokens from the window's readable span (`_span`, moved by
+        `shift` within its take); a span shorter than `length` loops at the point whose code
+        vectors are closest to its end."""
+        m = self.memory
+        take = int(m.window_take[window])
+        streams = m.take_tokens(take)
+        n = len(streams[sk.PART_NAMES[0]])
+        first, end = self._span(window, body)
+        first, end = int(np.clip(first + shift, 0, n - 1)), int(np.clip(end + shift, 1, n))
+        if end - first >= length:
+            return {p: s[first:first + length] for p, s in streams.items()}
+        span = {p: s[first:end] for p, s in streams.items()}
+        k = self._loop_point(take, first, span)
+        order = list(range(end - first))
+        while len(order) < length:
+            order += list(range(k + 1, end - first)) if k + 1 < end - first else list(range(end - first))
+        index = np.asarray(order[:length])
+        return {p: s[index] for p, s in span.items()}
+
+    def _loop_point(self, take: int, first: int, span: dict[str, np.ndarray]) -> int:
+        """Where a span continues after its end (cached per span; 0 without a tokenizer)."""
+        key = (take, first, len(span[sk.PART_NAMES[0]]))
+        if key not in self._take_latents:
+            if self.tokenizer is None or key[2] < 2:
+                self._take_latents[key] = 0
+            else:
+                with torch.no_grad():
+                    latents = self.tokenizer.latents({p: torch.from_numpy(s) for p, s in span.items()})
+                flat = torch.cat([latents[p] for p in ("root", "left_leg", "right_leg")], dim=-1).cpu().numpy()
+                self._take_latents[key] = loop_point(flat)
+        return self._take_latents[key]
+
+    def _phase_shift(self, body_window: int, other_window: int, length: int) -> int:
+        """Tokens to shift `other_window` so its left-foot contacts line up with the body
+        window's (0 when either does not step)."""
+        m = self.memory
+
+        def contacts(window):
+            return m.take_contacts(int(m.window_take[window]))[:, 0].astype(np.float32), int(m.window_start[window])
+
+        body, body_start = contacts(body_window)
+        other, other_start = contacts(other_window)
+        span = min(length, len(body) - body_start)
+        target = body[body_start:body_start + span]
+        if span < 4 or target.std() == 0:
+            return 0
+        best, best_shift = -np.inf, 0
+        for shift in range(-PHASE_SEARCH, PHASE_SEARCH + 1):
+            start = other_start + shift
+            if start < 0 or start + span > len(other) or other[start:start + span].std() == 0:
+                continue
+            agreement = float(np.mean(other[start:start + span] == target))
+            if agreement > best + 1e-9:
+                best, best_shift = agreement, shift
+        return best_shift
+
+
+def loop_point(latents: np.ndarray) -> int:
+    """Index k (in the first 3/4 of a stream of code vectors) closest to the last vector:
+    continuing at k + 1 after the end makes the smallest jump."""
+    upto = max(1, (3 * len(latents)) // 4)
+    return int(np.argmin(np.linalg.norm(latents[:upto] - latents[-1], axis=1)))

@@ -1,0 +1,171 @@
+"""The part-motion memory and retrieval on real Bandai takes with the shipped tokenizer:
+build / save / load, refusal of another tokenizer, one coherent body, replaced and
+phase-aligned parts, looping, and the retrieval generator's partial regeneration."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from smoogpt import skeleton as sk
+from smoogpt.memory import MemoryRefused, PartMemory, Retriever
+from smoogpt.memory.retrieval import loop_point, value_words
+from smoogpt.text.describer import describe, says_direction, says_waving
+from tests.conftest import convert_bandai1_takes
+
+REPO = Path(__file__).resolve().parents[1]
+TAKES = {"walk_normal_001": "train", "walk-back_sad_001": "train", "bye_normal_001": "train",
+         "run_sad_001": "train"}
+
+
+@pytest.fixture(scope="module")
+def tokenizer():
+    from smoogpt.tokenizer.model import PartTokenizer
+
+    return PartTokenizer.from_pretrained(REPO / "assets" / "tokenizer").eval()
+
+
+@pytest.fixture(scope="module")
+def encoder():
+    from smoogpt.text.grounding import SentenceEncoder
+
+    return SentenceEncoder()
+
+
+@pytest.fixture(scope="module")
+def takes(tmp_path_factory):
+    return convert_bandai1_takes(TAKES, tmp_path_factory.mktemp("memory_takes"))
+
+
+@pytest.fixture(scope="module")
+def shifted_walk(takes):
+    """The walk again, starting 8 frames (2 tokens) later: the same steps out of phase."""
+    walk = next(t for t in takes if t.content == "walk")
+    return replace(walk, take_id="dataset-1_walk_normal_001-shifted", features=walk.features[8:],
+                   joints=walk.joints[8:])
+
+
+@pytest.fixture(scope="module")
+def memory(takes, tokenizer, encoder):
+    return PartMemory.build(takes, tokenizer, encoder, progress=False)
+
+
+def test_build_save_load_round_trip_holds_codes_and_texts_only(memory, tokenizer, tmp_path):
+    assert set(memory.take_contents) == {t.split("_")[0] for t in TAKES} and memory.num_windows >= len(TAKES)
+    folder = memory.save(tmp_path / "memory")
+    loaded = PartMemory.load(folder, tokenizer)
+    for p in sk.PART_NAMES:
+        assert loaded.codes[p].dtype == np.uint16 and np.array_equal(loaded.codes[p], memory.codes[p])
+    assert loaded.window_text(0, "root") == memory.window_text(0, "root")
+    with np.load(folder / "memory.npz", allow_pickle=False) as z:
+        floats = [k for k in z.files if np.issubdtype(z[k].dtype, np.floating)]
+    assert floats and all(k.startswith("clause_embeddings/") for k in floats)      # no features or joints
+    walk = next(i for i, c in enumerate(memory.take_contents) if c == "walk")
+    start = int(memory.take_offsets[walk])
+    assert memory.contacts[start:int(memory.take_offsets[walk + 1])].any(axis=0).all()   # both feet step
+
+
+def test_window_texts_are_the_describers(memory, takes):
+    window = next(w for w in range(memory.num_windows) if memory.take_contents[memory.window_take[w]] == "walk-back")
+    take = next(t for t in takes if t.content == "walk-back")
+    r = memory.frames_per_token
+    start, length = int(memory.window_start[window]), int(memory.window_length[window])
+    expected = describe(take.joints[start * r:(start + length) * r], canonical=True)["parts"]
+    assert memory.window_text(window, "root") == expected["root"]
+    assert says_direction(memory.window_text(window, "root"), "backward")
+
+
+def test_memory_refuses_another_tokenizer_and_other_splits(memory, tokenizer, takes, encoder, tmp_path):
+    from smoogpt.tokenizer.model import PartTokenizer
+
+    folder = memory.save(tmp_path / "memory")
+    torch.manual_seed(1)
+    other = PartTokenizer(tokenizer.config, tokenizer.mean, tokenizer.std)       # same shape, other weights
+    with pytest.raises(MemoryRefused, match="another part tokenizer"):
+        PartMemory.load(folder, other)
+    with pytest.raises(MemoryRefused, match="not a part-motion memory"):
+        PartMemory.load(tmp_path)
+    with pytest.raises(Exception, match="train takes only"):
+        PartMemory.build([replace(takes[0], split="test")], tokenizer, encoder, progress=False)
+
+
+def test_value_words_keep_graded_distinctions():
+    assert value_words("moves forward slowly") != value_words("moves forward quickly")
+    assert value_words("moves ahead at a steady pace") == value_words("moves forward at a moderate pace")
+    assert value_words("turns left by about 90 degrees") != value_words("turns right by about 90 degrees")
+
+
+def _texts(memory, content: str) -> dict[str, str]:
+    window = next(w for w in range(memory.num_windows) if memory.take_contents[memory.window_take[w]] == content)
+    return {p: memory.window_text(window, p) for p in sk.PART_NAMES}
+
+
+def test_one_coherent_body_for_a_take_own_texts(memory, encoder, tokenizer):
+    retriever = Retriever(memory, encoder, tokenizer)
+    result = retriever.retrieve(_texts(memory, "walk-back"), length=12, seed=0)
+    takes = {src["take"] for src in result.sources.values()}
+    assert takes == {"dataset-1_walk-back_sad_001"}, result.sources
+    assert all(len(t) == 12 for t in result.tokens.values())
+
+
+def test_a_contradicted_arm_comes_from_another_window_and_the_legs_stay(memory, encoder, tokenizer):
+    retriever = Retriever(memory, encoder, tokenizer)
+    parts = _texts(memory, "walk")
+    wave = _texts(memory, "bye")["right_arm"]
+    assert says_waving(wave) and not says_waving(parts["right_arm"])
+    result = retriever.retrieve({**parts, "right_arm": wave}, length=12, seed=0)
+    src = result.sources
+    assert src["root"]["take"] == src["left_leg"]["take"] == src["right_leg"]["take"] == "dataset-1_walk_normal_001"
+    assert src["right_arm"]["take"] == "dataset-1_bye_normal_001" and src["right_arm"]["why"].startswith("replaced")
+
+
+def test_a_swinging_arm_is_phase_aligned_to_the_legs(takes, shifted_walk, tokenizer, encoder):
+    walk = next(t for t in takes if t.content == "walk")
+    memory = PartMemory.build([walk, shifted_walk], tokenizer, encoder, progress=False)
+    retriever = Retriever(memory, encoder, tokenizer)
+    first = next(w for w in range(memory.num_windows) if memory.window_take[w] == 0 and memory.window_start[w] == 5)
+    second = next(w for w in range(memory.num_windows) if memory.window_take[w] == 1 and memory.window_start[w] == 5)
+    # The shifted take is 2 tokens ahead: its token k is the walk's token k + 2.
+    assert retriever._phase_shift(first, second, 12) == -2
+    assert retriever._phase_shift(first, first, 12) == 0
+
+
+def test_streams_longer_than_the_take_loop_at_a_close_point(memory, encoder, tokenizer):
+    retriever = Retriever(memory, encoder, tokenizer)
+    bye = next(i for i, c in enumerate(memory.take_contents) if c == "bye")
+    n = int(memory.take_offsets[bye + 1] - memory.take_offsets[bye])
+    window = next(w for w in range(memory.num_windows) if memory.window_take[w] == bye)
+    streams = retriever._read_streams(window, 3 * n)
+    take_root = memory.take_tokens(bye)["root"]
+    assert len(streams["root"]) == 3 * n and np.array_equal(streams["root"][:n - int(memory.window_start[window])],
+                                                            take_root[int(memory.window_start[window]):])
+    line = np.concatenate([np.zeros((5, 2)), np.ones((5, 2))])
+    assert loop_point(np.vstack([line, [[0.0, 0.0]]])) == 0
+
+
+def test_retrieval_generator_in_the_pipeline_keeps_unedited_parts(memory, encoder, tokenizer):
+    from smoogpt.lm.model import SMooGPTLanguageModel
+    from smoogpt.pipeline import SMooGPT
+    from smoogpt.text.grounding import ContentGrounder
+    from smoogpt.text.lexicon import load_content_lexicon, load_style_lexicon
+
+    lm = SMooGPTLanguageModel.from_pretrained(REPO / "assets" / "lm").eval()
+    pipeline = SMooGPT(lm, tokenizer, load_style_lexicon(),
+                       content_grounder=ContentGrounder(load_content_lexicon(), encoder), memory=memory)
+    parts = _texts(memory, "walk")
+    first = pipeline.generate(parts, seconds=2.0, seed=0, use_diffusion=False)
+    assert first.generator == "retrieval" and first.retrieval["sources"]["root"]["take"] == "dataset-1_walk_normal_001"
+    edited = {**parts, "right_arm": _texts(memory, "bye")["right_arm"]}
+    second = pipeline.generate(edited, seed=0, keep_tokens=first.tokens, regenerate=["right_arm"], use_diffusion=False)
+    for p in sk.PART_NAMES:
+        if p != "right_arm":
+            assert np.array_equal(first.tokens[p], second.tokens[p])
+    assert second.retrieval["sources"]["right_arm"]["take"] == "dataset-1_bye_normal_001"
+    bones = np.linalg.norm(first.joints - first.joints[:, [max(q, 0) for q in sk.PARENTS]], axis=-1)[:, 1:]
+    assert bones.std(axis=0).max() < 1e-4                   # one rigid skeleton
+    with pytest.raises(Exception, match="generator must be one of"):
+        pipeline.generate(parts, seconds=2.0, generator="oracle")
