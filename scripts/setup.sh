@@ -34,3 +34,8 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   .venv/bin/pip install -q -r requirements-post.txt 2>&1 | grep -v "incompatible\|pyrender 0.1.45 requires" || true
   echo "$want" > "$stamp"
 fi
+# The package itself, editable, with its `smoogpt` console command (dependencies come from above).
+if [ ! -x .venv/bin/smoogpt ]; then
+  .venv/bin/pip install -q --no-deps --no-build-isolation -e . >/dev/null 2>&1 \
+    || echo "[setup] could not install the smoogpt command (python -m smoogpt works all the same)" >&2
+fi

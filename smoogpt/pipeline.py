@@ -46,6 +46,7 @@ import numpy as np
 import torch
 
 from smoogpt.paths import ASSETS_DIR
+from smoogpt.timing import Timer
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.motion.io import LoadedMotion, load_motion_array, load_motion_file
@@ -226,15 +227,6 @@ class Stylization:
                 "composed": dict(self.composed), "seconds": self.generation.seconds, "seed": self.generation.seed}
 
 
-def _spliced_parts(retrieval: dict | None) -> set[str]:
-    """Parts a retrieval took from another window than the root's (empty: one real body)."""
-    if not retrieval:
-        return set()
-    sources = retrieval["sources"]
-    body = sources.get("root", {}).get("window")
-    return {p for p, src in sources.items() if src.get("window") != body}
-
-
 def rigid_motion(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(features (T, 263), joints (T, 22, 3)) of a motion fitted to one rigid skeleton
     (smoogpt.motion.bvh.rigid_joints), so that the video, joints.npy, the features and the
@@ -256,17 +248,6 @@ def _upload_words(details: dict) -> str:
     words += f", in {details['units']}"
     fixes = [w for w, on in (("turned Y up", details.get("turned_y_up")), ("mirrored back", details.get("mirrored"))) if on]
     return words + (f" ({', '.join(fixes)})" if fixes else "")
-
-
-class _Timer:
-    def __init__(self, timings: dict, name: str):
-        self.timings, self.name = timings, name
-
-    def __enter__(self):
-        self.start = time.perf_counter()
-
-    def __exit__(self, *exc):
-        self.timings[self.name] = round(self.timings.get(self.name, 0.0) + time.perf_counter() - self.start, 4)
 
 
 class SMooGPT:
@@ -626,7 +607,7 @@ class SMooGPT:
         if generator == "retrieval" and any(parts[p] is None for p in sk.PART_NAMES):
             generator = "lm"    # a global sentence alone has no part texts to retrieve by
         retrieval = None
-        with _Timer(timings, "generate_tokens"):
+        with Timer(timings, "generate_tokens"):
             if generator == "retrieval":
                 todo = tuple(p for p in sk.PART_NAMES if fixed is None or p not in fixed)
                 found = self.retriever.retrieve(parts, length, seed=seed or 0, style=style_hint,
@@ -637,43 +618,48 @@ class SMooGPT:
             else:
                 tokens = self._lm_tokens(parts, global_text, length, fixed, temperature, top_k, seed)
         with torch.no_grad():
-            with _Timer(timings, "latents"):
+            with Timer(timings, "latents"):
                 latents = self.tokenizer.latents({p: torch.from_numpy(t) for p, t in tokens.items()})
             applied = False
-            # Retrieved parts from one real window are already in harmony (the head, trained on
-            # the language model's corrupted tokens, turned a real slow walk into a backward
-            # one): it harmonises only the parts taken from other windows, with the rest held.
-            spliced = _spliced_parts(retrieval) if generator == "retrieval" else set(sk.PART_NAMES)
-            if use_diffusion and self.diffusion is not None and spliced:
-                with _Timer(timings, "diffusion"):
-                    refined = self.diffusion.refine(latents, seed=seed, style_features=style_features,
+            # The head was trained on the language model's corrupted tokens. On retrieved tokens it
+            # does not help (bench fidelity: prompt suite 0.863 with it, 0.871 without; read-back
+            # 0.547 / 0.558) and it can break a real window (a slow walk came out backward), so
+            # retrieval decodes the real codes as they are.
+            if use_diffusion and self.diffusion is not None and generator == "lm":
+                with Timer(timings, "diffusion"):
+                    latents = self.diffusion.refine(latents, seed=seed, style_features=style_features,
                                                     guidance=style_guidance)
-                latents = {p: (refined[p] if p in spliced else latents[p]) for p in sk.PART_NAMES}
                 applied = True
-            with _Timer(timings, "decode"):
+            with Timer(timings, "decode"):
                 features = self.tokenizer.decode_latents(latents).cpu().numpy().astype(np.float32)
-        with _Timer(timings, "joints"):
+        with Timer(timings, "joints"):
             joints = joints_from_features(features)
         pace = None
         if pace_control and any(parts.values()):
             from smoogpt.refine.pace import control_pace
 
-            with _Timer(timings, "pace"):
+            with Timer(timings, "pace"):
                 controlled, report = control_pace(joints, parts)
                 if controlled is not joints:
                     edited = features_from_joints(controlled)   # one frame fewer: repeat the last one
                     features = np.concatenate([edited, edited[-1:]]).astype(np.float32)
                     joints = joints_from_features(features)
                 pace = report.to_json()
+        # One rigid skeleton first, then the constraints, whose edits keep every bone's length:
+        # the result stays rigid, and the claims are checked on the motion that is shipped.
+        with Timer(timings, "rigid_fit"):
+            features, joints = rigid_motion(joints)
         constraint_report = None
         if constraints and any(parts.values()):
             from smoogpt.refine.constraints import enforce_claims
 
-            with _Timer(timings, "constraints"):
-                joints, enforced = enforce_claims(joints, {p: t for p, t in parts.items() if t})
+            with Timer(timings, "constraints"):
+                edited, enforced = enforce_claims(joints, {p: t for p, t in parts.items() if t})
                 constraint_report = enforced.to_json()
-        with _Timer(timings, "rigid_fit"):
-            features, joints = rigid_motion(joints)
+                if edited is not joints:
+                    fitted = features_from_joints(edited)      # one frame fewer: repeat the last one
+                    features = np.concatenate([fitted, fitted[-1:]]).astype(np.float32)
+                    joints = joints_from_features(features)
         return Generation(parts, tokens, features, joints, float(seconds), int(seed), applied, regenerated, timings,
                           pace, generator, retrieval, constraint_report)
 
@@ -701,7 +687,7 @@ class SMooGPT:
                 style_guidance: float = DEFAULT_STYLE_GUIDANCE, temperature: float = GENERATE_TEMPERATURE,
                 top_k: int = GENERATE_TOP_K, composer: str = DEFAULT_COMPOSER,
                 pace_control: bool = True, generator: str | None = None,
-                constraints: bool = True) -> Stylization:
+                constraints: bool = True, style_prior: bool = True) -> Stylization:
         """Content (text or motion) + style (text or motion) → stylized motion, all intermediates kept."""
         timings: dict[str, float] = {}
         if (content is None) == (content_motion is None):
@@ -709,17 +695,18 @@ class SMooGPT:
         if (style is None) == (style_motion is None):
             raise InputError("give the style as text or as a motion (exactly one)")
         check_seconds(seconds)
-        with _Timer(timings, "reason"):
+        with Timer(timings, "reason"):
             content_texts = (self.reason_content(content, seed=seed) if content is not None
                              else self.reason_motion(content_motion, seed=seed))
             style_texts = (self.reason_style(style, seed=seed) if style is not None
                            else self.reason_motion(style_motion, seed=seed))
-        with _Timer(timings, "compose"):
+        with Timer(timings, "compose"):
             composed = self.compose(content_texts.parts, style_texts.parts, seed=seed, composer=composer)
         generation = self.generate(composed, seconds=seconds, seed=seed, use_diffusion=use_diffusion,
                                    style_motion=style_motion, style_guidance=style_guidance,
                                    temperature=temperature, top_k=top_k, pace_control=pace_control,
-                                   generator=generator, style_hint=self._style_hint(style_texts),
+                                   generator=generator,
+                                   style_hint=self._style_hint(style_texts) if style_prior else None,
                                    constraints=constraints)
         timings.update(generation.timings)
         timings["total"] = round(sum(v for k, v in timings.items() if k != "total"), 4)

@@ -96,7 +96,7 @@ def test_endpoints_are_named_with_readable_parameters(url):
     assert ENDPOINTS <= named and "/load_example" not in named
     generate = [p["parameter_name"] for p in api["named_endpoints"]["/generate"]["parameters"]]
     assert generate == [f"composed_{p}" for p in PARTS] + ["seconds", "seed", "temperature", "variations",
-                                                            "style_strength"]
+                                                            "style_strength", "generator"]
 
 
 def test_stylize_returns_a_video_a_bvh_and_the_texts(url, pipeline):

@@ -28,6 +28,8 @@ os.environ.setdefault("NO_PROXY", "127.0.0.1,localhost")
 
 from tests.tiny_pipeline import serve, tiny_pipeline  # noqa: E402
 
+pytestmark = pytest.mark.browser   # headless Chromium: `pytest -m 'not browser'` skips these
+
 CHROMIUM = Path(os.environ.get("SMOOGPT_CHROMIUM", "/usr/bin/chromium"))
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                   "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-dev-shm-usage"]

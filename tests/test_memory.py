@@ -14,7 +14,7 @@ import torch
 from smoogpt import skeleton as sk
 from smoogpt.memory import MemoryRefused, PartMemory, Retriever
 from smoogpt.memory.retrieval import loop_point, value_words
-from smoogpt.text.describer import describe, says_direction, says_waving
+from smoogpt.text.describer import describe, says_direction
 from tests.conftest import convert_bandai1_takes
 
 REPO = Path(__file__).resolve().parents[1]
@@ -69,12 +69,18 @@ def test_build_save_load_round_trip_holds_codes_and_texts_only(memory, tokenizer
     assert memory.contacts[start:int(memory.take_offsets[walk + 1])].any(axis=0).all()   # both feet step
 
 
-def test_window_texts_are_the_describers(memory, takes):
+def test_window_texts_are_the_describers_of_the_decoded_window(memory, takes, tokenizer):
+    """Texts say what retrieval hands out: the window as the tokenizer decodes it."""
+    from smoogpt.motion.representation import joints_from_features
+
     window = next(w for w in range(memory.num_windows) if memory.take_contents[memory.window_take[w]] == "walk-back")
     take = next(t for t in takes if t.content == "walk-back")
     r = memory.frames_per_token
     start, length = int(memory.window_start[window]), int(memory.window_length[window])
-    expected = describe(take.joints[start * r:(start + length) * r], canonical=True)["parts"]
+    n = len(take.features) // r
+    with torch.no_grad():
+        decoded = joints_from_features(tokenizer.decode(tokenizer.encode(take.features[:n * r])).numpy())
+    expected = describe(decoded[start * r:(start + length) * r], canonical=True)["parts"]
     assert memory.window_text(window, "root") == expected["root"]
     assert says_direction(memory.window_text(window, "root"), "backward")
 
@@ -115,8 +121,8 @@ def test_one_coherent_body_for_a_take_own_texts(memory, encoder, tokenizer):
 def test_a_contradicted_arm_comes_from_another_window_and_the_legs_stay(memory, encoder, tokenizer):
     retriever = Retriever(memory, encoder, tokenizer)
     parts = _texts(memory, "walk")
-    wave = _texts(memory, "bye")["right_arm"]
-    assert says_waving(wave) and not says_waving(parts["right_arm"])
+    wave = _texts(memory, "bye")["right_arm"]          # the bye's arm, as the tokenizer decodes it
+    assert "swings" in parts["right_arm"] and "swings" not in wave
     result = retriever.retrieve({**parts, "right_arm": wave}, length=12, seed=0)
     src = result.sources
     assert src["root"]["take"] == src["left_leg"]["take"] == src["right_leg"]["take"] == "dataset-1_walk_normal_001"

@@ -46,8 +46,9 @@ def test_stylize_runs_every_stage(pipeline):
     assert generation.features.shape == (frames, sk.FEATURE_DIM)
     assert generation.joints.shape == (frames, sk.NUM_JOINTS, 3)
     assert np.isfinite(generation.joints).all()
-    for stage in ("reason", "compose", "generate_tokens", "decode", "total"):
-        assert result.timings[stage] >= 0
+    stages = ("reason", "compose", "generate_tokens", "decode", "rigid_fit")
+    assert set(stages) <= set(result.timings)
+    assert result.timings["total"] == pytest.approx(sum(v for k, v in result.timings.items() if k != "total"), abs=1e-3)
 
 
 def test_rules_composer_gives_the_old_walk_its_manner(pipeline):

@@ -15,6 +15,8 @@ from smoogpt.study.storage import StudyStore
 from tests.test_study_server import Server
 from tests.test_study_storage import prepared  # noqa: F401
 
+pytestmark = pytest.mark.browser   # headless Chromium: `pytest -m 'not browser'` skips these
+
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                   "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-dev-shm-usage"]

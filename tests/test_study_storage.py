@@ -123,7 +123,7 @@ def fresh_database(kind: str, tmp_path: Path, request) -> str:
     return sa.engine.make_url(admin_url).set(database=name).render_as_string(hide_password=False)
 
 
-@pytest.fixture(params=["sqlite", "postgresql"])
+@pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
 def db_url(request, tmp_path):
     return fresh_database(request.param, tmp_path, request)
 

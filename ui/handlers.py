@@ -17,7 +17,6 @@ import functools
 import inspect
 import json
 import logging
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +26,7 @@ import numpy as np
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.motion.io import LoadedMotion, load_motion_file
+from smoogpt.timing import Timer
 from smoogpt.pipeline import (DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE, LEXICON_ANSWER_SCORE, check_parts,
                               check_seconds)
 from ui.workspace import Workspace
@@ -222,19 +222,6 @@ def named_inputs(fn, names: list[str]):
     return handler
 
 
-class _Clock:
-    """Adds the wall time of a `with` block to timings[name]."""
-
-    def __init__(self, timings: dict, name: str):
-        self.timings, self.name = timings, name
-
-    def __enter__(self):
-        self.start = time.perf_counter()
-
-    def __exit__(self, *exc):
-        self.timings[self.name] = round(self.timings.get(self.name, 0.0) + time.perf_counter() - self.start, 3)
-
-
 # --- the handlers -----------------------------------------------------------------------------
 class AppHandlers:
     def __init__(self, pipeline, workspace: Workspace | None = None):
@@ -276,7 +263,7 @@ class AppHandlers:
         content_upload = load_upload(content_motion, "content") if content_from == "motion file" else None
         style_upload = load_upload(style_motion, "style") if style_from == "motion file" else None
         progress(0.1, desc="Reasoning the content into six part texts")
-        with _Clock(timings, "reason_content"):
+        with Timer(timings, "reason_content", 3):
             if content_upload is None:
                 texts = self.pipeline.reason_content(content_text or "", seed=seed)
                 content = {**texts.to_json(), "motion": None}
@@ -284,7 +271,7 @@ class AppHandlers:
                 texts = self.pipeline.reason_motion(_loaded(content_upload), seed=seed)
                 content = {**texts.to_json(), "motion": content_upload["name"]}
         progress(0.55, desc="Reasoning the style into six part texts")
-        with _Clock(timings, "reason_style"):
+        with Timer(timings, "reason_style", 3):
             if style_upload is None:
                 texts = self.pipeline.reason_style(style_text or "", seed=seed)
                 style = {**texts.to_json(), "motion": None}
@@ -313,7 +300,7 @@ class AppHandlers:
         check_parts(content_parts, "the content part texts (Step 1)")
         check_parts(style_parts, "the style part texts (Step 1)")
         progress(0.1, desc="Composing content and style part texts")
-        with _Clock(timings, "compose"):
+        with Timer(timings, "compose", 3):
             composed = self.pipeline.compose(content_parts, style_parts, seed=seed)
         result = {p: (current[p] if p in kept else composed[p]) for p in PARTS}
         session["composed_by_model"] = dict(composed)
@@ -330,8 +317,23 @@ class AppHandlers:
                        "temperature to see different results.")
         return temperature, variations
 
+    @property
+    def generators(self) -> tuple[str, ...]:
+        """The generators this pipeline can run (retrieval needs the part-motion memory)."""
+        from smoogpt.pipeline import GENERATORS
+
+        return tuple(g for g in GENERATORS if g != "retrieval" or getattr(self.pipeline, "retriever", None) is not None)
+
+    @property
+    def default_generator(self) -> str:
+        return getattr(self.pipeline, "default_generator", "lm")
+
+    def _generator(self, generator) -> str:
+        return self.default_generator if generator in (None, "") else check_choice(generator, self.generators,
+                                                                                    "generator")
+
     def generate(self, session: dict, parts: dict, seconds, seed, temperature=GENERATE_TEMPERATURE, variations=1,
-                 style_strength=DEFAULT_STYLE_GUIDANCE, progress=None) -> Outputs:
+                 style_strength=DEFAULT_STYLE_GUIDANCE, generator=None, progress=None) -> Outputs:
         """Six part texts → N motions (seeds seed … seed+N−1), rendered and exported."""
         progress = progress or (lambda *a, **k: None)
         parts = check_parts(parts, "the composed part texts (Step 2)")
@@ -339,13 +341,15 @@ class AppHandlers:
         seed = check_seed(seed)
         temperature, variations = self._sampling(temperature, variations)
         style_strength = check_range(style_strength, "the style strength", MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH)
+        generator = self._generator(generator)
         timings: dict[str, float] = {}
         results = []
         for i in range(variations):
             progress(0.05 + 0.5 * i / variations, desc=f"Generating motion {i + 1} of {variations}")
             generation = self.pipeline.generate(parts, seconds=seconds, seed=seed + i, temperature=temperature,
                                                 style_motion=self._style_reference(session),
-                                                style_guidance=style_strength, style_hint=self._style_hint(session))
+                                                style_guidance=style_strength, style_hint=self._style_hint(session),
+                                                generator=generator)
             for name, value in generation.timings.items():
                 timings[name] = round(timings.get(name, 0.0) + value, 3)
             results.append(generation)
@@ -356,7 +360,8 @@ class AppHandlers:
         outputs.timings = {**timings, **outputs.timings}
         return outputs
 
-    def regenerate(self, session: dict, parts: dict, temperature=GENERATE_TEMPERATURE, style_strength=DEFAULT_STYLE_GUIDANCE, progress=None) -> Outputs:
+    def regenerate(self, session: dict, parts: dict, temperature=GENERATE_TEMPERATURE, style_strength=DEFAULT_STYLE_GUIDANCE,
+                   generator=None, progress=None) -> Outputs:
         """Generate again only the parts whose text changed since the last generation; the
         other parts keep exactly their motion tokens (for every variation shown)."""
         progress = progress or (lambda *a, **k: None)
@@ -365,6 +370,7 @@ class AppHandlers:
         parts = check_parts(parts, "the composed part texts (Step 2)")
         temperature = check_range(temperature, "the temperature", MIN_TEMPERATURE, MAX_TEMPERATURE)
         style_strength = check_range(style_strength, "the style strength", MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH)
+        generator = self._generator(generator)
         changed = changed_parts(session["results"][0]["parts"], parts)
         if not changed:
             raise InputError("no part text changed since the last generation: edit a part text in Step 2 first "
@@ -377,7 +383,8 @@ class AppHandlers:
             generation = self.pipeline.generate(parts, seed=previous["seed"], keep_tokens=previous["tokens"],
                                                 regenerate=changed, temperature=temperature,
                                                 style_motion=self._style_reference(session),
-                                                style_guidance=style_strength, style_hint=self._style_hint(session))
+                                                style_guidance=style_strength, style_hint=self._style_hint(session),
+                                                generator=generator)
             for name, value in generation.timings.items():
                 timings[name] = round(timings.get(name, 0.0) + value, 3)
             results.append(generation)
@@ -397,7 +404,7 @@ class AppHandlers:
         folder = self.workspace.new_request_dir()
         frames = len(results[0].joints)
         progress(0.6, desc="Rendering the skeleton video")
-        with _Clock(timings, "render_video"):
+        with Timer(timings, "render_video", 3):
             video = folder / "smoogpt_result.mp4"
             if len(results) > 1:
                 render_side_by_side([g.joints for g in results], [f"seed {g.seed}" for g in results], video,
@@ -412,10 +419,10 @@ class AppHandlers:
                 else:
                     render_video(results[0].joints, video, size=SINGLE_VIDEO_SIZE)
         progress(0.85, desc="Drawing the filmstrip")
-        with _Clock(timings, "filmstrip"):
+        with Timer(timings, "filmstrip", 3):
             filmstrip = filmstrip_png(results[0].joints, folder / "smoogpt_filmstrip.png", n=FILMSTRIP_FRAMES)
         progress(0.92, desc="Writing BVH, .npy and JSON downloads")
-        with _Clock(timings, "export"):
+        with Timer(timings, "export", 3):
             files = [str(video)]
             for g in results:
                 stem = "smoogpt_result" if len(results) == 1 else f"smoogpt_result_seed{g.seed}"
@@ -449,6 +456,7 @@ class AppHandlers:
             "pace_control": results[0].pace,
             "generator": results[0].generator,
             "retrieval": results[0].retrieval,
+            "constraints": results[0].constraints,
             "results": [{"seed": g.seed, "regenerated": list(g.regenerated),
                          "tokens": {p: [int(x) for x in g.tokens[p]] for p in PARTS}} for g in results],
         }
@@ -486,6 +494,11 @@ class AppHandlers:
             replaced = [sk.PART_LABELS[q] for q, src in sources.items() if src["why"].startswith("replaced")]
             head += (f" Motion retrieved from the memory of real takes: {', '.join(takes)}"
                      + (f" (replaced to match their texts: {', '.join(replaced)})" if replaced else "") + ".")
+        enforced = [c for c in (first.constraints or {}).get("claims", []) if c.get("enforced")]
+        if enforced:
+            cells = "; ".join(f"{sk.PART_LABELS[c['part']]} “{c['clause']}” {100 * c['before']:.0f}% → "
+                              f"{100 * c['after']:.0f}% of frames" for c in enforced)
+            rows.append(f"\n*Text constraints enforced* (claims the motion did not meet): {cells}.")
         pace = first.pace or {}
         if pace.get("stride_factor", 1.0) != 1.0 or pace.get("tempo", 1.0) != 1.0:
             rows.append(f"\n*Pace control* (the texts' pace and step length; the language model ignores those "

@@ -109,6 +109,11 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                                                label="Style strength (style adapter guidance)", interactive=adapter,
                                                elem_id="style-strength")
                     gr.Markdown(strength_note, elem_id="style-strength-note")
+                    generator = gr.Radio(list(handlers.generators), value=handlers.default_generator,
+                                         label="Generator", elem_id="generator",
+                                         info="retrieval: real part motion from the memory of recorded takes, chosen "
+                                              "by the part texts (default); lm: the language model (reads posture "
+                                              "texts, ignores most others; see docs/fidelity.md)")
                 do_all = gr.Button("▶ Do it all  (reason → compose → generate)", variant="primary", size="lg",
                                    elem_id="do-it-all")
                 example_inputs = [content_from, content_text, content_motion, style_from, style_text, style_motion,
@@ -206,29 +211,33 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
 
         @user_facing_errors("Generate")
         def generate_event(*values):
-            *texts, seconds_value, seed_value, temperature_value, variations_value, strength, state, progress = values
+            *texts, seconds_value, seed_value, temperature_value, variations_value, strength, generator_value, state, \
+                progress = values
             outputs = handlers.generate(state, parts_from_values(texts, "composed part texts"), seconds_value,
-                                        seed_value, temperature_value, variations_value, strength, progress=progress)
+                                        seed_value, temperature_value, variations_value, strength,
+                                        generator=generator_value, progress=progress)
             return result_outputs(outputs, state)
 
         @user_facing_errors("Regenerate")
         def regenerate_event(*values):
-            *texts, temperature_value, strength, state, progress = values
+            *texts, temperature_value, strength, generator_value, state, progress = values
             outputs = handlers.regenerate(state, parts_from_values(texts, "composed part texts"), temperature_value,
-                                          strength, progress=progress)
+                                          strength, generator=generator_value, progress=progress)
             return result_outputs(outputs, state)
 
         def run_all(values, keep_going_after_reason: bool = False):
             """Reason → compose → generate. With keep_going_after_reason, a later step's input
             error becomes a warning and (content, style, None, None) is returned, so the page
             still shows Step 1's texts to edit."""
-            *sources, seconds_value, seed_value, temperature_value, variations_value, strength, state, progress = values
+            *sources, seconds_value, seed_value, temperature_value, variations_value, strength, generator_value, state, \
+                progress = values
             content, style, spent = handlers.reason(state, *sources, seed_value, progress=_scaled(progress, 0, 0.3))
             try:
                 composed, compose_spent = handlers.compose(state, content["parts"], style["parts"], seed=seed_value,
                                                            progress=_scaled(progress, 0.3, 0.5))
                 outputs = handlers.generate(state, composed, seconds_value, seed_value, temperature_value,
-                                            variations_value, strength, progress=_scaled(progress, 0.5, 1.0))
+                                            variations_value, strength, generator=generator_value,
+                                            progress=_scaled(progress, 0.5, 1.0))
             except InputError as error:
                 if not keep_going_after_reason:
                     raise
@@ -254,8 +263,8 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
             bvh = next(f for f in outputs.files if f.endswith(".bvh"))
             return outputs.video, bvh, outputs.texts_json
 
-        settings_names = ["seconds", "seed", "temperature", "variations", "style_strength"]
-        settings = [seconds, seed, temperature, variations, style_strength]
+        settings_names = ["seconds", "seed", "temperature", "variations", "style_strength", "generator"]
+        settings = [seconds, seed, temperature, variations, style_strength, generator]
         result_components = [video, filmstrip, downloads, texts_used, timings, session]
         reason_components = [content_global, *content_boxes, *style_boxes, grounding]
         sources = [content_from, content_text, content_motion, style_from, style_text, style_motion]
@@ -276,8 +285,8 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
             scroll_to_output=True)
         regenerate_button.click(
             named_inputs(regenerate_event, [f"composed_{p}" for p in part_names]
-                         + ["temperature", "style_strength", "session"]),
-            [*composed_boxes, temperature, style_strength, session], result_components, api_name="regenerate",
+                         + ["temperature", "style_strength", "generator", "session"]),
+            [*composed_boxes, temperature, style_strength, generator, session], result_components, api_name="regenerate",
             show_progress_on=[video], scroll_to_output=True)
         do_all.click(
             named_inputs(do_it_all_event, [*source_names, *settings_names, "session"]),

@@ -7,7 +7,8 @@ Each example is a content Ã— style pair run through the whole pipeline (reason â
 generate) with the shipped model; the motion is written as BVH and listed, with every text
 that made it and a fingerprint of the model, in `index.json`. The gallery (`ui/examples.py`)
 uses these BVH files as uploaded content or style motions. They are generated motions, so
-no recorded take (not even a converted one) is ever shipped.
+no recorded take (not even a converted one) is ever shipped: they are made by the language
+model generator (`generator="lm"`), never by retrieval, whose output is a decoded real take.
 """
 
 from __future__ import annotations
@@ -75,11 +76,12 @@ def build_examples(pipeline, out: Path, seconds: float = 4.0, seed: int = 0, spe
         raise InputError(f"example names must be unique, got {names}")
     written, entries = {}, []
     for spec in tqdm(specs, desc="examples", unit="motion"):
-        result = pipeline.stylize(content=spec["content"], style=spec["style"], seconds=seconds, seed=seed)
+        result = pipeline.stylize(content=spec["content"], style=spec["style"], seconds=seconds, seed=seed,
+                                  generator="lm")
         written[f"{spec['name']}.bvh"] = format_bvh(motion_from_joints(result.generation.joints))
         entries.append({"file": f"{spec['name']}.bvh", "label": spec["label"], "content": spec["content"],
                         "style": spec["style"], "seconds": result.generation.seconds, "seed": seed,
-                        "composed": result.composed, "style_source": result.style.source,
+                        "composed": result.composed, "style_source": result.style.source, "generator": "lm",
                         "gallery": spec["gallery"]})
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

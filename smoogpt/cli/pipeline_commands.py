@@ -64,6 +64,8 @@ def register(commands, train, bench) -> None:
     generate.add_argument("--no-video", dest="video", action="store_false", help="do not render video.mp4")
     generate.add_argument("--no-diffusion", dest="diffusion", action="store_false",
                           help="decode the language model's tokens without the diffusion head")
+    generate.add_argument("--no-constraints", dest="constraints", action="store_false",
+                          help="do not enforce the texts' posture and arm claims (smoogpt/refine/constraints.py)")
     generate.add_argument("--no-pace-control", dest="pace_control", action="store_false",
                           help="keep the decoded walk's stride as generated, even where the texts ask for "
                                "another pace or step length (see docs/lm.md)")
@@ -186,7 +188,7 @@ def _generate(args) -> int:
     pipeline = _load_pipeline(args)
     load_seconds = time.perf_counter() - start
     options = dict(seed=args.seed, use_diffusion=args.diffusion, pace_control=args.pace_control,
-                   generator=args.generator)
+                   generator=args.generator, constraints=args.constraints)
     if parts is not None:
         generation = pipeline.generate(parts, seconds=args.seconds, temperature=args.temperature,
                                        top_k=args.top_k, style_motion=args.style_motion,
@@ -204,6 +206,7 @@ def _generate(args) -> int:
     texts["pace_control"] = generation.pace
     texts["generator"] = generation.generator
     texts["retrieval"] = generation.retrieval
+    texts["constraints"] = generation.constraints
     timings["load_models"] = round(load_seconds, 4)
     title = args.content or (args.content_motion.name if args.content_motion else "part texts")
     written = write_generation_files(args.out, generation.features, generation.joints, texts, timings,

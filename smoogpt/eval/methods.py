@@ -5,7 +5,13 @@
     result.features  # (T, 263);  result.joints  # (T, 22, 3);  result.parts  # texts used
 
 Names (kept stable: the results tables and study files use them):
-- `smoogpt`: the full chain (reason → compose → generate → diffusion head when shipped).
+- `smoogpt`: the full chain (reason → compose → generate with the default generator —
+  retrieval from the part-motion memory when it is shipped — → diffusion head, pace
+  control, text constraints).
+- `smoogpt-lm`: the same chain with the language model as the generator.
+- `smoogpt-no-style-prior`: the default chain without the style prior of retrieval (ties
+  between equally matching windows are broken by the seed alone, not by the named style):
+  what the body-part text space does by itself.
 - `smoogpt-no-diffusion`: the same without the diffusion head ("w/o DF").
 - `smoogpt-no-compose`: content and style part texts concatenated per part instead of
   composed by the model ("w/o composition").
@@ -79,10 +85,10 @@ def global_sentence(content: str, style: str) -> str:
     return f"{content} in {article} {style} way"
 
 
-def _stylize(use_diffusion: bool):
+def _stylize(use_diffusion: bool, **options):
     def run(pipeline, content, style, style_motion, seconds, seed) -> MethodResult:
         result = pipeline.stylize(content=content, style=style, style_motion=style_motion,
-                                  seconds=seconds, seed=seed, use_diffusion=use_diffusion)
+                                  seconds=seconds, seed=seed, use_diffusion=use_diffusion, **options)
         g = result.generation
         return MethodResult("", g.features, g.joints, dict(result.composed), None, dict(result.timings))
     return run
@@ -114,6 +120,8 @@ def _named(name: str, fn: MethodFn) -> MethodFn:
 
 
 for _name, _fn in {"smoogpt": _stylize(True), "smoogpt-no-diffusion": _stylize(False),
+                   "smoogpt-lm": _stylize(True, generator="lm"),
+                   "smoogpt-no-style-prior": _stylize(True, style_prior=False),
                    "smoogpt-no-compose": _no_compose, "global-text": _global_text}.items():
     register_method(_name, _named(_name, _fn))
 

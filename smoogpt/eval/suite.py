@@ -61,8 +61,8 @@ from smoogpt.eval.protocols import PROTOCOLS, Prompt, build_prompts, centre_crop
 
 log = logging.getLogger(__name__)
 
-METHODS = ("real", "smoogpt", "global-text", "retrieval", "smoogpt-no-pretrain",
-           "smoogpt-no-diffusion", "smoogpt-no-compose")
+METHODS = ("real", "smoogpt", "smoogpt-no-style-prior", "smoogpt-lm", "global-text", "retrieval",
+           "smoogpt-no-pretrain", "smoogpt-no-diffusion", "smoogpt-no-compose")
 TEXT_ONLY_METHODS = ("global-text", "retrieval")
 # metric key → (column title, higher is better)
 METRICS = {
@@ -295,6 +295,12 @@ def _reference_motion(prompt: Prompt, takes_by_id: dict, seconds: float) -> np.n
 def _method_plan(pipeline, no_pretrain_pipeline) -> tuple[list[str], list[dict]]:
     """The methods to run and the rows that cannot be (with why)."""
     run, missing = ["smoogpt"], []
+    if getattr(pipeline, "retriever", None) is not None:
+        run += ["smoogpt-no-style-prior", "smoogpt-lm"]
+    else:
+        missing += [{"method": m, "protocols": list(PROTOCOLS),
+                     "reason": "no part-motion memory is loaded (assets/memory): the smoogpt row already "
+                               "runs the language model"} for m in ("smoogpt-no-style-prior", "smoogpt-lm")]
     if getattr(pipeline, "diffusion", None) is not None:
         run.append("smoogpt-no-diffusion")
     else:

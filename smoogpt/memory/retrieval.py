@@ -58,6 +58,9 @@ ACTION_SLOTS = {"root": ("travel", "turn", "stay", "hop", "stop_start"), "backbo
 PART_WEIGHTS = {"root": 3.0, "backbone": 1.0, "left_arm": 1.0, "right_arm": 1.0, "left_leg": 1.5, "right_leg": 1.5}
 # Root and legs always come from the body's window (one gait, planted feet); these may not.
 REPLACEABLE = ("backbone", "left_arm", "right_arm")
+ACTION_WEIGHT = 3.0
+# The clauses that make a part carry the content's action (a gesture, a kick, a bow).
+CONTENT_ACTIONS = {"root": (), "backbone": ("bow",), "arm": ("gesture",), "leg": ("kick",)}
 CONTINUE_MARGIN = 0.5           # a take is read past its window while its next windows score this close
 
 _VALUE_SYNONYMS = {
@@ -68,22 +71,35 @@ _VALUE_SYNONYMS = {
     "backward": "backward", "backwards": "backward", "back": "back", "up": "up", "down": "down",
     "high": "high", "low": "low", "strongly": "strong", "far": "strong", "slightly": "slight", "little": "slight",
     "bent": "bent", "straight": "straight", "stiff": "stiff", "above": "above", "head": "head", "chest": "chest",
-    "shoulder": "shoulder", "hip": "hip", "side": "side", "once": "1", "twice": "2", "three": "3",
-    "several": "many", "very": "very", "still": "still", "together": "together", "alternating": "alternate",
-    "raised": "raised", "lowers": "lowers",
+    "shoulder": "shoulder", "hip": "hip", "side": "side", "very": "very", "still": "still", "together": "together", "alternating": "alternate",
+    "raised": "raised", "lowers": "lowers", "walks": "walk", "runs": "run", "stands": "stand",
 }
 _WORD = re.compile(r"[a-z]+|\d+")
 
 
+def _angle_bin(degrees: int) -> str:
+    """Angles in the bands people tell apart: a little, clearly, a quarter turn, a half turn."""
+    return "deg<25" if degrees < 25 else "deg<60" if degrees < 60 else "deg~90" if degrees <= 130 else "deg~180"
+
+
 def value_words(clause: str) -> frozenset[str]:
-    """The graded words of a clause, synonyms merged (numbers rounded to tens)."""
+    """The graded words of a clause, synonyms merged, angles in bands (`_angle_bin`). Counts
+    ("twice", "three times") are not among them: a 4-s window holds part of a take's
+    repetitions."""
     out = set()
     for word in _WORD.findall(clause.lower()):
         if word.isdigit():
-            out.add(str(int(round(int(word), -1))))
+            out.add(_angle_bin(int(word)))
         elif word in _VALUE_SYNONYMS:
             out.add(_VALUE_SYNONYMS[word])
     return frozenset(out)
+
+
+def satisfies(have: frozenset[str], want: frozenset[str]) -> bool:
+    """A memory clause with graded words `have` can stand for a requested one with `want`
+    when it says at least what was asked: "walks backward with normal steps" stands for
+    "walks with normal steps" (direction not asked), not for "walks with short steps"."""
+    return want <= have
 
 
 @dataclass
@@ -137,7 +153,7 @@ class Retriever:
         for q, clause in enumerate(requested):
             sims[slots != clause.slot, q] -= SLOT_MISMATCH
             want = value_words(clause.text)
-            same = np.fromiter((v == want for v in self._values[group]), bool, len(slots))
+            same = np.fromiter((satisfies(v, want) for v in self._values[group]), bool, len(slots))
             sims[~same, q] = np.minimum(sims[~same, q], MATCH_SIMILARITY - 0.01)
         matches = (sims >= MATCH_SIMILARITY).astype(np.float32)
         matrix = self._matrix[part]
@@ -186,8 +202,9 @@ class Retriever:
         if style is not None and style not in self.memory.styles:
             style = None
         totals, recalls = self.score(parts)
-        body = sum(PART_WEIGHTS[p] * totals[p] for p in sk.PART_NAMES)
-        locomotion = sum(PART_WEIGHTS[p] * totals[p] for p in ("root", "left_leg", "right_leg"))
+        weights = self.part_weights(parts)
+        body = sum(weights[p] * totals[p] for p in sk.PART_NAMES)
+        locomotion = sum(weights[p] * totals[p] for p in ("root", "left_leg", "right_leg"))
         if only is not None:
             tokens, sources = {}, {}
             for p in only:
@@ -195,7 +212,7 @@ class Retriever:
                 tokens[p] = self._read_streams(w, length, body=body)[p]
                 sources[p] = self._source(w, totals[p][w], recalls[p][w], "best window for this part")
             return Retrieved(tokens, sources, float(np.mean([totals[p].max() for p in only])))
-        w = self._pick(body, rng, style)
+        w = self._pick(self._must_match(parts, recalls, body), rng, style)
         tokens = self._read_streams(w, length, body=body)
         sources = {p: self._source(w, totals[p][w], recalls[p][w], "whole-body window") for p in sk.PART_NAMES}
         for p in REPLACEABLE:
@@ -208,6 +225,34 @@ class Retriever:
                                       f"replaced: the body's window says \"{self.memory.window_text(w, p)}\""
                                       + (f"; phase-aligned by {shift} tokens" if shift else ""))
         return Retrieved(tokens, sources, float(body[w]))
+
+    @staticmethod
+    def _must_match(parts: dict[str, str], recalls: dict, body: np.ndarray) -> np.ndarray:
+        """Body scores with every window removed that matches a kicking leg less well than the
+        best window does: legs cannot be swapped in from another window (one gait, planted
+        feet), so a kick must come with its body, even one that steps about."""
+        from smoogpt.text.composition import split_clauses
+
+        scores = body.copy()
+        for p in ("left_leg", "right_leg"):
+            if any(c.slot == "kick" for c in split_clauses(p, parts[p] or "")):
+                allowed = np.isfinite(scores)
+                best = float(recalls[p][allowed].max()) if allowed.any() else 0.0
+                if best > 0:
+                    scores[recalls[p] < best - 1e-6] = -np.inf
+        return scores
+
+    @staticmethod
+    def part_weights(parts: dict[str, str]) -> dict[str, float]:
+        """PART_WEIGHTS, with every part whose text names the content's action (a gesture, a
+        kick, a bow) weighing as much as the root: the content lives in those parts."""
+        from smoogpt.text.composition import split_clauses
+
+        weights = dict(PART_WEIGHTS)
+        for p in sk.PART_NAMES:
+            if any(c.slot in CONTENT_ACTIONS[part_group(p)] for c in split_clauses(p, parts[p] or "")):
+                weights[p] = max(weights[p], ACTION_WEIGHT)
+        return weights
 
     @staticmethod
     def _best_for(part: str, totals: dict, recalls: dict, locomotion: np.ndarray) -> np.ndarray:

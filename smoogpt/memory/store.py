@@ -11,8 +11,10 @@ What is stored (codes and texts only: no features, joints or BVH):
   first frame; used to phase-align a swapped arm with the legs' steps);
 - windows: (take, first token, tokens) of up to `WINDOW_SECONDS` every `STRIDE_SECONDS`
   (a take shorter than a window is one window);
-- per window and part, the clauses of the describer's text of that very window (canonical
-  wording, so the same motion gives the same words), as indices into one table of unique
+- per window and part, the clauses of the describer's text of that very window as the
+  tokenizer decodes it (what retrieval will hand out: the shipped tokenizer loses a kick,
+  for one, and a text that promised it would be a lie), in canonical wording (the same
+  motion gives the same words), as indices into one table of unique
   clauses per part group, with the clause's slot (`smoogpt.text.composition`'s grammar)
   and its sentence-encoder embedding (fp16).
 The tokenizer's fingerprint is recorded; loading with another tokenizer is refused, since
@@ -119,6 +121,7 @@ class PartMemory:
     @classmethod
     def build(cls, takes, tokenizer, encoder, progress: bool = True) -> "PartMemory":
         """From `smoogpt.data.Take`s of the train split (any other split is refused)."""
+        from smoogpt.motion.representation import joints_from_features
         from smoogpt.text.composition import split_clauses
         from smoogpt.text.describer import describe
         from smoogpt.text.kinematics import foot_contacts
@@ -145,17 +148,18 @@ class PartMemory:
                 continue
             with torch.no_grad():
                 tokens = tokenizer.encode(take.features[:n * r])
+                decoded = joints_from_features(tokenizer.decode(tokens).cpu().numpy())
             index = len(kept)
             kept.append(take)
             for p in sk.PART_NAMES:
                 codes[p].append(tokens[p].cpu().numpy().astype(np.uint16))
-            feet = foot_contacts(take.joints[:n * r])
+            feet = foot_contacts(decoded)
             contacts.append(np.stack([feet["left"][::r], feet["right"][::r]], axis=1)[:n])
             offsets.append(offsets[-1] + n)
             starts = list(range(0, max(1, n - window_tokens + 1), stride)) if n > window_tokens else [0]
             for start in starts:
                 length = min(window_tokens, n - start)
-                frames = take.joints[start * r:(start + length) * r]
+                frames = decoded[start * r:(start + length) * r]
                 texts = describe(frames, canonical=True)["parts"]
                 windows.append((index, start, length))
                 for p in sk.PART_NAMES:

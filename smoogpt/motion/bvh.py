@@ -543,14 +543,18 @@ def shortest_arc(source: np.ndarray, target: np.ndarray) -> np.ndarray:
     return Rotation.from_quat(np.concatenate([xyz, w[:, None]], axis=1)).as_matrix()
 
 
-def _kabsch(rest: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """(T, 3, 3) rotations R minimising Σ_k |R rest_k − target_tk|²: rest (K, 3), target (T, K, 3)."""
-    h = np.einsum("tki,kj->tij", target, rest)
+def _kabsch(rest: np.ndarray, target: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """(T, 3, 3) rotations R minimising Σ_k w_k |R rest_k − target_tk|²: rest (K, 3), target (T, K, 3)."""
+    w = np.ones(len(rest)) if weights is None else np.asarray(weights, dtype=np.float64)
+    h = np.einsum("tki,kj,k->tij", target, rest, w)
     u, _, vt = np.linalg.svd(h)
     d = np.sign(np.linalg.det(u @ vt))
     d[d == 0] = 1.0
     u[:, :, 2] *= d[:, None]
     return u @ vt
+
+
+CENTRE_CHILD_WEIGHT = 5.0
 
 
 def _body_frame(lateral: np.ndarray, up: np.ndarray) -> np.ndarray:
@@ -650,7 +654,10 @@ def motion_from_joints(joints: np.ndarray, fps: float = sk.FPS, rotation_order: 
             frame = _body_frame(bones[:, left] - bones[:, sk.MIRROR_JOINTS[left]], bones[:, centre])
             in_frame = np.einsum("tji,tkj->tki", frame, bones[:, kids[j]])     # frameᵀ · bone
             offsets[kids[j]] = np.median(in_frame, axis=0)
-            world[:, j] = _kabsch(offsets[kids[j]], bones[:, kids[j]])
+            # The centre child (spine, neck) weighs most: a predicted motion's three children do
+            # not move rigidly together, and an even fit tilted the trunk (a bow lost 5°).
+            weights = [CENTRE_CHILD_WEIGHT if c == centre else 1.0 for c in kids[j]]
+            world[:, j] = _kabsch(offsets[kids[j]], bones[:, kids[j]], weights)
         elif len(kids[j]) == 1:
             child = kids[j][0]
             offsets[child] = rest_dirs[child] * lengths[child]

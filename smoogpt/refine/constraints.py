@@ -19,18 +19,25 @@ range in the describer's own terms and thresholds (`smoogpt.text.kinematics.Thre
 | hand at chest / shoulder height (arm) | (wrist − shoulder) height / arm length | the describer's level band |
 | extended / stretched forward (arm) | forward reach / arm length | ≥ 0.7 |
 | extended / stretched to the side (arm) | outward reach / arm length | ≥ 0.7 |
+| hand at head height (arm) | wrist rise over the shoulder → head rise | ≥ 0.5 (the describer's head level) |
+| hand on the hip (arm) | wrist distance to a point 0.1 m above the hip joint | < 0.16 m |
+| pelvis held low, crouched (root) | pelvis height / standing pelvis height | < 0.88 |
 
 A claim holds when its quantity lies in range on at least `share` of the frames (0.5 for
-the trunk's median lean, 0.6 for an arm; 0.8 where the text says the pose is held).
+the trunk's median lean, 0.6 for an arm's pose, 0.8 where the text says it is held, 0.2
+for a hand that "raises" or "lifts" there, a movement).
 Enforcement, per failing claim:
 - the trunk: the upper body (spine and everything above it, arms included) turns about the
   pelvis around the body's lateral axis, frame by frame, by what brings the pitch into the
   range (smoothed in time): a rigid turn, so every bone keeps its length;
-- an arm: the wrist goes to the pose the claim names (above the head, forward or out to the
-  side at chest height, or its own direction at the asked height), and the elbow is placed
-  by two-bone IK (`smoogpt.motion.gait.two_bone_ik`) bending the way it bent before, so the
-  upper arm and forearm keep their lengths.
-Root and legs are never moved. (An optimisation of the part decoders' latents was tried
+- a crouch: the pelvis and everything above it go down to the target height, the hips with
+  them, and the knees are placed by two-bone IK between hips and the unmoved ankles;
+- an arm: its claims together give the wrist one place relative to the shoulder (above the
+  head; forward or out to the side; at chest, shoulder or head height; on the hip), around
+  which the arm keeps part of its own movement unless the text says it is held, and the
+  elbow is placed by two-bone IK (`smoogpt.motion.gait.two_bone_ik`) bending the way it bent
+  before, so the upper arm and forearm keep their lengths.
+The feet are never moved. (An optimisation of the part decoders' latents was tried
 first: 60 Adam steps through the six decoders took 27-57 s for a 6-s clip on this CPU.)
 
 Written by hand: no library turns body-part clauses into kinematic edits.
@@ -48,14 +55,19 @@ from scipy.spatial.transform import Rotation
 from smoogpt import skeleton as sk
 from smoogpt.text.kinematics import THRESHOLDS
 
-HELD_SHARE, DEFAULT_SHARE = 0.8, 0.6
+HELD_SHARE, DEFAULT_SHARE, RAISE_SHARE = 0.8, 0.6, 0.2
 ABOVE_HEAD_MARGIN = 0.02
 LEAN_SMOOTHING_FRAMES = 3.0
 # Poses an arm claim puts the wrist in: direction from the shoulder in the body frame
 # (forward, up, outward), at this share of the arm's length (nearly straight).
 REACH = 0.96
 ABOVE_HEAD_DIRECTION = (0.15, 1.0, 0.1)
-CHEST_HEIGHT = -0.28       # (wrist − shoulder) height / arm length: inside the chest band
+# (wrist − shoulder) height / arm length an arm is put at for each height it is asked for.
+HEIGHTS = {"chest": -0.28, "shoulder": 0.05, "head": 0.5}
+ABOVE_HEAD_LEVEL = 1.0     # head_level's share of the shoulder → head rise: 1 is the head joint
+ARM_MOTION_KEPT = 0.6      # share of an arm's own movement kept around a posed (not held) wrist
+CROUCH_TARGET = 0.84       # pelvis height / standing height a "crouched" claim is brought to
+HIP_HAND_OUTWARD = 0.07    # m: a hand on the hip rests this far outside the hip joint
 
 J = sk.JOINT_INDEX
 
@@ -66,7 +78,8 @@ class Claim:
 
     part: str
     clause: str
-    quantity: str        # "lean_deg", "above_head", "hand_level", "reach_forward", "reach_side"
+    quantity: str        # "lean_deg", "pelvis_ratio", "above_head", "hand_level", "head_level",
+                         # "reach_forward", "reach_side", "on_hip"
     low: float
     high: float
     share: float
@@ -108,6 +121,10 @@ def parse_claims(parts: dict[str, str]) -> list[Claim]:
 
     th = THRESHOLDS
     claims = []
+    for clause in split_clauses("root", parts.get("root") or ""):
+        if re.search(r"\bpelvis held low\b|\bcrouch", clause.text):
+            claims.append(Claim("root", clause.text, "pelvis_ratio", 0.0, th.crouch_ratio, DEFAULT_SHARE))
+            break
     for clause in split_clauses("backbone", parts.get("backbone") or ""):
         lean = _lean_claim(clause.text)
         if lean is not None:
@@ -115,16 +132,22 @@ def parse_claims(parts: dict[str, str]) -> list[Claim]:
     for part in ("left_arm", "right_arm"):
         text = parts.get(part) or ""
         held = bool(re.search(r"\b(held still|holds|keeps|does not move)\b", text))
-        share = HELD_SHARE if held else DEFAULT_SHARE
+        held_share = HELD_SHARE if held else DEFAULT_SHARE
         for clause in split_clauses(part, text):
             t = clause.text
+            # "raises the hand above the head (, then lowers it)" is a movement: up for a while.
+            share = RAISE_SHARE if re.search(r"\b(?:raises|lifts)\b", t) else held_share
             if re.search(r"\braised above the head\b|\b(?:holds|keeps|raises|lifts) the \w+ (?:hand|arm) "
                          r"(?:raised )?above the head\b|^above the head$", t):
                 claims.append(Claim(part, t, "above_head", ABOVE_HEAD_MARGIN, np.inf, share))
-            elif re.search(r"\bat chest height\b", t):
+            elif re.search(r"\b(?:at|raised to|to) chest height\b", t):
                 claims.append(Claim(part, t, "hand_level", th.level_chest, th.level_shoulder, share))
-            elif re.search(r"\bat shoulder height\b", t):
+            elif re.search(r"\b(?:at|raised to|to) shoulder height\b", t):
                 claims.append(Claim(part, t, "hand_level", th.level_shoulder, 0.35, share))
+            elif re.search(r"\b(?:at|raised to|to) head height\b", t):
+                claims.append(Claim(part, t, "head_level", th.head_level_share, ABOVE_HEAD_LEVEL, share))
+            if re.search(r"\bhands? on the hips?\b", t):
+                claims.append(Claim(part, t, "on_hip", -np.inf, th.hip_hand_distance, held_share))
             if re.search(r"\b(?:extended|stretched(?: out)?|arm stretched) forward\b", t):
                 claims.append(Claim(part, t, "reach_forward", th.reach_forward, np.inf, share))
             elif re.search(r"\b(?:extended|stretched(?: out)?|arm stretched) to the side\b", t):
@@ -172,6 +195,8 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
     if claim.quantity == "lean_deg":
         trunk = joints[:, J["neck"]] - joints[:, J["pelvis"]]
         return np.degrees(np.arctan2((trunk * frame.forward).sum(-1), trunk[:, 1].clip(1e-6)))
+    if claim.quantity == "pelvis_ratio":
+        return _pelvis_ratio(joints)
     side = claim.side
     wrist, shoulder = joints[:, J[f"{side}_wrist"]], joints[:, J[f"{side}_shoulder"]]
     arm = max(_arm_length(joints, side), 1e-3)
@@ -179,11 +204,39 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
         return wrist[:, 1] - joints[:, J["head"], 1]
     if claim.quantity == "hand_level":
         return (wrist[:, 1] - shoulder[:, 1]) / arm
+    if claim.quantity == "head_level":
+        rise = (joints[:, J["head"], 1] - shoulder[:, 1]).clip(1e-3)
+        return (wrist[:, 1] - shoulder[:, 1]) / rise
+    if claim.quantity == "on_hip":
+        return np.linalg.norm(wrist - _hip_point(joints, side), axis=-1)
     reach = wrist - shoulder
     if claim.quantity == "reach_forward":
         return (reach * frame.forward).sum(-1) / arm
     outward = frame.left if side == "left" else -frame.left
     return (reach * outward).sum(-1) / arm
+
+
+def _floor(joints: np.ndarray) -> float:
+    feet = joints[:, [J["left_ankle"], J["right_ankle"], J["left_foot"], J["right_foot"]], 1]
+    return float(np.percentile(feet.min(axis=1), 2))
+
+
+def _standing_height(joints: np.ndarray) -> float:
+    """Pelvis height above the floor this skeleton has standing with straight legs."""
+    hips = 0.5 * (joints[:, J["left_hip"], 1] + joints[:, J["right_hip"], 1])
+    leg = np.mean([np.median(np.linalg.norm(joints[:, J[f"{s}_knee"]] - joints[:, J[f"{s}_hip"]], axis=-1)
+                             + np.linalg.norm(joints[:, J[f"{s}_ankle"]] - joints[:, J[f"{s}_knee"]], axis=-1))
+                   for s in ("left", "right")])
+    ankle = np.percentile(joints[:, [J["left_ankle"], J["right_ankle"]], 1], 5) - _floor(joints)
+    return float(np.median(joints[:, 0, 1] - hips) + leg + ankle)
+
+
+def _pelvis_ratio(joints: np.ndarray) -> np.ndarray:
+    return (joints[:, 0, 1] - _floor(joints)) / max(_standing_height(joints), 1e-3)
+
+
+def _hip_point(joints: np.ndarray, side: str) -> np.ndarray:
+    return joints[:, J[f"{side}_hip"]] + np.array([0.0, THRESHOLDS.hip_hand_height, 0.0])
 
 
 def claim_shares(claims: list[Claim], joints: np.ndarray) -> list[float]:
@@ -210,39 +263,78 @@ def _lean(joints: np.ndarray, claim: Claim, frame: _Frame) -> np.ndarray:
     return out
 
 
-def _wrist_target(joints: np.ndarray, claim: Claim, frame: _Frame, arm: float) -> np.ndarray:
-    side = claim.side
-    shoulder = joints[:, J[f"{side}_shoulder"]]
-    outward = frame.left if side == "left" else -frame.left
-    if claim.quantity == "above_head":
-        f, u, o = ABOVE_HEAD_DIRECTION
-        direction = f * frame.forward + u * frame.up + o * outward
-    elif claim.quantity in ("reach_forward", "reach_side"):
-        axis = frame.forward if claim.quantity == "reach_forward" else outward
-        direction = np.sqrt(1 - CHEST_HEIGHT ** 2) * axis + CHEST_HEIGHT * frame.up
-    else:   # hand_level: the wrist's own horizontal direction, at the band's middle height
-        wrist = joints[:, J[f"{side}_wrist"]]
-        high = claim.high if np.isfinite(claim.high) else claim.low + 0.3
-        height = float(np.clip((claim.low + high) / 2, -REACH, REACH))
-        flat = (wrist - shoulder) * np.array([1.0, 0.0, 1.0])
-        flat /= np.linalg.norm(flat, axis=-1, keepdims=True).clip(1e-9)
-        direction = np.sqrt(REACH ** 2 - height ** 2) / REACH * flat + height / REACH * frame.up
-    direction = direction / np.linalg.norm(direction, axis=-1, keepdims=True).clip(1e-9)
-    return shoulder + REACH * arm * direction
-
-
-def _pose_arm(joints: np.ndarray, claim: Claim, frame: _Frame) -> np.ndarray:
+def _crouch(joints: np.ndarray, claim: Claim) -> np.ndarray:
     from smoogpt.motion.gait import two_bone_ik
 
-    side = claim.side
+    frame = _frame(joints)
+    floor, standing = _floor(joints), _standing_height(joints)
+    drop = np.clip(joints[:, 0, 1] - floor - CROUCH_TARGET * standing, 0.0, None)
+    drop = gaussian_filter1d(drop, LEAN_SMOOTHING_FRAMES, mode="nearest")
+    out = joints.copy()
+    lowered = [j for j in range(sk.NUM_JOINTS) if j not in
+               {J[f"{s}_{n}"] for s in ("left", "right") for n in ("knee", "ankle", "foot")}]
+    out[:, lowered, 1] -= drop[:, None]
+    for side in ("left", "right"):
+        hip, knee, ankle = J[f"{side}_hip"], J[f"{side}_knee"], J[f"{side}_ankle"]
+        thigh = np.linalg.norm(joints[:, knee] - joints[:, hip], axis=-1)
+        shin = np.linalg.norm(joints[:, ankle] - joints[:, knee], axis=-1)
+        out[:, knee] = two_bone_ik(out[:, hip], joints[:, ankle], joints[:, knee], thigh, shin, frame.forward)
+    return out
+
+
+def _arm_direction(claims: list[Claim], joints: np.ndarray, frame: _Frame, side: str) -> np.ndarray:
+    """(T, 3) unit direction from the shoulder to where the arm's claims put the wrist."""
+    kinds = {c.quantity for c in claims}
+    shoulder, wrist = joints[:, J[f"{side}_shoulder"]], joints[:, J[f"{side}_wrist"]]
+    outward = frame.left if side == "left" else -frame.left
+    if "above_head" in kinds:
+        f, u, o = ABOVE_HEAD_DIRECTION
+        return _unit(f * frame.forward + u * frame.up + o * outward)
+    if "reach_forward" in kinds or "reach_side" in kinds:
+        flat = frame.forward if "reach_forward" in kinds else outward
+    else:   # only a height: the wrist's own horizontal direction
+        flat = _unit((wrist - shoulder) * np.array([1.0, 0.0, 1.0]))
+    height = next((HEIGHTS[h] for q, h in (("head_level", "head"), ("hand_level", None)) if q in kinds and h), None)
+    level = next((c for c in claims if c.quantity == "hand_level"), None)
+    if height is None and level is not None:
+        height = HEIGHTS["chest"] if level.high <= THRESHOLDS.level_shoulder else HEIGHTS["shoulder"]
+    if height is None:
+        height = HEIGHTS["chest"]
+    return _unit(np.sqrt(1.0 - height ** 2) * flat + height * frame.up)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True).clip(1e-9)
+
+
+def _pose_arm(joints: np.ndarray, claims: list[Claim], frame: _Frame, held: bool) -> np.ndarray:
+    from smoogpt.motion.gait import two_bone_ik
+
+    side = claims[0].side
     s, e, w = (J[f"{side}_{n}"] for n in ("shoulder", "elbow", "wrist"))
     upper = np.linalg.norm(joints[:, e] - joints[:, s], axis=-1)
     fore = np.linalg.norm(joints[:, w] - joints[:, e], axis=-1)
-    target = _wrist_target(joints, claim, frame, float(np.median(upper + fore)))
+    arm = float(np.median(upper + fore))
+    outward = frame.left if side == "left" else -frame.left
+    if any(c.quantity == "on_hip" for c in claims):
+        # Resting on the hip: one place relative to the shoulder in the body frame (the hand
+        # does not move against the shoulder, as the describer asks of a held pose).
+        spot = _hip_point(joints, side) + HIP_HAND_OUTWARD * outward - joints[:, s]
+        local = np.median(np.stack([(spot * frame.forward).sum(-1), spot[:, 1], (spot * frame.left).sum(-1)], -1), 0)
+        target = joints[:, s] + local[0] * frame.forward + local[1] * frame.up + local[2] * frame.left
+        bend = outward - 0.5 * frame.forward          # the elbow points out and back
+    else:
+        target = joints[:, s] + REACH * arm * _arm_direction(claims, joints, frame, side)
+        bend = -frame.up + 0.3 * frame.forward
+    if not held:   # keep part of the arm's own movement (a wave, a swing) around the new place
+        relative = joints[:, w] - joints[:, s]
+        target = target + ARM_MOTION_KEPT * (relative - np.median(relative, axis=0))
+    reach = target - joints[:, s]
+    distance = np.linalg.norm(reach, axis=-1, keepdims=True)
+    target = joints[:, s] + reach * np.minimum(1.0, REACH * arm / distance.clip(1e-9))
     out = joints.copy()
-    out[:, e] = two_bone_ik(joints[:, s], target, joints[:, e], upper, fore, -frame.up + 0.3 * frame.forward)
-    to_target = target - out[:, e]
-    out[:, w] = out[:, e] + to_target / np.linalg.norm(to_target, axis=-1, keepdims=True).clip(1e-9) * fore[:, None]
+    out[:, e] = two_bone_ik(joints[:, s], target, joints[:, e], upper, fore, bend)
+    out[:, w] = out[:, e] + _unit(target - out[:, e]) * fore[:, None]
     return out
 
 
@@ -266,10 +358,16 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
     out = joints
     if failing:
         out = np.asarray(joints, dtype=np.float64).copy()
-        # The trunk first: the arms' poses are set relative to where the shoulders end up.
-        for claim in sorted(failing, key=lambda c: c.part != "backbone"):
-            frame = _frame(out)
-            out = _lean(out, claim, frame) if claim.quantity == "lean_deg" else _pose_arm(out, claim, frame)
+        # The trunk and the pelvis first: the arms' poses are set relative to where the
+        # shoulders end up.
+        for claim in (c for c in failing if c.part in ("root", "backbone")):
+            out = _crouch(out, claim) if claim.quantity == "pelvis_ratio" else _lean(out, claim, _frame(out))
+        for part in ("left_arm", "right_arm"):
+            if any(c.part == part for c in failing):
+                arm_claims = [c for c in claims if c.part == part]
+                held = (bool(re.search(r"\b(held still|holds|keeps|does not move)\b", parts.get(part) or ""))
+                        or any(c.quantity == "on_hip" for c in arm_claims))     # a hand on the hip rests
+                out = _pose_arm(out, arm_claims, _frame(out), held)
         out = out.astype(np.float32)
     after = claim_shares(claims, out)
     failing_ids = {id(c) for c in failing}

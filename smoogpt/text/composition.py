@@ -38,6 +38,7 @@ _ROOT_SLOTS = (
     ("sway", r"\bsways\b|\brocks\b"),
     ("turn", r"\bturns\b|\bspins\b"),
     ("hop", r"\bhops\b|\bjumps\b"),
+    ("pelvis", r"\bpelvis\b|\bcrouch"),
     ("stay", r"stays in|remains in|does not leave|in one spot|shifting its feet|stays still|stands"),
     ("travel", r"\b(moves|goes|travels|walks|runs|takes a small step|shifts a little|steps)\b"),
 )
@@ -78,7 +79,7 @@ _LEG_SLOTS = (
 _GROUP_SLOTS = {"root": _ROOT_SLOTS, "backbone": _BACKBONE_SLOTS, "arm": _ARM_SLOTS, "leg": _LEG_SLOTS}
 
 # Quality slots a style brings to each kind of content action.
-_ROOT_STYLE_SLOTS = ("bounce", "sway", "stop_start")
+_ROOT_STYLE_SLOTS = ("bounce", "sway", "stop_start", "pelvis")
 _BACKBONE_QUALITY_SLOTS = ("side_lean", "chest", "head", "stiff", "sway")
 _ARM_QUALITY_SLOTS = ("amplitude", "elbow", "hand_height", "sync")
 _LEG_WALK_SLOTS = ("knee", "stance", "shuffle", "toes", "drag", "limp", "knee_high")
@@ -175,7 +176,7 @@ def _compose_root(content: list[Clause], style: list[Clause]) -> str:
             out.append(c.text)
     moving = bool(travels)
     for c in style:
-        if c.slot == "sway" or (moving and c.slot in ("bounce", "stop_start")):
+        if c.slot in ("sway", "pelvis") or (moving and c.slot in ("bounce", "stop_start")):
             out.append(c.text)
     return _join(out)
 

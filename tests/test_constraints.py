@@ -1,0 +1,101 @@
+"""Text constraints on real Bandai takes: a claim the motion does not meet is moved into its
+range, bones keep their lengths, the legs and feet do not move, and a met claim changes
+nothing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smoogpt import skeleton as sk
+from smoogpt.refine.constraints import claim_shares, enforce_claims, parse_claims
+from smoogpt.text.describer import describe
+from smoogpt.text.kinematics import measure
+
+LEGS = [sk.JOINT_INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("hip", "knee", "ankle", "foot")]
+
+
+def _bones(joints: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(joints - joints[:, [max(p, 0) for p in sk.PARENTS]], axis=-1)[:, 1:]
+
+
+@pytest.fixture(scope="module")
+def walk(bandai_files):
+    from smoogpt.motion.retarget import load_motion_joints
+
+    return load_motion_joints(bandai_files["dataset-1_walk_normal_001"])
+
+
+def test_claims_are_read_from_the_describer_vocabulary():
+    claims = parse_claims({"root": "moves forward", "backbone": "leans forward strongly (about 30 degrees), head down",
+                           "left_arm": "raised above the head, held still",
+                           "right_arm": "extended forward, hand at chest height", "left_leg": "walks",
+                           "right_leg": "walks"})
+    kinds = {(c.part, c.quantity) for c in claims}
+    assert kinds == {("backbone", "lean_deg"), ("left_arm", "above_head"), ("right_arm", "reach_forward"),
+                     ("right_arm", "hand_level")}
+    lean = next(c for c in claims if c.quantity == "lean_deg")
+    assert (lean.low, lean.high) == (25.0, 37.0)
+    assert next(c for c in claims if c.part == "left_arm").share == 0.8       # "held still"
+
+
+def test_a_walks_lean_is_moved_into_the_asked_range(walk):
+    parts = {**describe(walk)["parts"], "backbone": "leans forward strongly (about 30 degrees)"}
+    assert measure(walk).backbone.lean_deg < 10
+    out, report = enforce_claims(walk, parts)
+    assert report.enforced == ["backbone"] and report.claims[0]["before"] < 0.5 <= report.claims[0]["after"]
+    assert 25 <= measure(out).backbone.lean_deg <= 37
+    assert "leans forward strongly" in describe(out)["parts"]["backbone"]
+    assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+    assert np.abs(out[:, LEGS] - walk[:, LEGS]).max() < 1e-5          # planted feet stay planted
+
+
+def test_a_raised_hand_claim_puts_the_wrist_above_the_head(walk):
+    parts = {**describe(walk)["parts"], "left_arm": "raised above the head, held still"}
+    out, report = enforce_claims(walk, parts)
+    wrist, head = out[:, sk.JOINT_INDEX["left_wrist"], 1], out[:, sk.JOINT_INDEX["head"], 1]
+    assert np.mean(walk[:, sk.JOINT_INDEX["left_wrist"], 1] > walk[:, sk.JOINT_INDEX["head"], 1]) == 0
+    assert np.mean(wrist > head) > 0.95 and report.enforced == ["left_arm"]
+    assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+    right = [sk.JOINT_INDEX[f"right_{j}"] for j in ("shoulder", "elbow", "wrist")]
+    assert np.abs(out[:, right] - walk[:, right]).max() < 1e-5        # the other arm is left alone
+    assert np.abs(out[:, LEGS] - walk[:, LEGS]).max() < 1e-5
+
+
+def test_zombie_arms_forward_at_chest_height(walk):
+    zombie = "extended forward, hand at chest height, elbow straight, held still"
+    out, report = enforce_claims(walk, {**describe(walk)["parts"], "left_arm": zombie, "right_arm": zombie})
+    assert all(row["after"] >= row["share"] for row in report.claims)
+    stats = measure(out)
+    for arm in (stats.left_arm, stats.right_arm):
+        assert arm.forward_reach >= 0.7 and arm.level == "chest"
+
+
+def test_met_claims_change_nothing(bandai_files):
+    from smoogpt.motion.retarget import load_motion_joints
+
+    raise_take = load_motion_joints(bandai_files["dataset-2_raise-up-right-hand_normal_001"])
+    parts = describe(raise_take)["parts"]
+    claims = parse_claims(parts)
+    assert claims and all(s >= c.share for c, s in zip(claims, claim_shares(claims, raise_take)))
+    out, report = enforce_claims(raise_take, parts)
+    assert out is raise_take and report.enforced == []
+
+
+def test_a_crouch_lowers_the_pelvis_with_the_feet_planted(walk):
+    parts = {**describe(walk)["parts"], "root": "moves forward at a moderate pace, pelvis held low, crouched"}
+    assert measure(walk).root.pelvis_height_ratio > 0.88
+    out, report = enforce_claims(walk, parts)
+    assert report.enforced == ["root"] and measure(out).root.pelvis_height_ratio < 0.88
+    feet = [sk.JOINT_INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("ankle", "foot")]
+    assert np.abs(out[:, feet] - walk[:, feet]).max() < 1e-5
+    assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+
+
+def test_hands_on_the_hips(walk):
+    akimbo = "hand on the hip, elbow bent"
+    out, report = enforce_claims(walk, {**describe(walk)["parts"], "left_arm": akimbo, "right_arm": akimbo})
+    stats = measure(out)
+    assert report.enforced == ["left_arm", "right_arm"] and all(row["after"] >= 0.6 for row in report.claims
+                                                                 if row["quantity"] == "on_hip")
+    assert stats.left_arm.hip_share >= 0.6 and stats.right_arm.hip_share >= 0.6
