@@ -22,16 +22,18 @@ is said to be so and goes to the model's reasoner. A motion is read by the kinem
 describer (the model's motion reasoner on request). Each reasoned set carries an
 `understanding` that says how the input was read.
 
-Every model call is part-wise: reasoning asks "reason out the <part> text" of a global
-sentence (or "describe the <part> motion" of a motion's part stream), composition asks for
-one composed part text from that part's content and style texts, and generation asks for
-one part's stream of N tokens from its text, always with constrained decoding. The six
-text prompts of a step are decoded as one batch. The paper's six-part answer formats exist
-in smoogpt.lm.prompts, but the shipped model was not trained on them (configs/lm.json says
-why). The streams' code vectors are optionally harmonised by the diffusion head, then
-decoded by the part decoders. Last, pace control (smoogpt.refine.pace) rescales the
-decoded walk's stride where the root and leg texts ask for a slow pace or short steps (or
-a fast pace, long steps) and the walk does not show it: the model ignores those words.
+Generation: by default the part texts choose real part motion from the part-motion memory
+(smoogpt.memory: one coherent whole-body window of a train take, arms or backbone from
+another window where the texts ask for them); `generator="lm"` asks the language model,
+one "generate the <part> motion" prompt per part, decoded with constraints, its code
+vectors harmonised by the diffusion head. Every model call is part-wise (reasoning asks
+"reason out the <part> text", composition one composed part text per part); the paper's
+six-part answer formats exist in smoogpt.lm.prompts, but the shipped model was not
+trained on them (configs/lm.json says why). After decoding: pace control
+(smoogpt.refine.pace) rescales a walk's stride where the root and leg texts ask for a pace
+or step length the motion does not have; the motion is fitted to one rigid skeleton; and
+the text constraints (smoogpt.refine.constraints) enforce the posture and arm claims it
+does not meet. docs/generation.md measures all of it.
 """
 
 from __future__ import annotations

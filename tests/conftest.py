@@ -49,20 +49,28 @@ def convert_bandai1_takes(names: dict[str, str], folder: Path) -> list:
     from smoogpt.motion.representation import features_from_joints, joints_from_features
     from smoogpt.motion.retarget import load_motion_joints
 
-    archive = _require(BANDAI / "dataset-1.tar.xz")
-    wanted = {f"dataset-1_{name}.bvh" for name in names}
-    with tarfile.open(archive) as tar:
-        for member in tar:
-            base = member.name.rsplit("/", 1)[-1]
-            if base in wanted:
-                member.name = base
-                tar.extract(member, folder, filter="data")
+    unpack_bandai1({f"dataset-1_{name}.bvh" for name in names}, folder)
     takes = []
     for name, split in names.items():
         content, style, _ = name.split("_")
         features = features_from_joints(load_motion_joints(folder / f"dataset-1_{name}.bvh"))
         takes.append(Take(f"dataset-1_{name}", 1, content, style, split, features, joints_from_features(features)))
     return takes
+
+
+def unpack_bandai1(wanted: set[str], folder: Path) -> dict[str, Path]:
+    """The Bandai-1 files named in `wanted` ("dataset-1_walk_normal_001.bvh") unpacked flat
+    into `folder` → {file name: path} (the 7 MB archive unpacks in about a second)."""
+    archive = _require(BANDAI / "dataset-1.tar.xz")
+    found = {}
+    with tarfile.open(archive) as tar:
+        for member in tar:
+            base = member.name.rsplit("/", 1)[-1]
+            if base in wanted:
+                member.name = base
+                tar.extract(member, folder, filter="data")
+                found[base] = folder / base
+    return found
 
 
 def _require(path: Path) -> Path:

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import tarfile
 
 import numpy as np
 import pytest
@@ -16,7 +15,7 @@ from smoogpt.eval.bench import fidelity as F
 from smoogpt.motion.representation import features_from_joints, forward_directions, joints_from_features, mirror_joints
 from smoogpt.motion.retarget import load_motion_joints
 from smoogpt.text.describer import describe
-from tests.conftest import BANDAI, RAW_CACHE
+from tests.conftest import BANDAI, RAW_CACHE, unpack_bandai1
 
 J = sk.JOINT_INDEX
 # Dataset-1 takes beside the shared fixture's (dataset-1 is a 7 MB archive: unpacked in a second).
@@ -36,15 +35,8 @@ def _extra_files(folder) -> dict:
         if cached:
             found[take] = cached[0]
     missing = {f"dataset-1_{n}.bvh" for n in EXTRA_TAKES} - {f"{t}.bvh" for t in found}
-    archive = BANDAI / "dataset-1.tar.xz"
-    if missing and archive.exists():
-        with tarfile.open(archive) as tar:
-            for member in tar:
-                base = member.name.rsplit("/", 1)[-1]
-                if base in missing:
-                    member.name = base
-                    tar.extract(member, folder, filter="data")
-                    found[base[:-4]] = folder / base
+    if missing and (BANDAI / "dataset-1.tar.xz").exists():
+        found.update({name[:-4]: path for name, path in unpack_bandai1(missing, folder).items()})
     return found
 
 

@@ -61,6 +61,8 @@ REPLACEABLE = ("backbone", "left_arm", "right_arm")
 ACTION_WEIGHT = 3.0
 # The clauses that make a part carry the content's action (a gesture, a kick, a bow).
 CONTENT_ACTIONS = {"root": (), "backbone": ("bow",), "arm": ("gesture",), "leg": ("kick",)}
+CLAUSE_CACHE_SIZE = 20000     # clause embeddings kept (a few MB)
+TRAVEL_MARGIN = 0.25           # of a root score: travels as asked, nearly as cleanly as the best
 CONTINUE_MARGIN = 0.5           # a take is read past its window while its next windows score this close
 
 _VALUE_SYNONYMS = {
@@ -75,6 +77,8 @@ _VALUE_SYNONYMS = {
     "raised": "raised", "lowers": "lowers", "walks": "walk", "runs": "run", "stands": "stand",
 }
 _WORD = re.compile(r"[a-z]+|\d+")
+_PACE_WORDS = re.compile(r"\s*\b(at an? (?:steady|even|moderate|slow|fast|quick|normal) pace|at full speed|"
+                         r"very quickly|very fast|very slowly|quickly|slowly|fast)\b")
 
 
 def _angle_bin(degrees: int) -> str:
@@ -92,6 +96,29 @@ def value_words(clause: str) -> frozenset[str]:
             out.add(_angle_bin(int(word)))
         elif word in _VALUE_SYNONYMS:
             out.add(_VALUE_SYNONYMS[word])
+    return frozenset(out)
+
+
+_TRAVEL = re.compile(r"\b(?:moves|travels|goes)\s+(?:diagonally\s+)?(forward and to the (?:left|right)|backward and to the "
+                     r"(?:left|right)|forward to the (?:left|right)|backward to the (?:left|right)|sideways to the "
+                     r"(?:left|right)|to the (?:left|right)|forwards?|backwards?|ahead)")
+_TURN_SIDE = re.compile(r"\bturns (?:around )?(?:to the )?(left|right)\b(?: by about (\d+) degrees)?|"
+                        r"\bturns about (\d+) degrees to the (left|right)")
+
+
+def travel_signature(clause: str) -> frozenset:
+    """What a root clause says about where the body goes: {("travel", direction)} or
+    {("turn", side, angle band)} (empty for anything else)."""
+    out = set()
+    if (m := _TRAVEL.search(clause)) is not None:
+        direction = m.group(1).replace("ahead", "forward").replace("forwards", "forward")
+        direction = direction.replace("backwards", "backward").replace("sideways ", "")
+        direction = re.sub(r"^(forward|backward) to the", r"\1 and to the", direction)
+        out.add(("travel", direction))
+    for m in _TURN_SIDE.finditer(clause):
+        side = m.group(1) or m.group(4)
+        angle = m.group(2) or m.group(3)
+        out.add(("turn", side, _angle_bin(int(angle)) if angle else "deg~90"))
     return frozenset(out)
 
 
@@ -123,7 +150,11 @@ class Retriever:
             raise InputError("the part-motion memory's clause embeddings come from another sentence encoder; "
                              "rebuild it with `python -m smoogpt memory build`")
         self._embeddings = {g: memory.clause_embeddings[g].astype(np.float32) for g in GROUPS}
-        self._values = {g: [value_words(c) for c in memory.clauses[g]] for g in GROUPS}
+        # Graded words as bit masks: "says at least what was asked" is (have & want) == want.
+        self._bits: dict[str, int] = {}
+        self._values = {g: np.array([self._mask(value_words(c)) for c in memory.clauses[g]], dtype=np.uint64)
+                        for g in GROUPS}
+        self._action = {g: np.isin(memory.clause_slots[g], ACTION_SLOTS[g]) for g in GROUPS}
         self._matrix = {}
         self._counts = {}
         for p in sk.PART_NAMES:
@@ -135,6 +166,29 @@ class Retriever:
             self._counts[p] = np.maximum(np.diff(offsets), 1).astype(np.float32)
         self._take_styles = memory.take_styles[memory.window_take]
         self._take_latents = {}
+        self._clause_vectors: dict[str, np.ndarray] = {}
+        self._signatures: list[frozenset] | None = None
+
+    def _encode(self, clauses: list[str]) -> np.ndarray:
+        """Clause embeddings, each clause encoded once (lexicon and template clauses recur)."""
+        missing = list(dict.fromkeys(c for c in clauses if c not in self._clause_vectors))
+        if missing:
+            if len(self._clause_vectors) > CLAUSE_CACHE_SIZE:
+                self._clause_vectors.clear()
+            self._clause_vectors.update(zip(missing, self.encoder.encode(missing)))
+        if not clauses:
+            return np.zeros((0, self._embeddings["root"].shape[1]), np.float32)
+        return np.stack([self._clause_vectors[c] for c in clauses]).astype(np.float32)
+
+    def _mask(self, words: frozenset[str]) -> int:
+        mask = 0
+        for word in words:
+            if word not in self._bits:
+                if len(self._bits) >= 64:
+                    raise InputError("more than 64 graded words: widen the value mask")
+                self._bits[word] = 1 << len(self._bits)
+            mask |= self._bits[word]
+        return mask
 
     # -- scoring ------------------------------------------------------------------------------
     def part_scores(self, part: str, text: str, vectors: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -147,25 +201,24 @@ class Retriever:
             ones = np.ones(memory.num_windows, dtype=np.float32)
             return ones * RECALL_WEIGHT, ones
         if vectors is None:
-            vectors = self.encoder.encode([c.text for c in requested])
+            vectors = self._encode([c.text for c in requested])
         sims = self._embeddings[group] @ vectors.T                                   # (U, Q)
         slots = memory.clause_slots[group]
+        values = self._values[group]
         for q, clause in enumerate(requested):
             sims[slots != clause.slot, q] -= SLOT_MISMATCH
-            want = value_words(clause.text)
-            same = np.fromiter((satisfies(v, want) for v in self._values[group]), bool, len(slots))
-            sims[~same, q] = np.minimum(sims[~same, q], MATCH_SIMILARITY - 0.01)
+            want = np.uint64(self._mask(value_words(clause.text)))
+            says_less = (values & want) != want
+            sims[says_less, q] = np.minimum(sims[says_less, q], MATCH_SIMILARITY - 0.01)
         matches = (sims >= MATCH_SIMILARITY).astype(np.float32)
         matrix = self._matrix[part]
-        per_query = np.stack([matrix.multiply(matches[:, q]).max(axis=1).toarray().ravel()
-                              for q in range(len(requested))], axis=1)               # (W, Q) in {0, 1}
-        best_sim = np.stack([matrix.multiply(np.clip(sims[:, q], 0, None)).max(axis=1).toarray().ravel()
-                             for q in range(len(requested))], axis=1)
+        per_query = np.asarray(matrix @ matches) > 0                                 # (W, Q)
+        mean_sim = np.asarray(matrix @ np.clip(sims, 0, None)).mean(axis=1) / self._counts[part]
         recall = per_query.mean(axis=1)
         named = matches.max(axis=1)                                                  # (U,) some request matches it
         precision = (matrix @ named) / self._counts[part]
-        unnamed_actions = matrix @ (np.isin(slots, ACTION_SLOTS[group]) & (named == 0)).astype(np.float32)
-        total = (RECALL_WEIGHT * recall + PRECISION_WEIGHT * precision + SIMILARITY_WEIGHT * best_sim.mean(axis=1)
+        unnamed_actions = matrix @ (self._action[group] & (named == 0)).astype(np.float32)
+        total = (RECALL_WEIGHT * recall + PRECISION_WEIGHT * precision + SIMILARITY_WEIGHT * mean_sim
                  - UNNAMED_ACTION_PENALTY * unnamed_actions)
         return total.astype(np.float32), recall.astype(np.float32)
 
@@ -173,7 +226,7 @@ class Retriever:
         from smoogpt.text.composition import split_clauses
 
         texts = [(p, c.text) for p in sk.PART_NAMES for c in split_clauses(p, parts[p])]
-        vectors = self.encoder.encode([t for _, t in texts]) if texts else np.zeros((0, 1), np.float32)
+        vectors = self._encode([t for _, t in texts])
         totals, recalls, row = {}, {}, 0
         for p in sk.PART_NAMES:
             n = sum(1 for q, _ in texts if q == p)
@@ -212,7 +265,7 @@ class Retriever:
                 tokens[p] = self._read_streams(w, length, body=body)[p]
                 sources[p] = self._source(w, totals[p][w], recalls[p][w], "best window for this part")
             return Retrieved(tokens, sources, float(np.mean([totals[p].max() for p in only])))
-        w = self._pick(self._must_match(parts, recalls, body), rng, style)
+        w = self._pick(self._must_match(parts, recalls, self._must_travel(parts, body)), rng, style)
         tokens = self._read_streams(w, length, body=body)
         sources = {p: self._source(w, totals[p][w], recalls[p][w], "whole-body window") for p in sk.PART_NAMES}
         for p in REPLACEABLE:
@@ -225,6 +278,35 @@ class Retriever:
                                       f"replaced: the body's window says \"{self.memory.window_text(w, p)}\""
                                       + (f"; phase-aligned by {shift} tokens" if shift else ""))
         return Retrieved(tokens, sources, float(body[w]))
+
+    def _must_travel(self, parts: dict[str, str], body: np.ndarray) -> np.ndarray:
+        """Body scores with every window removed whose root does not travel the way the root
+        text says (direction and turns, read by `travel_signature`; the pace is a quality
+        that pace control edits) while some window does: a style's posture must not pull a
+        backward walk forward, or a turn straight. Among those, the roots that do least else
+        (fewest other travels and turns) are kept."""
+        from smoogpt.text.composition import split_clauses
+
+        want = set()
+        for clause in split_clauses("root", parts["root"] or ""):
+            want |= travel_signature(clause.text)
+        if not want:
+            return body
+        windows = self._root_signatures()
+        fits = np.fromiter((want <= have for have in windows), bool, len(windows))
+        if not fits.any():
+            return body
+        extra = np.fromiter((len(have - want) for have in windows), float, len(windows))
+        fewest = extra[fits].min()
+        return np.where(fits & (extra <= fewest), body, -np.inf)
+
+    def _root_signatures(self) -> list[frozenset]:
+        if self._signatures is None:
+            table = [travel_signature(c) for c in self.memory.clauses["root"]]
+            offsets, ids = self.memory.window_clauses["root"]
+            self._signatures = [frozenset().union(*(table[i] for i in ids[offsets[w]:offsets[w + 1]]))
+                                for w in range(self.memory.num_windows)]
+        return self._signatures
 
     @staticmethod
     def _must_match(parts: dict[str, str], recalls: dict, body: np.ndarray) -> np.ndarray:
