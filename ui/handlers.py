@@ -478,8 +478,11 @@ class AppHandlers:
             rows.append(f"- **{sk.PART_LABELS[p]}**: {first.parts[p]}{note}")
         seeds = ", ".join(str(g.seed) for g in results)
         strength = (session.get("sampling") or {}).get("style_strength")
-        if not first.used_diffusion:
-            adapter = "no diffusion head (assets/diffusion is not shipped)"
+        if not first.used_diffusion and first.generator == "retrieval":
+            adapter = "real part motion, no diffusion head (it does not help retrieved motion: docs/generation.md)"
+        elif not first.used_diffusion:
+            adapter = ("no diffusion head (assets/diffusion is not shipped)" if not self.has_diffusion
+                       else "no diffusion head (turned off)")
         elif self.has_style_adapter and session.get("style_motion"):
             adapter = f"diffusion head with the style adapter at strength {strength:g}"
         else:

@@ -59,7 +59,12 @@ def load_sentences(path: str | Path | None = None) -> list[dict]:
 
 
 def _leg_gait(text: str) -> str | None:
-    return "run" if _RUNS.search(text) else "walk" if _WALKS.search(text) else "still" if _STANDS.search(text) else None
+    """The gait a leg text names; a leg that only kicks stands its ground (a kick in place)."""
+    if _RUNS.search(text):
+        return "run"
+    if _WALKS.search(text):
+        return "walk"
+    return "still" if _STANDS.search(text) or re.search(r"\bkicks\b", text) else None
 
 
 def _gait_check(gait: str, parts: dict) -> bool:
