@@ -1,4 +1,4 @@
-"""The shipped checkpoints (assets/lm, assets/tokenizer, assets/diffusion) load with
+"""The shipped checkpoints (assets/lm, assets/tokenizer, assets/diffusion, assets/memory) load with
 `SMooGPT.from_pretrained()` and do what their texts say, measured kinematically on
 seeded generations: a walk travels, raised arms go above the head, a standing motion stays."""
 
@@ -57,12 +57,27 @@ def test_a_walk_travels_and_raised_arms_go_up(model):
 
 
 def test_stylize_end_to_end_on_the_shipped_model(model):
+    """Default: retrieval from the shipped memory (real motion, no diffusion head); the
+    language model generator still runs with the head."""
     result = model.stylize(content="a person walks forward", style="old", seconds=3.0, seed=0)
     assert result.style.source == "lexicon" and result.style.grounded_to == "Old"
-    assert result.generation.used_diffusion
-    assert result.generation.joints.shape == (60, sk.NUM_JOINTS, 3)
+    assert result.content.source == "grounded" and result.content.grounded_to == "walk"
+    generation = result.generation
+    assert generation.generator == "retrieval" and not generation.used_diffusion
+    assert {src["take"] for src in generation.retrieval["sources"].values()} and generation.constraints is not None
+    assert generation.joints.shape == (60, sk.NUM_JOINTS, 3)
     assert set(result.composed) == set(sk.PART_NAMES) and all(result.composed.values())
     assert result.timings["total"] > 0
+    lm = model.stylize(content="a person walks forward", style="old", seconds=3.0, seed=0, generator="lm")
+    assert lm.generation.generator == "lm" and lm.generation.used_diffusion and lm.generation.retrieval is None
+
+
+def test_shipped_memory_matches_the_shipped_tokenizer(model):
+    assert model.retriever is not None
+    assert model.retriever.memory.tokenizer_fingerprint == model.tokenizer.fingerprint()
+    assert set(model.retriever.memory.take_styles) <= {"normal", "active", "feminine", "happy", "sad", "angry",
+                                                       "proud", "not-confident", "masculinity", "childish",
+                                                       "tired", "chimpira", "exhausted", "masculine", "youthful"}
 
 
 def test_package_exposes_the_pipeline():
