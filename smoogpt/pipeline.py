@@ -305,6 +305,7 @@ class SMooGPT:
                                         f"(train them with `python -m smoogpt train ...`, see the README)")
         lm = SMooGPTLanguageModel.from_pretrained(root / "lm", device=device).eval()
         tokenizer = PartTokenizer.from_pretrained(root / "tokenizer", device=device).eval()
+        tokenizer.check_trained_with("language model", lm.tokenizer_fingerprint)
         diffusion = None
         if (root / "diffusion").is_dir():
             from smoogpt.refine.head import DiffusionHead

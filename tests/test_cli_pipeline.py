@@ -36,7 +36,9 @@ def assets(tmp_path_factory):
     vocab = MotionVocab.from_tokenizer_config(tokenizer.config)
     text_tokenizer = train_text_tokenizer(texts, tmp_path_factory.mktemp("tok"), vocab_size=300, vocab=vocab)
     torch.manual_seed(0)
-    SMooGPTLanguageModel.from_config(tiny_config(), text_tokenizer).save_pretrained(root / "lm")
+    # Paired like a trained model: the LM records the tokenizer whose codes it speaks.
+    SMooGPTLanguageModel.from_config(tiny_config(), text_tokenizer).save_pretrained(
+        root / "lm", tokenizer_fingerprint=PartTokenizer.from_pretrained(root / "tokenizer").fingerprint())
     return root
 
 

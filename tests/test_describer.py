@@ -222,7 +222,7 @@ def test_arm_swing_together_or_alternating():
     a, b = measure(alternating), measure(together)
     assert a.left_arm.together < -0.9 and b.left_arm.together > 0.9
     assert a.left_arm.swing == pytest.approx(2 * np.sin(np.radians(25.0)) * 0.52, rel=0.15)
-    assert re.search(r"swings", d.describe_stats(a)["parts"]["left_arm"])
+    assert re.search(r"\bswing", d.describe_stats(a)["parts"]["left_arm"])
     assert re.search(r"(together with|in sync with) the right arm", d.describe_stats(b)["parts"]["left_arm"])
     assert not re.search(r"together|in sync", d.describe_stats(a)["parts"]["left_arm"])
 

@@ -156,9 +156,10 @@ def test_part_texts_use_the_describer_vocabulary(styles):
     # Every non-neutral text is built from the shared phrase stock; a few stems per part
     # catch texts written in some other register ("he walks like ...").
     stems = {
-        "root": ("moves", "stays", "turns", "bounces", "pelvis", "stops", "sways", "zigzag", "hops"),
-        "backbone": ("upright", "leans", "hunched", "chest", "bows", "twists", "sways", "head", "stiff"),
-        "arm": ("hangs", "swings", "held", "hand", "raised", "extended", "elbow", "waves", "folded",
+        "root": ("moves", "stays", "turns", "bounce", "pelvis", "stops", "sway", "zigzag", "hops"),
+        "backbone": ("upright", "leans", "hunched", "chest", "bows", "twists", "rocks", "head", "stiff",
+                     "rounded back", "shoulders rotate"),
+        "arm": ("hangs", "swing", "held", "hand", "raised", "extended", "elbow", "waves", "folded",
                 "punches", "flaps", "chops", "beats"),
         "leg": ("walks", "steps", "lifts", "knee", "legs", "leg", "stance", "kicks", "drags", "shuffles",
                 "on the toes", "on the heels", "stands", "hops", "limps", "toes", "takes the weight"),
@@ -169,6 +170,25 @@ def test_part_texts_use_the_describer_vocabulary(styles):
                 continue
             group = part.split("_")[-1] if "_" in part else part
             assert any(stem in text for stem in stems[group]), (entry.name, part, text)
+
+
+def test_every_lexicon_clause_parses_in_the_composition_grammar(styles):
+    # A clause the grammar cannot place ("over and over", "stamps the foot down") is
+    # neither composed by its slot nor measurable by the describer.
+    from smoogpt.text.composition import split_clauses
+
+    for entry in styles:
+        for part, text in entry.parts.items():
+            for clause in split_clauses(part, text):
+                assert clause.slot != "other", (entry.name, part, clause.text)
+
+
+def test_seen_style_entries_are_the_describers_words_for_their_walks(styles):
+    # The calibrated entries (python -m smoogpt data lexicon) use the graded words.
+    assert styles.get("youthful").parts["left_arm"].startswith("very wide swing")
+    assert "chest lifted" in styles.get("feminine").parts["backbone"]
+    assert "wide stance" in styles.get("masculine").parts["left_leg"]
+    assert "very short steps" in styles.get("exhausted").parts["left_leg"]
 
 
 @pytest.mark.parametrize("left_name,right_name", MIRROR_PAIRS)

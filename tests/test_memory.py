@@ -122,7 +122,7 @@ def test_a_contradicted_arm_comes_from_another_window_and_the_legs_stay(memory, 
     retriever = Retriever(memory, encoder, tokenizer)
     parts = _texts(memory, "walk")
     wave = _texts(memory, "bye")["right_arm"]          # the bye's arm, as the tokenizer decodes it
-    assert "swings" in parts["right_arm"] and "swings" not in wave
+    assert "swing" in parts["right_arm"] and "swing" not in wave
     result = retriever.retrieve({**parts, "right_arm": wave}, length=12, seed=0)
     src = result.sources
     assert src["root"]["take"] == src["left_leg"]["take"] == src["right_leg"]["take"] == "dataset-1_walk_normal_001"

@@ -10,7 +10,7 @@ import pytest
 from smoogpt import skeleton as sk
 from smoogpt.motion.representation import features_from_joints, joints_from_features
 from smoogpt.motion.retarget import load_motion_joints
-from smoogpt.refine.pace import MAX_LENGTHEN, SLOW_MARGIN, control_pace, pace_request
+from smoogpt.refine.pace import step_range, MAX_LENGTHEN, SLOW_MARGIN, control_pace, pace_request
 from smoogpt.text.kinematics import THRESHOLDS, measure
 from smoogpt.text.lexicon import load_style_lexicon
 
@@ -45,11 +45,16 @@ def test_a_brisk_walk_asked_to_be_slow_and_short_stepped_becomes_it(walk):
     parts = dict(WALK, root="moves forward slowly", left_leg="walks with short steps, knee bent",
                  right_leg="walks with short steps, knee bent")
     before = measure(walk).summary()
-    assert before["speed"] > THRESHOLDS.slow_speed and before["step_length"] > THRESHOLDS.step_short
+    low, high = step_range("short")
+    assert before["speed"] > THRESHOLDS.slow_speed and before["step_length"] > high
     controlled, report = control_pace(walk, parts)
     assert controlled.shape == walk.shape
-    after = measure(joints_from_features(features_from_joints(controlled))).summary()
-    assert after["speed"] < THRESHOLDS.slow_speed and after["step_length"] < THRESHOLDS.step_short
+    after_joints = joints_from_features(features_from_joints(controlled))
+    after = measure(after_joints).summary()
+    assert after["speed"] < THRESHOLDS.slow_speed and after["step_length"] < high
+    # The describer reads the controlled walk back with the asked word.
+    from smoogpt.text.describer import describe
+    assert "short steps" in describe(after_joints, canonical=True)["parts"]["left_leg"]
     assert report.speed_before == pytest.approx(before["speed"]) and report.stride_factor < 1.0
     assert report.speed_after < SLOW_MARGIN * THRESHOLDS.slow_speed + 0.1
     # Bones keep their lengths (to the interpolation of a slowed tempo).

@@ -346,3 +346,111 @@ def test_cli_trains_a_tiny_model(tmp_path):
     assert rc == 0
     tok = PartTokenizer.from_pretrained(tmp_path / "export")
     assert tok.encode(np.zeros((9, FEATURE_DIM), dtype=np.float32))["root"].shape == (3,)
+
+
+# --- trajectory-keeping losses (the integrated root path) ------------------------------
+def _straight_walk(frames: int = 64, speed: float = 1.2, turn_per_frame: float = 0.0) -> np.ndarray:
+    """Features (1, T, 263) of a root moving `speed` m/s forward, turning by
+    `turn_per_frame` radians each frame (only the root channels matter here)."""
+    from smoogpt.skeleton import FPS
+
+    features = np.zeros((1, frames, FEATURE_DIM), dtype=np.float32)
+    features[0, :, 0] = turn_per_frame / 2.0          # the feature stores half the yaw step
+    features[0, :, 2] = speed / FPS                     # forward (z) step per frame, root frame
+    features[0, :, 3] = 0.93
+    return features
+
+
+def test_integrated_root_path_reproduces_the_root_trajectory():
+    from smoogpt.motion.representation import root_trajectory
+    from smoogpt.train.tokenizer import integrated_root_path
+
+    for turn in (0.0, 0.02):
+        features = _straight_walk(turn_per_frame=turn)
+        heading, path = integrated_root_path(torch.from_numpy(features), torch.ones(1, 64, dtype=torch.bool))
+        ref_heading, ref_root = root_trajectory(features[0].astype(np.float64))
+        assert np.allclose(heading[0].numpy(), ref_heading, atol=1e-5)
+        assert np.allclose(path[0].numpy(), ref_root[:, [0, 2]], atol=1e-5)
+    # A straight walk: the path is the straight line v·t along +Z.
+    _, path = integrated_root_path(torch.from_numpy(_straight_walk()), torch.ones(1, 64, dtype=torch.bool))
+    assert np.allclose(path[0, :, 1].numpy(), 1.2 * np.arange(64) / 20.0, atol=1e-5)
+    assert np.abs(path[0, :, 0].numpy()).max() < 1e-6
+
+
+def test_trajectory_losses_measure_drift_and_pass_gradients():
+    from smoogpt.train.tokenizer import joint_position_loss, trajectory_losses
+
+    target = torch.from_numpy(_straight_walk())
+    mask = torch.ones(1, 64, dtype=torch.bool)
+    path, heading = trajectory_losses(target, target, mask)
+    assert float(path) < 1e-3 and float(heading) < 1e-6
+    # 2 % too fast: the error grows linearly, 0.02 · v · t, averaged over the window.
+    slow = target.clone().requires_grad_(True)
+    fast = slow * torch.tensor([1.0, 1.0, 1.02, 1.0] + [1.0] * (FEATURE_DIM - 4))
+    path, heading = trajectory_losses(fast, target, mask)
+    expected = float(np.mean(0.02 * 1.2 * np.arange(64) / 20.0))
+    assert float(path) == pytest.approx(expected, rel=0.02) and float(heading) < 1e-6
+    path.backward()
+    assert slow.grad[0, :, 2].abs().sum() > 0
+    # A heading off by 0.01 rad per frame shows in the heading term.
+    _, heading = trajectory_losses(torch.from_numpy(_straight_walk(turn_per_frame=0.01)), target, mask)
+    assert float(heading) == pytest.approx(0.01 * np.mean(np.arange(64)), rel=0.02)
+    # Padded frames (mask False) add neither steps nor error.
+    padded = mask.clone()
+    padded[:, 32:] = False
+    path, _ = trajectory_losses(fast.detach(), target, padded)
+    assert float(path) == pytest.approx(float(np.mean(0.02 * 1.2 * np.arange(32) / 20.0)), rel=0.02)
+    # The joint term is the mean joint distance in metres.
+    from smoogpt.skeleton import RIC_START, ROT_START
+    moved = target.clone()
+    moved[..., RIC_START:ROT_START] += torch.tensor([0.03, 0.0, 0.04]).repeat(21)
+    assert float(joint_position_loss(moved, target, mask)) == pytest.approx(0.05, rel=1e-3)
+
+
+def test_training_loss_adds_the_trajectory_terms_only_when_weighted():
+    from smoogpt.train.tokenizer import TokenizerTrainConfig, training_loss
+
+    model = tiny_model()
+    x = model.normalize(torch.from_numpy(synthetic_features(1, seed=0, min_frames=32)[0][:32]))[None]
+    mask = torch.ones(1, 32, dtype=torch.bool)
+    out = model(x, mask)
+    plain, terms = training_loss(model, out, x, mask, TokenizerTrainConfig(steps=1))
+    assert set(terms) == {"recon", "vel", "commit"}
+    weighted, terms = training_loss(model, out, x, mask, TokenizerTrainConfig(
+        steps=1, trajectory_weight=1.0, heading_weight=1.0, joint_weight=2.0))
+    assert {"path_m", "heading_rad", "joints_m"} <= set(terms)
+    extra = terms["path_m"] + terms["heading_rad"] + 2.0 * terms["joints_m"]
+    assert float(weighted) == pytest.approx(float(plain + extra), rel=1e-5)
+
+
+# --- checkpoints refuse another tokenizer -------------------------------------------------
+def test_a_checkpoint_refuses_a_tokenizer_it_was_not_trained_with():
+    from smoogpt.tokenizer.model import TokenizerMismatch
+
+    a, b = tiny_model(seed=0), tiny_model(seed=1)
+    a.check_trained_with("language model", a.fingerprint())
+    with pytest.raises(TokenizerMismatch, match="another part tokenizer"):
+        b.check_trained_with("language model", a.fingerprint())
+    with pytest.raises(TokenizerMismatch, match="records no part-tokenizer fingerprint"):
+        a.check_trained_with("diffusion head", None)
+
+
+def test_shipped_pipeline_refuses_a_language_model_of_another_tokenizer(tmp_path):
+    from smoogpt.pipeline import SMooGPT
+    from smoogpt.tokenizer.model import TokenizerMismatch
+
+    assets = REPO / "assets"
+    if not (assets / "lm" / "model.safetensors").is_file():
+        pytest.skip("shipped checkpoints missing")
+    root = tmp_path / "assets"
+    (root / "lm").mkdir(parents=True)
+    for item in (assets / "lm").iterdir():
+        (root / "lm" / item.name).symlink_to(item)
+    meta = json.loads((assets / "lm" / "smoogpt_lm.json").read_text())
+    assert meta["tokenizer_fingerprint"] == PartTokenizer.from_pretrained(assets / "tokenizer").fingerprint()
+    meta["tokenizer_fingerprint"] = "0" * 64
+    (root / "lm" / "smoogpt_lm.json").unlink()
+    (root / "lm" / "smoogpt_lm.json").write_text(json.dumps(meta))
+    (root / "tokenizer").symlink_to(assets / "tokenizer")
+    with pytest.raises(TokenizerMismatch, match="language model was trained with another part tokenizer"):
+        SMooGPT.from_pretrained(root, grounding=False)

@@ -1,4 +1,6 @@
-"""`python -m smoogpt data build|stats|doc`: build the Bandai dataset cache and summarise it."""
+"""`python -m smoogpt data build|stats|doc|templates|calibrate|lexicon`: build the Bandai dataset
+cache, summarise it, and write the assets made from it (content templates, the describer's
+calibration, the seen styles' lexicon entries; texts and numbers only)."""
 
 from __future__ import annotations
 
@@ -52,6 +54,19 @@ def register(commands, train, bench) -> None:
                            help="output JSON (default assets/lexicon/content_templates.json)")
     templates.set_defaults(func=_templates)
 
+    calibrate = sub.add_parser("calibrate", help="grade boundaries of the describer's quality words: quantiles of "
+                                                 "each statistic over the train split, per motion family")
+    calibrate.add_argument("--cache", type=Path, default=None)
+    calibrate.add_argument("--out", type=Path, default=None,
+                           help="output JSON (default assets/lexicon/describer_calibration.json)")
+    calibrate.set_defaults(func=_calibrate)
+
+    lexicon = sub.add_parser("lexicon", help="rewrite the seen styles' lexicon entries from the describer's texts "
+                                             "of their train walks (held-out styles keep their hand-written texts)")
+    lexicon.add_argument("--cache", type=Path, default=None)
+    lexicon.add_argument("--lexicon", type=Path, default=None, help="styles.json to update (default the shipped one)")
+    lexicon.set_defaults(func=_lexicon)
+
 
 def _build(args) -> int:
     manifest = data.build_dataset(args.source, args.cache, workers=args.workers)
@@ -70,6 +85,29 @@ def _templates(args) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(document, indent=1, ensure_ascii=False) + "\n")
     print(f"{len(document['contents'])} content templates written to {out}")
+    return 0
+
+
+def _calibrate(args) -> int:
+    from smoogpt.text.calibration import CALIBRATION_FILE, calibrate
+
+    calibration = calibrate(data.load_takes("train", cache_dir=args.cache), progress=True)
+    out = calibration.save(args.out or CALIBRATION_FILE)
+    print(f"describer calibration from {sum(calibration.takes.values())} train takes "
+          f"({', '.join(f'{k} {v}' for k, v in calibration.takes.items())}) written to {out}")
+    return 0
+
+
+def _lexicon(args) -> int:
+    from smoogpt.text.lexicon import DEFAULT_STYLE_LEXICON
+    from smoogpt.text.lexicon_calibration import calibrate_lexicon_file
+
+    path = args.lexicon or DEFAULT_STYLE_LEXICON
+    changed = calibrate_lexicon_file(path, data.load_takes("train", cache_dir=args.cache))
+    for name, support in changed.items():
+        print(f"{name}: {support['takes']} train walks, clauses held by {support['support']:.0%} of them or more, "
+              f"clause agreement {support['agreement']:.2f}")
+    print(f"{len(changed)} seen styles rewritten in {path}")
     return 0
 
 

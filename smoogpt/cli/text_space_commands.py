@@ -38,6 +38,8 @@ def register(commands, train, bench) -> None:
                    help=f"style × statistic heatmap PNG (default {DEFAULT_IMAGE})")
     p.add_argument("--previous-lexicon", type=Path, default=None,
                    help="an earlier styles.json: the report lists what changed in the Bandai entries")
+    p.add_argument("--before", type=Path, default=None,
+                   help="a JSON with the 'style_separation' of an earlier text space, shown beside today's")
     p.set_defaults(func=_bench_text_space)
 
 
@@ -70,6 +72,10 @@ def _bench_text_space(args) -> int:
     result = run_text_space_bench(takes, corpus_dir=args.corpus, previous_lexicon=previous, seed=args.seed,
                                   progress=True)
     result["previous_lexicon"] = str(args.previous_lexicon) if previous is not None else None
+    if args.before is not None:
+        before = json.loads(args.before.read_text())
+        result["style_separation_before"] = before.get("style_separation")
+        result["style_separation_before_source"] = before.get("source")
     result["command"] = " ".join(
         ["python -m smoogpt bench text-space", f"--corpus {args.corpus}", f"--seed {args.seed}"]
         + ([f"--previous-lexicon {args.previous_lexicon}"] if previous is not None else []))

@@ -49,6 +49,8 @@ def register(commands, train, bench) -> None:
     b.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
     b.add_argument("--markdown", type=Path, default=None, help="write a markdown table here")
     b.add_argument("--cache", type=Path, default=None, help="built dataset folder")
+    b.add_argument("--strip", type=Path, default=None,
+                   help="write a PNG: a test walk and an arm-heavy test take, original above reconstruction")
     b.add_argument("--threads", type=positive_int, default=1,
                    help="torch CPU threads (default 1: batch-1 inference gains little from "
                    "more, and oversubscribed cores slow it down badly)")
@@ -78,6 +80,8 @@ def run_bench(args) -> int:
     tokenizer = PartTokenizer.from_pretrained(args.checkpoint)
     results = benchmark_tokenizer(tokenizer, cache_dir=args.cache)
     results["checkpoint"] = str(args.checkpoint)
+    if args.strip:
+        results["strip"] = reconstruction_strip(tokenizer, args.strip, args.cache)
     table = to_markdown(results)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -87,3 +91,25 @@ def run_bench(args) -> int:
         args.markdown.write_text(table)
     print(table)
     return 0
+
+
+STRIP_TAKES = (("walk", "normal"), ("wave-both-hands", "normal"))
+
+
+def reconstruction_strip(tokenizer, path: Path, cache=None) -> list[str]:
+    """A side-view strip of one test walk and one arm-heavy test take, each as recorded
+    and as encoded then decoded; returns the take ids shown."""
+    from smoogpt import data
+    from smoogpt.motion.representation import joints_from_features
+    from smoogpt.render import stick_figure_strip
+
+    takes = data.load_takes("test", cache_dir=cache)
+    rows, shown = [], []
+    for content, style in STRIP_TAKES:
+        take = next(t for t in takes if t.content == content and t.style == style)
+        recon = tokenizer.reconstruct(take.features).cpu().numpy()
+        rows += [(f"{content}: recorded", joints_from_features(take.features)),
+                 (f"{content}: tokenized", joints_from_features(recon))]
+        shown.append(take.take_id)
+    stick_figure_strip(rows, path, n=8, views=("perspective",))
+    return shown

@@ -198,45 +198,52 @@ CLAIM_RULES: tuple[ClaimRule, ...] = (
     ClaimRule("root", r"\b(slowly|slow pace)\b", "speed", "down", 1.1, "moves slowly"),
     ClaimRule("root", r"\b(quickly|fast pace|fast)\b", "speed", "up", 1.1, "moves quickly"),
     ClaimRule("root", r"\bmoderate pace\b", "speed", "band", 1.15, "moves at a moderate pace"),
-    ClaimRule("root", r"\bbounces\b", "bounce", "up", 1.25, "bounces up and down with each step"),
-    ClaimRule("root", r"\bsways\b", "sway", "up", 1.25, "sways from side to side"),
+    ClaimRule("root", r"\b(clear|strong) bounce\b|\bbounces\b", "bounce", "up", 1.25, "clear / strong bounce"),
+    ClaimRule("root", r"\bno bounce\b", "bounce", "down", 1.25, "no / slight bounce"),
+    ClaimRule("root", r"\bsways?\b", "sway", "up", 1.25, "slight sway / sways side to side"),
     ClaimRule("root", r"\bpelvis held low\b", "pelvis_height", "down", 1.03, "pelvis held low, crouched"),
     ClaimRule("root", r"\bpelvis high\b", "pelvis_height", "up", 1.02, "pelvis high"),
     ClaimRule("root", r"\bstops and starts\b", "stopping", "up", 0.2, "stops and starts"),
     ClaimRule("root", r"\bhops\b", "hopping", "up", 0.2, "hops"),
-    ClaimRule("backbone", r"\bleans forward slightly\b", "lean_deg", "up", 4.0, "leans forward slightly"),
+    ClaimRule("backbone", r"\bleans forward (slightly|about)\b", "lean_deg", "up", 3.0, "leans forward slightly"),
     ClaimRule("backbone", r"\bleans forward strongly\b", "lean_deg", "up", 15.0, "leans forward strongly"),
     ClaimRule("backbone", r"\bleans back\b", "lean_deg", "down", 3.0, "leans back slightly"),
     ClaimRule("backbone", r"^upright$", "lean_deg", "at_most", 6.0, "upright"),
-    ClaimRule("backbone", r"\bhunched\b", "hunch_deg", "up", 5.0, "hunched, head down"),
-    ClaimRule("backbone", r"\bchest lifted\b", "hunch_deg", "down", 3.0, "chest lifted, head up"),
-    ClaimRule("backbone", r"\bhead (down|looks down)\b", "head_pitch_deg", "up", 8.0, "head looks up / down"),
-    ClaimRule("backbone", r"\bhead (up|looks up)\b", "head_pitch_deg", "down", 5.0, "head looks up / down"),
+    ClaimRule("backbone", r"\bhunched\b", "hunch_deg", "up", 5.0, "hunched"),
+    ClaimRule("backbone", r"\brounded back\b", "hunch_deg", "up", 3.0, "(slightly) rounded back"),
+    ClaimRule("backbone", r"\bchest lifted\b", "hunch_deg", "down", 3.0, "chest lifted"),
+    ClaimRule("backbone", r"\bhead (slightly )?down\b", "head_pitch_deg", "up", 5.0, "head up / (slightly) down"),
+    ClaimRule("backbone", r"\bhead (held )?up\b", "head_pitch_deg", "down", 5.0, "head up / (slightly) down"),
     ClaimRule("backbone", r"\btwists\b", "twist_range_deg", "up", 1.2, "twists to the left / right"),
-    ClaimRule("backbone", r"\bstiff, no rotation\b", "twist_range_deg", "down", 1.25, "stiff, no rotation"),
-    ClaimRule("backbone", r"\bsways\b", "roll_range_deg", "up", 1.25, "sways from side to side"),
-    ClaimRule("arm", r"\bswings (forward and back|back and forth|with the steps)\b", "arm_swing", "at_least", 0.4,
-              "swings forward and back with the steps"),
+    ClaimRule("backbone", r"\bshoulders (rotate|turn)\b", "twist_range_deg", "up", 1.2, "shoulders rotate"),
+    ClaimRule("backbone", r"\bstiff\b", "twist_range_deg", "down", 1.2, "stiff"),
+    ClaimRule("backbone", r"\brocks\b", "roll_range_deg", "up", 1.25, "torso rocks (slightly / side to side)"),
+    ClaimRule("arm", r"\bswings (forward and back|back and forth|with the steps)\b|\bswing\b", "arm_swing",
+              "at_least", 0.4, "swings with the steps / a swing size"),
     ClaimRule("arm", r"\bhangs\b", "hand_height", "at_most", 0.1, "hangs relaxed at the side"),
-    ClaimRule("arm", r"\bsmall swing\b", "arm_swing", "down", 1.25, "small swing"),
+    ClaimRule("arm", r"\bsmall swing\b", "arm_swing", "down", 1.15, "small swing"),
     ClaimRule("arm", r"\bwide swing\b", "arm_swing", "up", 1.15, "wide swing"),
     ClaimRule("arm", r"\bheld still\b", "arm_speed", "down", 2.0, "held still"),
-    ClaimRule("arm", r"\belbow bent\b", "elbow_deg", "down", 10.0, "elbow bent"),
+    ClaimRule("arm", r"\belbow bent\b", "elbow_deg", "down", 5.0, "elbow bent"),
+    ClaimRule("arm", r"\belbow slightly bent\b", "elbow_deg", "down", 2.0, "elbow slightly bent"),
     ClaimRule("arm", r"\belbow straight\b", "elbow_deg", "up", 3.0, "elbow straight"),
+    ClaimRule("arm", r"\barm held out\b", "side_reach", "up", 0.05, "arm held out / close"),
+    ClaimRule("arm", r"\barm held close\b", "side_reach", "down", 0.05, "arm held out / close"),
     ClaimRule("arm", r"\bhand at (hip|chest|shoulder|head) height\b", "hand_height", "up", 0.15,
               "hand at hip / chest / shoulder / head height"),
     ClaimRule("arm", r"\bextended to the side\b", "side_reach", "up", 0.2, "extended to the side"),
     ClaimRule("arm", r"\bextended forward\b", "forward_reach", "up", 0.2, "extended forward"),
-    ClaimRule("leg", r"\blong steps\b", "step_length", "up", 1.1, "walks with long steps"),
-    ClaimRule("leg", r"\bshort steps\b", "step_length", "down", 1.15, "walks with short steps"),
+    ClaimRule("leg", r"\blong steps\b", "step_length", "up", 1.05, "walks with long steps"),
+    ClaimRule("leg", r"\bshort steps\b", "step_length", "down", 1.05, "walks with short steps"),
     ClaimRule("leg", r"\bsteps quickly\b", "cadence", "up", 1.1, "steps quickly"),
     ClaimRule("leg", r"\bsteps slowly\b", "cadence", "down", 1.1, "steps slowly"),
-    ClaimRule("leg", r"\bknee bent\b", "knee_flexion_deg", "up", 5.0, "knee bent, legs flexed"),
+    ClaimRule("leg", r"\bknee bent\b", "knee_flexion_deg", "up", 5.0, "knee bent"),
+    ClaimRule("leg", r"\bknee slightly bent\b", "knee_flexion_deg", "up", 2.0, "knee slightly bent"),
+    ClaimRule("leg", r"\bleg straight$", "knee_flexion_deg", "down", 2.0, "leg straight"),
     ClaimRule("leg", r"\bstraight and stiff\b", "knee_flexion_deg", "down", 3.0, "legs straight and stiff"),
     ClaimRule("leg", r"\bwide stance\b", "stance_width", "up", 1.15, "wide stance"),
-    ClaimRule("leg", r"\bnarrow stance\b", "stance_width", "down", 1.15,
-              "narrow stance, feet cross over"),
-    ClaimRule("leg", r"\bfeet cross over\b", "cross_share", "up", 0.2, "narrow stance, feet cross over"),
+    ClaimRule("leg", r"\bnarrow stance\b", "stance_width", "down", 1.1, "narrow stance"),
+    ClaimRule("leg", r"\bfeet cross over\b", "cross_share", "up", 0.2, "feet cross over"),
     ClaimRule("leg", r"\blifts the knee high\b", "knee_lift_deg", "up", 8.0, "lifts the knee high"),
     ClaimRule("leg", r"\bdrags the foot\b", "clearance", "down", 1.25, "drags the foot"),
     ClaimRule("leg", r"\bshuffles\b", "clearance", "down", 1.25, "shuffles"),
@@ -260,14 +267,15 @@ _UNCLAIMED = {
     ("arm_swing", "down"): "small swing", ("arm_swing", "up"): "wide swing",
     ("lean_deg", "up"): "leans forward slightly", ("lean_deg", "down"): "leans back slightly",
     ("hunch_deg", "up"): "hunched", ("hunch_deg", "down"): "chest lifted",
-    ("head_pitch_deg", "up"): "head looks down", ("head_pitch_deg", "down"): "head looks up",
-    ("bounce", "up"): "bounces up and down with each step", ("roll_range_deg", "up"): "sways from side to side",
-    ("sway", "up"): "sways from side to side", ("knee_flexion_deg", "up"): "knee bent, legs flexed",
+    ("head_pitch_deg", "up"): "head down", ("head_pitch_deg", "down"): "head up",
+    ("bounce", "up"): "clear bounce", ("roll_range_deg", "up"): "torso rocks side to side",
+    ("sway", "up"): "sways side to side", ("knee_flexion_deg", "up"): "knee bent",
     ("stance_width", "up"): "wide stance", ("stance_width", "down"): "narrow stance",
     ("elbow_deg", "down"): "elbow bent", ("knee_lift_deg", "up"): "lifts the knee high",
     ("clearance", "down"): "shuffles", ("pelvis_height", "down"): "pelvis held low",
-    ("twist_range_deg", "down"): "stiff, no rotation", ("toes_share", "up"): "on the toes",
-    ("cross_share", "up"): "narrow stance, feet cross over", ("stopping", "up"): "stops and starts",
+    ("twist_range_deg", "down"): "stiff", ("twist_range_deg", "up"): "shoulders rotate",
+    ("toes_share", "up"): "on the toes",
+    ("cross_share", "up"): "feet cross over", ("stopping", "up"): "stops and starts",
     ("hand_height", "up"): "hand at hip / chest height", ("side_reach", "up"): "extended to the side",
 }
 
@@ -282,11 +290,12 @@ VOCABULARY: tuple[tuple[str, str, str], ...] = (
     ("root", "moves backward", r"\b(moves|travels|goes) backward"),
     ("root", "moves to the left / right", r"\b(moves|travels|goes) (sideways )?to the (left|right)"),
     ("root", "turns left / right", r"\bturns\b"),
-    ("root", "bounces up and down with each step", r"bounces|bobs"),
+    ("root", "no / slight bounce", r"\b(no|slight) bounce\b|bounces slightly"),
+    ("root", "clear / strong bounce", r"\b(clear|strong) bounce\b|bounces (clearly|strongly)|bobs"),
     ("root", "pelvis held low, crouched", r"pelvis (held )?low"),
     ("root", "pelvis high", r"pelvis high"),
     ("root", "stops and starts", r"stops and starts|stopping and starting"),
-    ("root", "sways from side to side", r"\bsways\b"),
+    ("root", "slight sway / sways side to side", r"\bsways?\b"),
     ("root", "moves in a zigzag", r"zigzag"),
     ("root", "hops", r"\bhops\b"),
     ("backbone", "upright", r"upright"),
@@ -294,23 +303,30 @@ VOCABULARY: tuple[tuple[str, str, str], ...] = (
     ("backbone", "leans forward strongly", r"leans forward strongly|leans far forward"),
     ("backbone", "leans back slightly", r"leans back"),
     ("backbone", "leans to the left / right", r"leans to the|tilts to the"),
-    ("backbone", "hunched, head down", r"hunched|rounded back"),
-    ("backbone", "chest lifted, head up", r"chest lifted|chest out|lifts the chest"),
+    ("backbone", "hunched", r"hunched"),
+    ("backbone", "(slightly) rounded back", r"rounded back"),
+    ("backbone", "chest lifted", r"chest lifted"),
     ("backbone", "bows forward then straightens", r"\bbow"),
     ("backbone", "twists to the left / right", r"twists|turns the shoulders"),
-    ("backbone", "sways from side to side", r"sways|rocks"),
-    ("backbone", "head looks up / down", r"head (looks|tilted) (up|down)"),
-    ("backbone", "stiff, no rotation", r"\bstiff\b"),
+    ("backbone", "torso rocks (slightly / side to side)", r"\brocks\b"),
+    ("backbone", "head up / (slightly) down", r"head (held |tilted |slightly )?(up|down)"),
+    ("backbone", "stiff", r"\bstiff\b"),
+    ("backbone", "shoulders rotate", r"shoulders (rotate|turn)"),
     ("arm", "hangs relaxed at the side", r"hangs|rests at the side"),
-    ("arm", "swings forward and back with the steps", r"swings (forward and back|back and forth|with the steps)"),
-    ("arm", "small swing", r"small swing"),
-    ("arm", "wide swing", r"wide swing"),
+    ("arm", "swings with the steps / a swing size", r"\bswing\b|\bswings (with|forward|back)"),
+    ("arm", "very small swing", r"very small swing"),
+    ("arm", "small swing", r"(?<!very )small swing"),
+    ("arm", "moderate swing", r"moderate swing"),
+    ("arm", "wide swing", r"(?<!very )wide swing"),
+    ("arm", "very wide swing", r"very wide swing"),
+    ("arm", "arm held out / close", r"arm (held|kept) (out|close)"),
     ("arm", "held still", r"held still|does not move"),
     ("arm", "hand at hip / chest / shoulder / head height", r"hand (held )?at (hip|chest|shoulder|head) height"),
     ("arm", "raised above the head", r"above the head"),
     ("arm", "extended forward", r"extended forward|stretched (out )?forward"),
     ("arm", "extended to the side", r"extended to the side|stretched (out )?to the side"),
     ("arm", "elbow bent", r"elbow bent|bent at the elbow"),
+    ("arm", "elbow slightly bent", r"elbow slightly bent"),
     ("arm", "elbow straight", r"elbow straight|arm straight"),
     ("arm", "waves side to side", r"\bwaves\b"),
     ("arm", "hand on the hip", r"on the hip"),
@@ -320,15 +336,21 @@ VOCABULARY: tuple[tuple[str, str, str], ...] = (
     ("arm", "punches forward", r"punch"),
     ("arm", "swings in big circles", r"circles"),
     ("arm", "flaps up and down", r"flaps"),
-    ("leg", "walks with long steps", r"long (steps|strides)"),
-    ("leg", "walks with short steps", r"short (steps|strides)"),
+    ("leg", "walks with very long steps", r"very long (steps|strides)"),
+    ("leg", "walks with long steps", r"(?<!very )long (steps|strides)"),
+    ("leg", "walks with normal steps", r"normal (steps|strides)"),
+    ("leg", "walks with short steps", r"(?<!very )short (steps|strides)"),
+    ("leg", "walks with very short steps", r"very short (steps|strides)"),
     ("leg", "steps quickly", r"steps quickly|quick steps"),
     ("leg", "steps slowly", r"steps slowly|slow steps"),
     ("leg", "lifts the knee high", r"knee high"),
-    ("leg", "knee bent, legs flexed", r"knee bent"),
+    ("leg", "knee bent", r"knee bent"),
+    ("leg", "knee slightly bent", r"knee slightly bent"),
+    ("leg", "leg straight", r"\bleg straight\b(?! and)"),
     ("leg", "legs straight and stiff", r"straight and stiff"),
     ("leg", "wide stance", r"wide stance|set wide apart"),
-    ("leg", "narrow stance, feet cross over", r"narrow stance|cross over"),
+    ("leg", "narrow stance", r"narrow stance"),
+    ("leg", "feet cross over", r"cross over"),
     ("leg", "kicks forward / to the side", r"\bkicks\b"),
     ("leg", "drags the foot", r"drags the foot"),
     ("leg", "shuffles", r"shuffles"),
@@ -480,8 +502,7 @@ def stop_phrase_audit(measured: Sequence[MeasuredTake]) -> dict:
 
 # Describer phrases whose second clause belongs to the first ("stiff, no rotation"):
 # the lexicon check keeps them in one clause.
-_COMPOUND_PHRASES = ("stiff, no rotation", "knee bent, legs flexed", "narrow stance, feet cross over",
-                     "pelvis held low, crouched")
+_COMPOUND_PHRASES = ("stiff, no rotation", "knee bent, legs flexed", "pelvis held low, crouched")
 
 
 def _clauses(text: str) -> list[str]:
@@ -683,11 +704,14 @@ def run_text_space_bench(takes: Sequence, corpus_dir: Path | None = None, lexico
     agreement = {split: {"takes": len(chosen), "rows": agreement_table(chosen, seed=seed, thresholds=thresholds)}
                  for split, chosen in (("test", [t for t in takes if t.split == "test"]), ("all", takes))}
     corpus = corpus_statistics(corpus_dir) if corpus_dir is not None else None
+    log.info("style separation of the Bandai-2 walks")
+    separation = _style_separation(takes, lexicon)
     if corpus_dir is not None and corpus is None:
         log.warning("no corpus statistics at %s/stats.json", corpus_dir)
     return {
         "seed": seed,
         "takes": len(takes),
+        "style_separation": separation,
         "styles": styles,
         "phrases": phrases,
         "lexicon_checks": check_lexicon(lexicon, styles["walk"], phrases),
@@ -704,6 +728,26 @@ def run_text_space_bench(takes: Sequence, corpus_dir: Path | None = None, lexico
         "corpus_dir": str(corpus_dir) if corpus_dir is not None else None,
         "thresholds": {k: getattr(thresholds, k) for k in _THRESHOLD_KEYS},
     }
+
+
+def _separation_section(result: dict) -> list[str]:
+    from smoogpt.eval.bench.separation import separation_markdown
+    from smoogpt.text.calibration import load_calibration
+
+    before = result.get("style_separation_before")
+    text = separation_markdown(result["style_separation"], before, load_calibration())
+    if before and result.get("style_separation_before_source"):
+        text += f"\n*Before*: {result['style_separation_before_source']}.\n"
+    return [text]
+
+
+def _style_separation(takes: Sequence, lexicon: StyleLexicon) -> dict:
+    from smoogpt.eval.bench.separation import describe_takes, separation_takes, style_separation
+    from smoogpt.text.grounding import SentenceEncoder
+    from smoogpt.text.lexicon_calibration import style_walk_texts
+
+    walks = separation_takes(takes)
+    return style_separation(walks, describe_takes(walks), SentenceEncoder(), lexicon, style_walk_texts(takes))
 
 
 # --- plot -------------------------------------------------------------------------------
@@ -1014,12 +1058,13 @@ def text_space_markdown(result: dict, agreement_markdown: Callable[[list[dict]],
         f"(smoogpt/eval/text_space_bench.py, CLI in smoogpt/cli/text_space_commands.py) on {result['takes']} "
         f"takes, describer seed {result['seed']}; every number below comes from that run.",
         "",
+        *(_separation_section(result) if result.get("style_separation") else []),
         "## What the text space is",
         "",
         "SMooGPT does not map a style name straight to motion. It says what each of the six body parts "
         "(root, backbone, left arm, right arm, left leg, right leg) does in a short lower-case text of one "
-        "controlled vocabulary (\"moves forward slowly\", \"hunched, head down\", \"swings forward and back "
-        "with the steps, small swing\", \"walks with short steps\"), composes a content's part texts with a "
+        "controlled vocabulary (\"moves forward slowly\", \"rounded back, head down\", \"small swing, "
+        "elbow slightly bent\", \"walks with very short steps\"), composes a content's part texts with a "
         "style's part texts, and generates each part's motion tokens from its text. The texts come from two "
         "places that must speak the same language: the kinematic describer (smoogpt/text/describer.py), which "
         "measures a motion (smoogpt/text/kinematics.py) and writes its part texts, and the style lexicon "
@@ -1031,32 +1076,30 @@ def text_space_markdown(result: dict, agreement_markdown: Callable[[list[dict]],
         "",
         "## The describer's thresholds in brief",
         "",
-        "Every decision compares one measured number with a field of `Thresholds` in "
+        "Content decisions compare one measured number with a field of `Thresholds` in "
         "smoogpt/text/kinematics.py; bodies are first scaled to HumanML3D's leg length, so metres mean the "
-        "same for every performer.",
+        "same for every performer. The qualities a style changes are graded against the train split "
+        "(the calibrated boundaries above; `smoogpt/text/calibration.py`).",
         "",
         f"- root: still below {th['still_speed']} m/s; \"slowly\" below {th['slow_speed']} m/s mean moving "
         f"speed, \"quickly\" from {th['fast_speed']} m/s, a run from {th['run_speed']} m/s (or enough flight); "
-        f"\"bounces\" from {th['bounce_min']} m peak-to-peak pelvis bob, \"sways\" from {th['sway_min']} m "
-        f"lateral pelvis oscillation; \"pelvis held low\" below {th['crouch_ratio']} × the standing pelvis "
-        f"height, \"pelvis high\" above {th['high_pelvis_ratio']} ×.",
-        f"- backbone (pelvis→neck pitch): \"leans forward slightly\" from {th['lean_slight_deg']:g}°, "
-        f"\"strongly\" from {th['lean_strong_deg']:g}°, \"leans back\" below {th['lean_back_deg']:g}°; "
-        f"\"hunched\" when the upper spine pitches {th['hunch_deg']:g}° more than the lower trunk, \"chest "
-        f"lifted\" below {th['chest_lift_deg']:g}° (with the head up); head down from {th['head_down_deg']:g}°, "
-        f"up below {th['head_up_deg']:g}°; \"sways\" from {th['sway_roll_deg']:g}° trunk roll range; \"stiff, "
-        f"no rotation\" below {th['stiff_twist_range_deg']:g}° shoulder-against-hip twist range while walking.",
-        f"- arms: a swing needs {th['swing_min']} m of forward wrist travel, \"small\" below "
-        f"{th['swing_small']} m, \"wide\" above {th['swing_wide']} m; \"elbow bent\" below "
-        f"{th['elbow_bent_deg']:g}°, \"straight\" above {th['elbow_straight_deg']:g}°; hand height levels "
-        "from (wrist − shoulder height) / arm length.",
-        f"- legs: \"short steps\" below {th['step_short']} m, \"long\" above {th['step_long']} m (half a "
-        f"stride); \"steps slowly\" below {th['cadence_slow']:g}, \"quickly\" from {th['cadence_fast']:g} "
-        f"steps/min; \"knee bent\" from {th['knee_bent_deg']:g}° median stance knee flexion; \"lifts the knee "
-        f"high\" from {th['knee_lift_deg']:g}° thigh flexion; \"wide stance\" from {th['wide_stance']} m "
-        f"between the ankles; feet cross over on {th['cross_share']:.0%} of contacts; \"shuffles\" below "
-        f"{th['shuffle_clearance']} m toe clearance; \"on the toes\" on {th['toes_share']:.0%} of contact "
-        "frames with the heel up.",
+        f"\"pelvis held low\" below {th['crouch_ratio']} × the standing pelvis height, \"pelvis high\" above "
+        f"{th['high_pelvis_ratio']} ×. Graded: bounce (no / slight / clear / strong bounce), pelvis sway "
+        "(slight sway / sways side to side).",
+        f"- backbone (pelvis→neck pitch): \"leans forward strongly\" from {th['lean_strong_deg']:g}°, "
+        f"\"leans back\" below {th['lean_back_deg']:g}°, \"hunched\" when the upper spine pitches "
+        f"{th['hunch_deg']:g}° more than the lower trunk. Graded: lean (upright / leans forward slightly / leans "
+        "forward about N degrees), chest (chest lifted / – / slightly rounded back / rounded back), head (head up "
+        "/ – / head slightly down / head down), trunk roll (torso rocks slightly / side to side), shoulder "
+        "rotation while walking (stiff / – / shoulders rotate).",
+        f"- arms: a swing needs {th['swing_min']} m of forward wrist travel; hand height levels from (wrist − "
+        "shoulder height) / arm length. Graded: swing size (very small / small / moderate / wide / very wide "
+        "swing), elbow (bent / slightly bent / – / straight), carriage (arm held close / – / arm held out).",
+        f"- legs: \"knee lifted high\" from {th['knee_lift_deg']:g}° thigh flexion; feet cross over on "
+        f"{th['cross_share']:.0%} of contacts; \"shuffles\" below {th['shuffle_clearance']} m toe clearance; "
+        f"\"on the toes\" on {th['toes_share']:.0%} of contact frames with the heel up. Graded: step length "
+        "(very short / short / normal / long / very long steps), cadence (steps slowly / – / steps quickly), "
+        "knee (leg straight / – / knee slightly bent / knee bent), stance (narrow / – / wide stance).",
         "",
         "## Describer agreement with the content labels",
         "",

@@ -13,6 +13,10 @@ reconstructed features. Reported per split:
   part is only the pelvis, so it has no root-aligned value.
 - `codebook_usage`: share of each part's codes that occur at least once in the split.
 - `perplexity`: exp(entropy) of each part's code histogram on the split.
+- `root_speed_error_mps` and `heading_error_deg`: over consecutive 4-s windows of every
+  take (a take shorter than 4 s is one window), the mean absolute difference of the mean
+  horizontal root speed and of the heading change across the window, original against
+  reconstruction: the drift a style's speed and direction suffer.
 - `encode_decode_ms_per_second_of_motion` and `realtime_factor` (seconds of motion per
   second of compute): wall time of encode + decode only, on this machine, in this run.
 """
@@ -24,11 +28,38 @@ import time
 import numpy as np
 import torch
 
-from smoogpt.motion.representation import joints_from_features
+from smoogpt.motion.representation import joints_from_features, root_trajectory
 from smoogpt.skeleton import FPS, PART_JOINTS, PART_NAMES
 from smoogpt.tokenizer.model import PartTokenizer
 
-TARGETS = {"mpjpe_mm_test": 35.0, "codebook_usage_min": 0.5, "realtime_factor": 100.0}
+TARGETS = {"global_mm_test": 60.0, "root_aligned_mm_test": 25.0, "arms_root_aligned_mm_test": 30.0,
+           "global_mm_heldout": 90.0, "root_speed_error_mps": 0.05, "codebook_usage_min": 0.5,
+           "realtime_factor": 100.0}
+WINDOW_S = 4.0
+ARM_PARTS = ("left_arm", "right_arm")
+
+
+def window_errors(reference: np.ndarray, estimate: np.ndarray) -> tuple[list[float], list[float]]:
+    """(|root speed difference| m/s, |heading change difference| degrees) per 4-s window of
+    two feature arrays (T, 263) of one take."""
+    heading_r, root_r = root_trajectory(reference)
+    heading_e, root_e = root_trajectory(estimate)
+    width = int(WINDOW_S * FPS)
+    starts = range(0, max(1, len(reference) - width + 1), width)
+    speeds, headings = [], []
+    for start in starts:
+        end = min(len(reference), start + width) - 1
+        seconds = max(end - start, 1) / FPS
+
+        def speed(root):
+            steps = np.diff(root[start:end + 1, [0, 2]], axis=0)
+            return np.linalg.norm(steps, axis=-1).sum() / seconds
+
+        speeds.append(abs(speed(root_r) - speed(root_e)))
+        turn_r = heading_r[end] - heading_r[start]
+        turn_e = heading_e[end] - heading_e[start]
+        headings.append(abs(float(np.degrees(turn_r - turn_e))))
+    return speeds, headings
 
 
 def _root_aligned(joints: np.ndarray) -> np.ndarray:
@@ -45,6 +76,7 @@ def evaluate_split(tokenizer: PartTokenizer, takes: list[np.ndarray]) -> dict:
     counts = {p: np.zeros(tokenizer.config.codebook_sizes[p], dtype=np.int64) for p in PART_NAMES}
     coding_s = 0.0
     frames = 0
+    speed_errors, heading_errors = [], []
     for features in takes:
         features = np.asarray(features, dtype=np.float32)
         t0 = time.perf_counter()
@@ -55,6 +87,9 @@ def evaluate_split(tokenizer: PartTokenizer, takes: list[np.ndarray]) -> dict:
         for part in PART_NAMES:
             counts[part] += np.bincount(tokens[part].cpu().numpy(), minlength=len(counts[part]))
         ref, est = joints_from_features(features), joints_from_features(recon)
+        speeds, headings = window_errors(features.astype(np.float64), recon.astype(np.float64))
+        speed_errors += speeds
+        heading_errors += headings
         err_global.append(np.linalg.norm(ref - est, axis=-1) * 1000.0)
         err_aligned.append(np.linalg.norm(_root_aligned(ref) - _root_aligned(est), axis=-1) * 1000.0)
     err_global_all = np.concatenate(err_global)      # (ΣT, 22)
@@ -78,6 +113,9 @@ def evaluate_split(tokenizer: PartTokenizer, takes: list[np.ndarray]) -> dict:
                            for p in PART_NAMES},
             },
         },
+        "root_speed_error_mps": float(np.mean(speed_errors)),
+        "heading_error_deg": float(np.mean(heading_errors)),
+        "windows": len(speed_errors),
         "codebook_usage": usage,
         "perplexity": perplexity,
         "encode_decode_ms_per_second_of_motion": ms_per_second,
@@ -96,21 +134,30 @@ def benchmark_tokenizer(tokenizer: PartTokenizer, cache_dir=None,
         results["splits"][split] = evaluate_split(
             tokenizer, [t.features for t in load_takes(split, cache_dir=cache_dir)])
     if "test" in results["splits"]:
-        test = results["splits"]["test"]
-        results["targets"] = {
-            "mpjpe_mm_test": {"target": f"<= {TARGETS['mpjpe_mm_test']}",
-                              "root_aligned": test["mpjpe_mm"]["root_aligned"],
-                              "global": test["mpjpe_mm"]["global"],
-                              "met_root_aligned": test["mpjpe_mm"]["root_aligned"] <= TARGETS["mpjpe_mm_test"],
-                              "met_global": test["mpjpe_mm"]["global"] <= TARGETS["mpjpe_mm_test"]},
-            "codebook_usage_min": {"target": f">= {TARGETS['codebook_usage_min']}",
-                                   "value": min(test["codebook_usage"].values()),
-                                   "met": min(test["codebook_usage"].values()) >= TARGETS["codebook_usage_min"]},
-            "realtime_factor": {"target": f">= {TARGETS['realtime_factor']}",
-                                "value": test["realtime_factor"],
-                                "met": test["realtime_factor"] >= TARGETS["realtime_factor"]},
-        }
+        results["targets"] = check_targets(results["splits"])
     return results
+
+
+def check_targets(splits: dict) -> dict:
+    """{target name: {"target", "value", "met"}} of the issue's tokenizer targets."""
+    test = splits["test"]
+    arms = max(test["mpjpe_mm"]["per_part"]["root_aligned"][p] for p in ARM_PARTS)
+    values = {
+        "global_mm_test": (test["mpjpe_mm"]["global"], "<="),
+        "root_aligned_mm_test": (test["mpjpe_mm"]["root_aligned"], "<="),
+        "arms_root_aligned_mm_test": (arms, "<="),
+        "root_speed_error_mps": (test["root_speed_error_mps"], "<="),
+        "codebook_usage_min": (min(test["codebook_usage"].values()), ">="),
+        "realtime_factor": (test["realtime_factor"], ">="),
+    }
+    if "heldout_test" in splits:
+        values["global_mm_heldout"] = (splits["heldout_test"]["mpjpe_mm"]["global"], "<=")
+    out = {}
+    for name, (value, sense) in values.items():
+        target = TARGETS[name]
+        out[name] = {"target": f"{sense} {target}", "value": value,
+                     "met": bool(value <= target if sense == "<=" else value >= target)}
+    return out
 
 
 def to_markdown(results: dict) -> str:
@@ -126,6 +173,8 @@ def to_markdown(results: dict) -> str:
     for part in PART_NAMES:
         rows.append((f"codebook usage / perplexity {part}", lambda m, p=part: (
             f"{100 * m['codebook_usage'][p]:.0f}% / {m['perplexity'][p]:.0f}")))
+    rows.append(("root speed error over 4-s windows (m/s)", lambda m: f"{m['root_speed_error_mps']:.3f}"))
+    rows.append(("heading error over 4-s windows (degrees)", lambda m: f"{m['heading_error_deg']:.1f}"))
     rows.append(("encode+decode ms per s of motion",
                  lambda m: f"{m['encode_decode_ms_per_second_of_motion']:.2f}"))
     rows.append(("× real time", lambda m: f"{m['realtime_factor']:.0f}"))
@@ -133,10 +182,8 @@ def to_markdown(results: dict) -> str:
     for name, fmt in rows:
         lines.append(f"| {name} | " + " | ".join(fmt(results["splits"][s]) for s in splits) + " |")
     if "targets" in results:
-        t = results["targets"]
-        lines += ["", "Targets on test: "
-                  f"MPJPE ≤ 35 mm (root-aligned {'met' if t['mpjpe_mm_test']['met_root_aligned'] else 'missed'}, "
-                  f"global {'met' if t['mpjpe_mm_test']['met_global'] else 'missed'}); "
-                  f"every part's usage ≥ 50% ({'met' if t['codebook_usage_min']['met'] else 'missed'}); "
-                  f"≥ 100× real time ({'met' if t['realtime_factor']['met'] else 'missed'})."]
+        lines += ["", "| target | value | met |", "|---|---:|---|"]
+        for name, t in results["targets"].items():
+            lines.append(f"| {name.replace('_', ' ')} {t['target']} | {t['value']:.3g} | "
+                         f"{'yes' if t['met'] else '**no**'} |")
     return "\n".join(lines) + "\n"

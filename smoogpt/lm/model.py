@@ -128,6 +128,8 @@ class SMooGPTLanguageModel(nn.Module):
             raise InputError(f"the model has {t5.config.vocab_size} embeddings for a tokenizer of "
                              f"{len(tokenizer)} ids")
         self.ids = TokenIds.build(tokenizer, self.vocab, size=t5.config.vocab_size)
+        # The part tokenizer whose codes the model learned (set by training and loading).
+        self.tokenizer_fingerprint: str | None = None
 
     # --- construction -------------------------------------------------------------------
     @classmethod
@@ -175,8 +177,11 @@ class SMooGPTLanguageModel(nn.Module):
                  t5.config.vocab_size, len(tokenizer))
         return cls(t5, tokenizer, config)
 
-    def save_pretrained(self, directory: str | Path, dtype: torch.dtype = torch.float16) -> Path:
-        """Write the model (weights in `dtype`, fp16 by default), tokenizer and LMConfig."""
+    def save_pretrained(self, directory: str | Path, dtype: torch.dtype = torch.float16,
+                        tokenizer_fingerprint: str | None = None) -> Path:
+        """Write the model (weights in `dtype`, fp16 by default), tokenizer and LMConfig, and
+        the fingerprint of the part tokenizer whose codes it was trained on (default: the
+        one it was loaded with)."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         state = {k: (v.detach().to("cpu", dtype) if v.is_floating_point() else v.detach().cpu())
@@ -185,7 +190,8 @@ class SMooGPTLanguageModel(nn.Module):
         save_tokenizer(self.tokenizer, directory)
         meta = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "config": self.config.to_dict(),
                 "motion_vocab": self.vocab.to_dict(),
-                "weights_dtype": str(dtype).replace("torch.", "")}
+                "weights_dtype": str(dtype).replace("torch.", ""),
+                "tokenizer_fingerprint": tokenizer_fingerprint or self.tokenizer_fingerprint}
         (directory / META_FILE).write_text(json.dumps(meta, indent=2) + "\n")
         return directory
 
@@ -202,6 +208,7 @@ class SMooGPTLanguageModel(nn.Module):
                                                         dtype=torch.float32)
         model = cls(t5, tokenizer, LMConfig.from_dict(meta["config"]),
                     MotionVocab.from_dict(meta["motion_vocab"]))
+        model.tokenizer_fingerprint = meta.get("tokenizer_fingerprint")
         return model.to(device).eval()
 
     # --- use ----------------------------------------------------------------------------

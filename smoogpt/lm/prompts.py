@@ -233,7 +233,8 @@ class TokenSource(Protocol):
 class InMemoryTokenSource:
     """A TokenSource over a dict {take_id: {part: codes (N,)}} (tests, small corpora)."""
 
-    def __init__(self, streams: dict[str, dict]):
+    def __init__(self, streams: dict[str, dict], tokenizer_fingerprint: str | None = None):
+        self.tokenizer_fingerprint = tokenizer_fingerprint   # of the tokenizer that made the codes
         self._streams = {}
         for take_id, parts in streams.items():
             if set(parts) != set(PART_NAMES):

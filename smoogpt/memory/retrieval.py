@@ -75,6 +75,9 @@ _VALUE_SYNONYMS = {
     "bent": "bent", "straight": "straight", "stiff": "stiff", "above": "above", "head": "head", "chest": "chest",
     "shoulder": "shoulder", "hip": "hip", "side": "side", "very": "very", "still": "still", "together": "together", "alternating": "alternate",
     "raised": "raised", "lowers": "lowers", "walks": "walk", "runs": "run", "stands": "stand",
+    # graded quality words of the calibrated describer
+    "no": "no", "clear": "clear", "clearly": "clear", "rounded": "rounded", "lifted": "lifted",
+    "close": "close", "out": "out",
 }
 _WORD = re.compile(r"[a-z]+|\d+")
 _PACE_WORDS = re.compile(r"\s*\b(at an? (?:steady|even|moderate|slow|fast|quick|normal) pace|at full speed|"

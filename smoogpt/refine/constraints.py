@@ -105,13 +105,18 @@ def _lean_claim(text: str) -> tuple[float, float] | None:
             n = float(degrees.group(1))
             return max(th.lean_strong_deg, n - 7.0), n + 7.0
         return th.lean_strong_deg, 60.0
+    # The describer's calibrated lean grades (walks): upright below the first boundary,
+    # "slightly" up to the second, "about N degrees" beyond.
+    from smoogpt.text.calibration import load_calibration
+
+    slight, clear = load_calibration().edges["walk"]["lean_deg"]
     if re.search(r"\bleans (?:forward slightly|a little forward|forward)\b", text):
         if degrees:
             n = float(degrees.group(1))
-            return max(th.lean_slight_deg, n - 5.0), min(th.lean_strong_deg, n + 5.0)
-        return th.lean_slight_deg, th.lean_strong_deg
+            return max(slight, n - 5.0), min(th.lean_strong_deg, n + 5.0)
+        return slight, clear
     if re.search(r"^(?:upright|straightens up|keeps the back upright|holds the torso upright)$", text):
-        return th.lean_back_deg, th.lean_slight_deg
+        return th.lean_back_deg, slight
     return None
 
 

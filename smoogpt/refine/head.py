@@ -370,6 +370,7 @@ class DiffusionHead(nn.Module):
         state = {k: v.to(reference[k].dtype) if k in reference else v
                  for k, v in load_file(str(weights_path)).items()}
         model.load_state_dict(state, strict=True)
+        model.tokenizer_fingerprint = meta.get("tokenizer_fingerprint")
         return model.to(device).eval()
 
     def check_tokenizer(self, tokenizer) -> None:
@@ -378,3 +379,4 @@ class DiffusionHead(nn.Module):
         if dims != {p: int(d) for p, d in self.config.code_dims.items()}:
             raise ValueError(f"the diffusion head's latent sizes {dict(self.config.code_dims)} do not match "
                              f"the part tokenizer's {dims}: they were not trained together")
+        tokenizer.check_trained_with("diffusion head", getattr(self, "tokenizer_fingerprint", None))

@@ -15,8 +15,10 @@ grammar of `smoogpt.text.composition`, measures the walk with the describer's ki
 (`smoogpt.text.kinematics.measure`), and when the measurement contradicts the text it
 rescales the stride with `smoogpt.motion.gait.scale_stride` (the cadence stays, planted
 feet stay planted, knees by two-bone IK) to a value inside the category the text names,
-with the describer's own thresholds: slow → 0.8 × `Thresholds.slow_speed`, short steps →
-0.8 × `Thresholds.step_short`; a slowed walk whose cadence is hurried (above CALM_CADENCE)
+with the describer's own thresholds: slow → 0.8 × `Thresholds.slow_speed`; a step length
+("very short", "short", "normal", "long", "very long" steps) → the middle of that grade of
+the describer's calibration (`smoogpt.text.calibration`, walks), so the describer reads
+the controlled walk back with the asked word; a slowed walk whose cadence is hurried (above CALM_CADENCE)
 is also played slower (`change_tempo`, at most down to MIN_TEMPO, cropped back to the
 clip's length), so an old man does not shuffle at 140 steps a minute. Fast / long steps
 lengthen the stride at most by MAX_LENGTHEN (a longer stride than the leg reaches would
@@ -36,6 +38,8 @@ from smoogpt.motion.gait import change_tempo, scale_stride
 from smoogpt.text.composition import split_clauses
 from smoogpt.text.kinematics import THRESHOLDS, Thresholds, measure
 
+STEP_WORDS = ("very short", "short", "normal", "long", "very long")   # the describer's step grades
+
 SLOW_MARGIN = 0.8        # slow / short targets sit this far inside the describer's category
 FAST_MARGIN = 1.1        # fast / long targets sit this far above the threshold
 TOLERANCE = 1.1          # a walk within 10 % of its slow / short target is left as it is
@@ -43,14 +47,14 @@ MAX_SHORTEN, MAX_LENGTHEN = 0.35, 1.25
 CALM_CADENCE, MIN_TEMPO = 115.0, 0.7   # steps/min of an unhurried walk (Bandai normal walks: 95–115)
 _SLOW = re.compile(r"\b(slowly|slow pace)\b")
 _FAST = re.compile(r"\b(quickly|fast pace|fast|at full speed)\b")
-_SHORT = re.compile(r"\b(short|small) (steps|strides)\b")
-_LONG = re.compile(r"\b(long|big) (steps|strides)\b")
+_STEPS = re.compile(r"\b(very short|short|small|normal|long|big|very long) (steps|strides)\b")
+_STEP_SYNONYMS = {"small": "short", "big": "long"}
 _RUN = re.compile(r"\b(runs|jogs|sprints|hops|jumps)\b")
 
 
 @dataclass(frozen=True)
 class PaceRequest:
-    """What the texts ask: pace "slow" | "fast" | None, steps "short" | "long" | None."""
+    """What the texts ask: pace "slow" | "fast" | None, steps one of STEP_WORDS or None."""
 
     travels: bool
     walks: bool
@@ -87,9 +91,23 @@ def pace_request(parts: dict[str, str]) -> PaceRequest:
     walks = any(re.search(r"\b(walks|takes|taking|steps)\b", leg) and not _RUN.search(leg) for leg in legs) \
         and not _RUN.search(parts.get("root") or "")
     pace = "slow" if _SLOW.search(root_text) else "fast" if _FAST.search(root_text) else None
-    steps = ("short" if any(_SHORT.search(leg) for leg in legs)
-             else "long" if any(_LONG.search(leg) for leg in legs) else None)
+    asked = [_STEP_SYNONYMS.get(m.group(1), m.group(1)) for leg in legs if (m := _STEPS.search(leg))]
+    # "normal steps" asks for nothing: it is what a walk the content names already takes.
+    asked = [a for a in asked if a != "normal"]
+    # Two legs asking different lengths: the shorter one (a slow or short request wins).
+    steps = min(asked, key=STEP_WORDS.index) if asked else None
     return PaceRequest(travels, walks, pace, steps)
+
+
+def step_range(steps: str, calibration=None) -> tuple[float, float]:
+    """(shortest, longest) step length in metres that the describer calls `steps` steps."""
+    from smoogpt.text.calibration import load_calibration
+
+    edges = (calibration or load_calibration()).edges["walk"]["step_length"]
+    grade = STEP_WORDS.index(steps)
+    low = edges[grade - 1] if grade > 0 else SLOW_MARGIN * edges[0]
+    high = edges[grade] if grade < len(edges) else FAST_MARGIN * edges[-1]
+    return float(low), float(high)
 
 
 def control_pace(joints: np.ndarray, parts: dict[str, str],
@@ -117,9 +135,10 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
     if request.pace == "slow" and speed > TOLERANCE * SLOW_MARGIN * thresholds.slow_speed:
         speed_goal = SLOW_MARGIN * thresholds.slow_speed / speed
         why.append(f"root asks slow: {speed:.2f} m/s")
-    if request.steps == "short" and step > TOLERANCE * SLOW_MARGIN * thresholds.step_short:
-        step_goal = SLOW_MARGIN * thresholds.step_short / step
-        why.append(f"legs ask short steps: {step:.2f} m")
+    low, high = step_range(request.steps) if request.steps else (0.0, np.inf)
+    if step > high:
+        step_goal = 0.5 * (low + high) / step
+        why.append(f"legs ask {request.steps} steps: {step:.2f} m")
     tempo = 1.0
     if speed_goal < 1.0 or step_goal < 1.0:   # a slow or short request wins over a fast or long one
         speed_goal = min(speed_goal, step_goal)
@@ -130,9 +149,9 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
         if request.pace == "fast" and speed < thresholds.fast_speed:
             speed_goal = FAST_MARGIN * thresholds.fast_speed / speed
             why.append(f"root asks fast: {speed:.2f} m/s")
-        if request.steps == "long" and step < thresholds.step_long:
-            step_goal = FAST_MARGIN * thresholds.step_long / step
-            why.append(f"legs ask long steps: {step:.2f} m")
+        if step < low:
+            step_goal = 0.5 * (low + high) / step
+            why.append(f"legs ask {request.steps} steps: {step:.2f} m")
         factor = min(MAX_LENGTHEN, max(speed_goal, step_goal))
     if factor == 1.0 and tempo == 1.0:
         return joints, report(1.0, 1.0, None, "the generated walk already has the asked pace and steps")

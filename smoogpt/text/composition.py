@@ -34,8 +34,8 @@ from smoogpt.text.lexicon import NEUTRAL_PART_TEXT
 # clause's slot. "action" slots carry what the part does; the others are qualities.
 _ROOT_SLOTS = (
     ("stop_start", r"stopping|stops and starts"),
-    ("bounce", r"\bbounces\b|\bbobs\b"),
-    ("sway", r"\bsways\b|\brocks\b"),
+    ("bounce", r"\bbounces\b|\bbobs\b|\bbounce\b"),
+    ("sway", r"\bsways?\b|\brocks\b"),
     ("turn", r"\bturns\b|\bspins\b"),
     ("hop", r"\bhops\b|\bjumps\b"),
     ("pelvis", r"\bpelvis\b|\bcrouch"),
@@ -48,23 +48,25 @@ _BACKBONE_SLOTS = (
     ("head", r"\bhead\b|\blooks (up|down)\b"),
     ("chest", r"\bhunched\b|rounded back|\bchest\b"),
     ("stiff", r"\bstiff\b|no rotation|does not rotate"),
+    ("rotation", r"shoulders (rotate|turn with)"),
     ("sway", r"\bsways\b|\brocks\b|\bwiggles\b"),
     ("side_lean", r"leans to the (left|right)|tilts to the (left|right)"),
     ("posture", r"upright|\bleans\b|straightens|\bbent forward\b|\bcrouch"),
 )
 _ARM_SLOTS = (
     ("sync", r"in sync with|together with|in turn with|alternating with"),
-    ("amplitude", r"\b(wide|small|large|big) swing\b"),
+    ("amplitude", r"\b(wide|small|moderate|large|big) swing\b"),
     ("elbow", r"\belbow\b|arm straight|\bstraight arm\b"),
     ("hand_height", r"^(the )?hand (held )?at \w+ height$"),
     ("still", r"held still|does not move"),
+    ("carry", r"^arm (held|kept) (close|out)"),
     ("swing", r"\bswings?\b"),
     ("idle", r"\bhangs\b|rests at the side|\bby the side\b|at the side$"),
     ("gesture", r"."),   # anything else an arm does is a gesture (raise, wave, punch, hold, hip)
 )
 _LEG_SLOTS = (
     ("knee_high", r"knee high"),
-    ("knee", r"knee bent|\blegs? flexed\b|\bknees? bent\b|\bknees? straight\b|\blegs? straight\b"),
+    ("knee", r"\bknees?( slightly)? bent\b|\blegs? flexed\b|\bknees? straight\b|\blegs? straight\b|\bknee soft\b"),
     ("stance", r"\bstance\b(?! on this leg)|feet cross|feet set wide|wide apart|\bcross(es)? over\b"),
     ("limp", r"\blimps\b|short stance on this leg"),
     ("shuffle", r"\bshuffles\b"),
@@ -80,8 +82,8 @@ _GROUP_SLOTS = {"root": _ROOT_SLOTS, "backbone": _BACKBONE_SLOTS, "arm": _ARM_SL
 
 # Quality slots a style brings to each kind of content action.
 _ROOT_STYLE_SLOTS = ("bounce", "sway", "stop_start", "pelvis")
-_BACKBONE_QUALITY_SLOTS = ("side_lean", "chest", "head", "stiff", "sway")
-_ARM_QUALITY_SLOTS = ("amplitude", "elbow", "hand_height", "sync")
+_BACKBONE_QUALITY_SLOTS = ("side_lean", "chest", "head", "stiff", "rotation", "sway")
+_ARM_QUALITY_SLOTS = ("amplitude", "elbow", "carry", "hand_height", "sync")
 _LEG_WALK_SLOTS = ("knee", "stance", "shuffle", "toes", "drag", "limp", "knee_high")
 _LEG_STAND_SLOTS = ("knee", "stance", "toes")
 
@@ -186,6 +188,9 @@ def _compose_backbone(content: list[Clause], style: list[Clause]) -> str:
         # The content uses the back for an action: keep it, take only the head and stiffness.
         kept = [c.text for c in content if not (c.slot in ("head", "stiff") and _has(style, c.slot))]
         return _join(kept + [c.text for c in style if c.slot in ("head", "stiff")])
+    if _has(style, "stiff", "rotation"):
+        # Stiffness and shoulder rotation are one quality: the style's wins.
+        content = [c for c in content if c.slot not in ("stiff", "rotation")]
     posture = _all(style, "posture")
     style_upright = all(re.search(r"upright|straightens", c.text) for c in posture)
     chosen = posture if posture and not style_upright else _all(content, "posture") or posture
@@ -203,8 +208,8 @@ def _compose_backbone(content: list[Clause], style: list[Clause]) -> str:
 def _arm_kind(clauses: list[Clause]) -> str:
     if _has(clauses, "gesture"):
         return "gesture"
-    if _has(clauses, "swing"):
-        return "swing"
+    if _has(clauses, "swing", "amplitude"):
+        return "swing"   # "wide swing" alone is an arm swinging with the steps
     if _has(clauses, "still"):
         return "still"
     return "idle"

@@ -25,7 +25,7 @@ from __future__ import annotations
 import random
 import re
 from dataclasses import dataclass
-from typing import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -34,9 +34,12 @@ from smoogpt.errors import MotionFileError
 from smoogpt.motion.representation import joints_from_features
 from smoogpt.text.kinematics import ARM_LEVELS, THRESHOLDS, ArmStats, LegStats, MotionStats, Thresholds, measure
 
+if TYPE_CHECKING:
+    from smoogpt.text.calibration import Calibration
+
 ARM_PARTS = {"left": "left_arm", "right": "right_arm"}
 LEG_PARTS = {"left": "left_leg", "right": "right_leg"}
-MAX_CLAUSES = 3
+MAX_CLAUSES = 4
 _SIDE_WORD = re.compile(r"\b(left|right)\b")
 
 
@@ -78,8 +81,45 @@ def _pick(rng: random.Random, options: Sequence[str]) -> str:
     return options[rng.randrange(len(options))]
 
 
-def _join(clauses: Sequence[str]) -> str:
-    return ", ".join(c for c in clauses[:MAX_CLAUSES] if c)
+def _join(clauses: Sequence[str], limit: int = MAX_CLAUSES) -> str:
+    return ", ".join(c for c in [c for c in clauses if c][:limit])
+
+
+class _Grader:
+    """Grades of the calibrated qualities for one motion: `g("arm_swing", 0.4)` → 0 … n,
+    against the train-split distribution of the motion's family (smoogpt.text.calibration)."""
+
+    def __init__(self, stats: MotionStats, th: Thresholds, calibration: "Calibration | None"):
+        from smoogpt.text.calibration import family_of, load_calibration
+
+        self.calibration = calibration if calibration is not None else load_calibration()
+        self.family = family_of(stats, th)
+
+    def __call__(self, name: str, value: float) -> int:
+        return self.calibration.grade(self.family, name, value)
+
+
+# Words of each grade, lowest first; None says nothing (the middle of the distribution).
+_BOUNCE = (("no bounce",), ("slight bounce", "bounces slightly"), ("clear bounce", "bounces clearly with each step"),
+           ("strong bounce", "bounces strongly with each step"))
+_SWAY = (None, ("slight sway", "sways slightly"), ("sways side to side", "sways from side to side"))
+_CHEST = (("chest lifted",), None, ("slightly rounded back",), ("rounded back",))
+_HEAD = (("head up", "head held up"), None, ("head slightly down",), ("head down", "head tilted down"))
+_ROLL = (None, ("torso rocks slightly",), ("torso rocks side to side", "rocks from side to side"))
+_ROTATION = (("stiff",), None, ("shoulders rotate", "shoulders turn with the steps"))
+_SWING = ("very small", "small", "moderate", "wide", "very wide")
+_ELBOW = (("elbow bent", "bent at the elbow"), ("elbow slightly bent",), None, ("elbow straight", "arm straight"))
+_CARRY = (("arm held close", "arm kept close"), None, ("arm held out", "arm held out from the body"))
+_STEP = ("very short", "short", "normal", "long", "very long")
+_CADENCE = (("steps slowly", "slow steps"), None, ("steps quickly", "quick steps"))
+_KNEE = (("leg straight",), None, ("knee slightly bent",), ("knee bent",))
+_STANCE = (("narrow stance",), None, ("wide stance", "feet set wide apart"))
+# (Each grade's wordings share their graded words, so any wording reads back as the first.)
+
+
+def _graded(rng: random.Random, words: Sequence, grade: int) -> str:
+    options = words[grade]
+    return "" if options is None else _pick(rng, options)
 
 
 def _degrees(angle: float) -> int:
@@ -172,6 +212,11 @@ def _phase_kind(stats: MotionStats, i: int, th: Thresholds) -> str:
 def _travels(stats: MotionStats, th: Thresholds) -> bool:
     """Whether the body goes somewhere (a few shuffled steps do not count)."""
     return any(_phase_kind(stats, i, th) == "travel" for i in range(len(stats.root.phases)))
+
+
+def travels_in(stats: MotionStats, th: Thresholds = THRESHOLDS) -> bool:
+    """Whether the measured motion travels (public for smoogpt.text.calibration)."""
+    return _travels(stats, th)
 
 
 def _travel_share(stats: MotionStats, th: Thresholds) -> float:
@@ -282,7 +327,7 @@ def _turn_phrase(turns: Sequence[float], rng: random.Random, th: Thresholds) -> 
     return ", then ".join(phrases)
 
 
-def _root_text(stats: MotionStats, rng: random.Random, th: Thresholds) -> str:
+def _root_text(stats: MotionStats, rng: random.Random, th: Thresholds, g: _Grader) -> str:
     r = stats.root
     clauses: list[str] = []
     plan = _root_plan(stats, th)
@@ -310,10 +355,9 @@ def _root_text(stats: MotionStats, rng: random.Random, th: Thresholds) -> str:
         clauses.append(_pick(rng, ("pelvis held low, crouched", "keeps the pelvis low, crouched")))
     elif r.pelvis_height_ratio > th.high_pelvis_ratio:
         clauses.append(_pick(rng, ("pelvis high", "keeps the pelvis high")))
-    if r.bounce >= th.bounce_min and r.gait != "still":
-        clauses.append(_pick(rng, ("bounces up and down with each step", "bobs up and down with each step")))
-    if r.sway >= th.sway_min:
-        clauses.append(_pick(rng, ("sways from side to side", "sways side to side")))
+    if g.family != "in_place":
+        clauses.append(_graded(rng, _BOUNCE, g("bounce", r.bounce)))
+    clauses.append(_graded(rng, _SWAY, g("sway", r.sway)))
     return _join(clauses)
 
 
@@ -322,7 +366,7 @@ def _round5(angle: float) -> int:
     return int(5 * round(abs(angle) / 5))
 
 
-def _backbone_text(stats: MotionStats, rng: random.Random, th: Thresholds) -> str:
+def _backbone_text(stats: MotionStats, rng: random.Random, th: Thresholds, g: _Grader) -> str:
     bb = stats.backbone
     clauses: list[str] = []
     labels = [p.label for p in bb.phases]
@@ -337,31 +381,29 @@ def _backbone_text(stats: MotionStats, rng: random.Random, th: Thresholds) -> st
         clauses.append(f"{_pick(rng, ('upright', 'starts upright'))}, then "
                        f"{_lean_phrase(end, bb.lean_peak_deg, rng)}")
     else:
-        if bb.lean_deg >= th.lean_slight_deg:
-            label = "lean_strong" if bb.lean_deg >= th.lean_strong_deg else "lean_slight"
-            clauses.append(_lean_phrase(label, bb.lean_deg, rng))
+        lean = g("lean_deg", bb.lean_deg)
+        if bb.lean_deg >= th.lean_strong_deg:
+            clauses.append(_lean_phrase("lean_strong", bb.lean_deg, rng))
+        elif lean and bb.lean_deg >= 2.5:
+            clauses.append(_lean_phrase("lean_slight" if lean == 1 else "lean", bb.lean_deg, rng))
         elif bb.lean_deg <= th.lean_back_deg:
             clauses.append(_lean_phrase("lean_back", bb.lean_deg, rng))
-        elif bb.hunch_deg < th.hunch_deg:
+        else:
             clauses.append(_pick(rng, ("upright", "keeps the back upright", "holds the torso upright")))
     if bb.hunch_deg >= th.hunch_deg:
-        clauses.append(_pick(rng, ("hunched, head down", "hunched over, head down", "rounded back, head down")))
-    elif bb.head_pitch_deg >= th.head_down_deg:
-        clauses.append(_pick(rng, ("head looks down", "head tilted down")))
-    elif bb.hunch_deg <= th.chest_lift_deg and bb.head_pitch_deg <= th.head_up_deg:
-        clauses.append(_pick(rng, ("chest lifted, head up", "chest out, head up", "lifts the chest, head up")))
-    elif bb.head_pitch_deg <= th.head_up_deg:
-        clauses.append(_pick(rng, ("head looks up", "head tilted up")))
+        clauses.append(_pick(rng, ("hunched", "hunched over")))
+    else:
+        clauses.append(_graded(rng, _CHEST, g("hunch_deg", bb.hunch_deg)))
+    clauses.append(_graded(rng, _HEAD, g("head_pitch_deg", bb.head_pitch_deg)))
     if abs(bb.side_lean_deg) >= th.side_lean_deg:
         side = "left" if bb.side_lean_deg > 0 else "right"
         clauses.append(_pick(rng, (f"leans to the {side}", f"tilts to the {side}")))
     if abs(bb.twist_deg) >= th.twist_deg:
         side = "left" if bb.twist_deg > 0 else "right"
         clauses.append(_pick(rng, (f"twists to the {side}", f"turns the shoulders to the {side}")))
-    elif _travel_share(stats, th) >= th.stiff_travel_share and bb.twist_range_deg < th.stiff_twist_range_deg:
-        clauses.append(_pick(rng, ("stiff, no rotation", "stiff, the torso does not rotate")))
-    if bb.roll_range_deg >= th.sway_roll_deg:
-        clauses.append(_pick(rng, ("sways from side to side", "rocks from side to side")))
+    elif g.family != "in_place" and _travel_share(stats, th) >= th.stiff_travel_share:
+        clauses.append(_graded(rng, _ROTATION, g("twist_range_deg", bb.twist_range_deg)))
+    clauses.append(_graded(rng, _ROLL, g("roll_range_deg", bb.roll_range_deg)))
     return _join(clauses)
 
 
@@ -371,8 +413,9 @@ def _lean_phrase(label: str, angle: float, rng: random.Random) -> str:
         return _pick(rng, (f"leans forward strongly (about {n} degrees)", f"leans far forward (about {n} degrees)",
                            "leans forward strongly"))
     if label == "lean_slight":
-        return _pick(rng, (f"leans forward slightly (about {n} degrees)", "leans forward slightly",
-                           "leans a little forward"))
+        return _pick(rng, ("leans forward slightly", "leans a little forward"))
+    if label == "lean":
+        return f"leans forward about {max(5, n)} degrees"
     if label == "lean_back":
         return _pick(rng, ("leans back slightly", "leans back a little"))
     return _pick(rng, ("upright", "straightens up"))
@@ -407,8 +450,6 @@ def _arm_pose_clauses(a: ArmStats, rng: random.Random, th: Thresholds) -> list[s
         clauses.append(_pick(rng, ("extended to the side", "stretched out to the side")))
     if a.level != "low" or clauses:
         clauses.append(_pick(rng, (f"hand {_LEVEL_AT[a.level]}", f"hand held {_LEVEL_AT[a.level]}")))
-    if a.elbow_deg < th.elbow_bent_deg:
-        clauses.append(_pick(rng, ("elbow bent", "bent at the elbow")))
     return clauses
 
 
@@ -423,7 +464,7 @@ def _action_phrase(f: _Arm, a: ArmStats, rng: random.Random, th: Thresholds) -> 
 
 
 def _gesture_details(a: ArmStats, f: _Arm, other: ArmStats, other_f: _Arm, rng: random.Random,
-                     th: Thresholds) -> list[str]:
+                     th: Thresholds, moving: bool = False) -> list[str]:
     """Reach or elbow of a gesturing arm, and how it moves with the other arm."""
     clauses = []
     if f.peak in ("chest", "shoulder", "head") and a.peak_forward_reach >= th.reach_forward:
@@ -436,12 +477,13 @@ def _gesture_details(a: ArmStats, f: _Arm, other: ArmStats, other_f: _Arm, rng: 
         clauses.append(_pick(rng, ("elbow bent", "bent at the elbow")))
     if (other_f.raises or other_f.held_up) and a.together >= th.together_corr:
         clauses.append(_pick(rng, (f"together with the {other.side} arm", f"in sync with the {other.side} arm")))
-    elif (other_f.raises or other_f.held_up) and a.together <= th.alternate_corr:
+    elif (other_f.raises or other_f.held_up) and a.together <= th.alternate_corr and not moving:
+        # (While walking the arms alternate anyway: not worth the words.)
         clauses.append(_pick(rng, (f"alternating with the {other.side} arm", f"in turn with the {other.side} arm")))
     return clauses
 
 
-def _arm_text(stats: MotionStats, side: str, rng: random.Random, th: Thresholds) -> str:
+def _arm_text(stats: MotionStats, side: str, rng: random.Random, th: Thresholds, g: _Grader) -> str:
     a = stats.part(ARM_PARTS[side])
     other = stats.part(ARM_PARTS["right" if side == "left" else "left"])
     moving = _travels(stats, th)
@@ -472,52 +514,49 @@ def _arm_text(stats: MotionStats, side: str, rng: random.Random, th: Thresholds)
     elif f.flaps:
         return _pick(rng, ("flaps up and down", "flaps up and down like a wing"))
     else:
-        return _join(_arm_rest_clauses(a, moving, rng, th))
+        return _join(_arm_rest_clauses(a, moving, rng, th, g))
     clauses = [c for c in clauses if c]
-    return _join(clauses + _gesture_details(a, f, other, other_f, rng, th))
+    return _join(clauses + _gesture_details(a, f, other, other_f, rng, th, moving))
 
 
-def _arm_rest_clauses(a: ArmStats, moving: bool, rng: random.Random, th: Thresholds) -> list[str]:
+def _arm_rest_clauses(a: ArmStats, moving: bool, rng: random.Random, th: Thresholds, g: _Grader) -> list[str]:
     """An arm that does not gesture: swinging with the gait, hanging, or held in a pose."""
     posed = max(a.hip_share, a.behind_share, a.folded_share) >= th.pose_share
     pose = _arm_pose_clauses(a, rng, th)
     clauses = []
+    posture = [] if posed else [_graded(rng, _ELBOW, g("elbow_deg", a.elbow_deg)),
+                                _graded(rng, _CARRY, g("side_reach", a.side_reach))]
+    if any(c.startswith("elbow") or c == "arm straight" for c in pose):
+        posture = posture[1:]
     if moving and a.swing >= th.swing_min and not posed:
-        size = "small" if a.swing < th.swing_small else "wide" if a.swing > th.swing_wide else ""
-        swing = _pick(rng, ("swings forward and back with the steps", "swings back and forth with the steps",
-                            "swings with the steps"))
-        clauses.append(f"{swing}, {size} swing" if size else swing)
+        # "wide swing" says that the arm swings with the steps and how far.
+        clauses.append(f"{_SWING[g('arm_swing', a.swing)]} swing")
         if a.together >= th.together_corr:
             # Arms swing against each other in a normal gait; together is worth saying.
             other = "right" if a.side == "left" else "left"
             clauses.append(_pick(rng, (f"together with the {other} arm", f"in sync with the {other} arm")))
-        return clauses + pose
+        return clauses + pose + posture
     if not posed and not (pose and pose[0].startswith(("hand", "extended", "stretched"))):
         # Low at the side: say so before any elbow detail.
         clauses.append(_pick(rng, ("hangs relaxed at the side", "hangs loosely at the side", "rests at the side")))
-    clauses += pose
+    clauses += pose + posture
     if a.speed < th.still_arm_speed:
         clauses.append(_pick(rng, ("held still", "does not move")))
     return clauses
 
 
 # --- legs -------------------------------------------------------------------------------
-def _step_phrase(stats: MotionStats, leg: LegStats, rng: random.Random, th: Thresholds) -> str:
+def _step_phrase(stats: MotionStats, leg: LegStats, rng: random.Random, th: Thresholds, g: _Grader) -> str:
     direction = _main_direction(stats, th)
     where = "" if direction == "forward" else " " + _DIRECTION_WORDS[direction][0]
-    if leg.step_length > th.step_long:
-        size = "long"
-    elif 0 < leg.step_length < th.step_short:
-        size = "short"
-    else:
-        size = "normal"
+    size = _STEP[g("step_length", leg.step_length)] if leg.step_length > 0 else "normal"
     if stats.root.gait == "run":
         return _pick(rng, (f"runs{where} with {size} steps", f"runs{where}, taking {size} strides"))
     return _pick(rng, (f"walks{where} with {size} steps", f"walks{where}, taking {size} steps",
                        f"takes {size} steps{where}"))
 
 
-def _leg_text(stats: MotionStats, side: str, rng: random.Random, th: Thresholds) -> str:
+def _leg_text(stats: MotionStats, side: str, rng: random.Random, th: Thresholds, g: _Grader) -> str:
     leg = stats.part(LEG_PARTS[side])
     other = stats.part(LEG_PARTS["right" if side == "left" else "left"])
     clauses: list[str] = []
@@ -529,29 +568,27 @@ def _leg_text(stats: MotionStats, side: str, rng: random.Random, th: Thresholds)
         height = "high" if leg.kick_height >= th.kick_high else "low"
         clauses.append(_pick(rng, (f"kicks {where}{extra}, {height}", f"kicks {where}{extra}, {height} kick")))
     if stepping:
-        step = _step_phrase(stats, leg, rng, th)
+        step = _step_phrase(stats, leg, rng, th, g)
         kinds = [item.kind for item in _root_plan(stats, th).steps]
         if kinds[0] == "still" and kinds[-1] != "still":
             step = f"{_pick(rng, still_words)}, then {step}"
         elif kinds[0] != "still" and kinds[-1] == "still":
             step = f"{step}, then {_pick(rng, ('stops', 'comes to a stop', 'stands still'))}"
         clauses.append(step)
-        if stats.root.gait == "walk" and leg.cadence >= th.cadence_fast:
-            clauses.append(_pick(rng, ("steps quickly", "quick steps")))
-        elif stats.root.gait == "walk" and 0 < leg.cadence < th.cadence_slow:
-            clauses.append(_pick(rng, ("steps slowly", "slow steps")))
+        if stats.root.gait == "walk" and leg.cadence > 0:
+            clauses.append(_graded(rng, _CADENCE, g("cadence", leg.cadence)))
     elif not leg.kicks:
         clauses.append(_pick(rng, still_words))
     if leg.knee_lift_deg >= th.knee_lift_deg and not leg.kicks:
         clauses.append(_pick(rng, ("lifts the knee high", "raises the knee high")))
-    if leg.knee_flexion_deg >= th.knee_bent_deg:
-        clauses.append(_pick(rng, ("knee bent, legs flexed", "knee bent, leg flexed")))
-    elif stepping and leg.knee_peak_deg < th.stiff_knee_deg:
+    if stepping and leg.knee_peak_deg < th.stiff_knee_deg:
         clauses.append(_pick(rng, ("legs straight and stiff", "leg straight and stiff")))
+    else:
+        clauses.append(_graded(rng, _KNEE, g("knee_flexion_deg", leg.knee_flexion_deg)))
     if leg.cross_share >= th.cross_share and stepping:
-        clauses.append(_pick(rng, ("narrow stance, feet cross over", "feet cross over, narrow stance")))
-    elif leg.stance_width >= th.wide_stance:
-        clauses.append(_pick(rng, ("wide stance", "feet set wide apart")))
+        clauses.append("feet cross over")
+    else:
+        clauses.append(_graded(rng, _STANCE, g("stance_width", leg.stance_width)))
     if stepping and leg.steps >= th.gait_min_steps:
         both_low = max(leg.clearance, other.clearance) < th.shuffle_clearance
         if both_low:
@@ -660,35 +697,37 @@ def _global_text(stats: MotionStats, rng: random.Random, th: Thresholds) -> str:
 
 # --- public API -------------------------------------------------------------------------
 def describe_stats(stats: MotionStats, seed: int = 0, thresholds: Thresholds = THRESHOLDS,
-                   canonical: bool = False) -> dict:
+                   canonical: bool = False, calibration: "Calibration | None" = None) -> dict:
     """Texts of measured MotionStats: {"global": str, "parts": {part: str for PART_NAMES}}.
 
-    canonical=True always takes the first wording of every clause (seed is ignored)."""
+    canonical=True always takes the first wording of every clause (seed is ignored).
+    `calibration` grades the qualities (default: the shipped describer calibration)."""
     th, n = thresholds, stats.frames
+    g = _Grader(stats, th, calibration)
 
     def rng(key: str) -> random.Random:
         return _FirstWording() if canonical else _rng(seed, key, n)
 
     parts = {
-        "root": _root_text(stats, rng("root"), th),
-        "backbone": _backbone_text(stats, rng("backbone"), th),
-        "left_arm": _arm_text(stats, "left", rng("arm"), th),
-        "right_arm": _arm_text(stats, "right", rng("arm"), th),
-        "left_leg": _leg_text(stats, "left", rng("leg"), th),
-        "right_leg": _leg_text(stats, "right", rng("leg"), th),
+        "root": _root_text(stats, rng("root"), th, g),
+        "backbone": _backbone_text(stats, rng("backbone"), th, g),
+        "left_arm": _arm_text(stats, "left", rng("arm"), th, g),
+        "right_arm": _arm_text(stats, "right", rng("arm"), th, g),
+        "left_leg": _leg_text(stats, "left", rng("leg"), th, g),
+        "right_leg": _leg_text(stats, "right", rng("leg"), th, g),
     }
     return {"global": _global_text(stats, rng("global"), th), "parts": {p: parts[p] for p in sk.PART_NAMES}}
 
 
 def describe(motion: np.ndarray, seed: int = 0, thresholds: Thresholds = THRESHOLDS,
-             canonical: bool = False) -> dict:
+             canonical: bool = False, calibration: "Calibration | None" = None) -> dict:
     """Describe a motion: joints (T, 22, 3) metres, Y up, at FPS, or features (T, 263).
 
     Returns {"global": str, "parts": {"root", "backbone", "left_arm", "right_arm",
     "left_leg", "right_leg": str}}. Raises MotionFileError for other shapes.
     canonical=True: the first wording of every clause (see describe_stats).
     """
-    return describe_stats(measure(motion_to_joints(motion), thresholds), seed, thresholds, canonical)
+    return describe_stats(measure(motion_to_joints(motion), thresholds), seed, thresholds, canonical, calibration)
 
 
 # --- agreement with content labels ------------------------------------------------------

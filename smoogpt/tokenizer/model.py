@@ -43,6 +43,10 @@ def _per_part(value: int) -> dict[str, int]:
     return {part: value for part in PART_NAMES}
 
 
+
+class TokenizerMismatch(InputError):
+    """A checkpoint meets a part tokenizer it was not trained with."""
+
 @dataclass(frozen=True)
 class TokenizerConfig:
     """Architecture of the six part VQ-VAEs (per-part maps are keyed by PART_NAMES)."""
@@ -267,6 +271,19 @@ class PartTokenizer(nn.Module):
             digest.update(value.detach().cpu().to(torch.float16 if value.is_floating_point() else value.dtype)
                           .contiguous().numpy().tobytes())
         return digest.hexdigest()
+
+    def check_trained_with(self, what: str, recorded: str | None) -> None:
+        """Raise TokenizerMismatch unless `recorded` (the fingerprint a checkpoint saved
+        when it was trained) is this tokenizer's: codes of another tokenizer mean other
+        motions, so its language model, diffusion head or memory would be wrong silently."""
+        if not recorded:
+            raise TokenizerMismatch(f"the {what} records no part-tokenizer fingerprint: it was trained before "
+                                    "fingerprints were kept, retrain it with this tokenizer")
+        mine = self.fingerprint()
+        if recorded != mine:
+            raise TokenizerMismatch(f"the {what} was trained with another part tokenizer (fingerprint "
+                                    f"{recorded[:12]}, this one {mine[:12]}): retrain it, or load the "
+                                    "tokenizer it was trained with")
 
     @torch.no_grad()
     def reconstruct(self, features) -> torch.Tensor:

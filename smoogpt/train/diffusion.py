@@ -566,7 +566,8 @@ def train_diffusion(model_section: dict, train_cfg: DiffusionTrainConfig, corrup
     if export_dir is not None:
         head.eval()
         last = {s: next((v for v in reversed(val_history) if v["stage"] == s), {}) for s in STAGES}
-        final_export = head.save_pretrained(export_dir, dtype=torch.float16)
+        final_export = head.save_pretrained(export_dir, dtype=torch.float16,
+                                            extra={"tokenizer_fingerprint": tokenizer.fingerprint()})
         (final_export / TRAINING_FILE).write_text(json.dumps({
             "head_steps": steps["head"], "adapter_steps": steps["adapter"],
             "complete": steps["head"] >= totals["head"] and steps["adapter"] >= totals["adapter"],

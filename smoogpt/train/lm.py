@@ -218,11 +218,11 @@ def token_source_from_tokenizer(checkpoint_dir: str | Path, cache_dir: str | Pat
     digest = hashlib.sha256(weights.read_bytes() + repr((GAIT_VARIANTS, GAIT_CONTENTS)).encode()).hexdigest()[:16]
     token_cache = Path(token_cache or REPO_ROOT / ".cache" / "smoogpt-lm-tokens")
     path = token_cache / f"tokens-{digest}.npz"
+    tokenizer = PartTokenizer.from_pretrained(checkpoint_dir, device=device)
     if path.is_file():
         with np.load(path, allow_pickle=False) as arrays:
             flat = {key: arrays[key] for key in arrays.files}
     else:
-        tokenizer = PartTokenizer.from_pretrained(checkpoint_dir, device=device)
         # int16 halves the cache for the usual 512-code books
         dtype = np.int16 if max(tokenizer.config.codebook_sizes.values()) <= 2**15 else np.int32
         flat = {}
@@ -242,7 +242,7 @@ def token_source_from_tokenizer(checkpoint_dir: str | Path, cache_dir: str | Pat
     for key, codes in flat.items():
         take_id, part = key.rsplit("/", 1)
         streams.setdefault(take_id, {})[part] = codes.astype(np.int64)
-    return InMemoryTokenSource(streams)
+    return InMemoryTokenSource(streams, tokenizer_fingerprint=tokenizer.fingerprint())
 
 
 # --- examples and batches -------------------------------------------------------------------
@@ -705,7 +705,8 @@ def _train(ctx, stage, recipe, train_cfg, corpus_paths, source, out_dir, init, r
         save_state(digests)
         if step >= train_cfg.steps:
             lm.eval()
-            final_export = lm.save_pretrained(export_dir)
+            final_export = lm.save_pretrained(
+                export_dir, tokenizer_fingerprint=getattr(source, "tokenizer_fingerprint", None))
             log.info("exported the language model to %s", final_export)
         if step_time is not None:
             log.info("mean step time %.3f s (%.1f examples/s)", step_time,

@@ -43,7 +43,7 @@ from tqdm import tqdm
 from smoogpt.errors import InputError
 from smoogpt.motion.parts import split_parts
 from smoogpt.motion.representation import Normalizer, joints_from_features
-from smoogpt.skeleton import FEATURE_DIM, FPS, PART_NAMES
+from smoogpt.skeleton import FEATURE_DIM, FPS, PART_NAMES, RIC_START, ROT_START
 from smoogpt.tokenizer.model import PartTokenizer, TokenizerConfig
 from smoogpt.train import distributed as ddp
 
@@ -68,6 +68,9 @@ class TokenizerTrainConfig:
     weight_decay: float = 0.0
     grad_clip: float = 1.0        # max global gradient norm (0: off)
     vel_weight: float = 0.5       # weight of the frame-difference (velocity) loss
+    trajectory_weight: float = 0.0  # weight of the integrated root path error (metres)
+    heading_weight: float = 0.0   # weight of the integrated heading error (radians)
+    joint_weight: float = 0.0     # weight of the root-relative joint position error (metres)
     val_every: int = 250
     checkpoint_every: int = 250
     log_every: int = 10
@@ -212,6 +215,70 @@ def reconstruction_losses(recon: torch.Tensor, target: torch.Tensor, mask: torch
     return feature, velocity
 
 
+def integrated_root_path(features: torch.Tensor, mask: torch.Tensor
+                         ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Heading (B, T) and horizontal root position (B, T, 2) integrated from denormalised
+    features (B, T, 263) over each window, as `representation.root_trajectory` does.
+
+    Written in torch so that the trajectory loss differentiates through the integration;
+    frames outside `mask` add no rotation and no step."""
+    valid = mask.to(features.dtype)
+    rotation = features[..., 0] * valid
+    half_angle = torch.cumsum(F.pad(rotation[:, :-1], (1, 0)), dim=1)
+    heading = 2.0 * half_angle
+    pair_valid = F.pad(valid[:, 1:] * valid[:, :-1], (1, 0))
+    vx = F.pad(features[:, :-1, 1], (1, 0)) * pair_valid
+    vz = F.pad(features[:, :-1, 2], (1, 0)) * pair_valid
+    cos, sin = torch.cos(heading), torch.sin(heading)
+    step = torch.stack([vx * cos - vz * sin, vx * sin + vz * cos], dim=-1)
+    return heading, torch.cumsum(step, dim=1)
+
+
+def trajectory_losses(recon: torch.Tensor, target: torch.Tensor, mask: torch.Tensor
+                      ) -> tuple[torch.Tensor, torch.Tensor]:
+    """(root path error in metres, heading error in radians), each averaged over the real
+    frames of the windows; inputs are denormalised (B, T, 263) features.
+
+    The per-frame feature loss leaves a small bias in the decoded root velocity that
+    integrates into metres of drift over a take; these terms see the integral."""
+    heading_r, path_r = integrated_root_path(recon, mask)
+    heading_t, path_t = integrated_root_path(target, mask)
+    w = mask.to(recon.dtype)
+    denominator = w.sum().clamp_min(1.0)
+    path_error = torch.sqrt(((path_r - path_t) ** 2).sum(-1) + 1e-8)
+    difference = heading_r - heading_t
+    heading_error = torch.atan2(torch.sin(difference), torch.cos(difference)).abs()
+    return (path_error * w).sum() / denominator, (heading_error * w).sum() / denominator
+
+
+def joint_position_loss(recon: torch.Tensor, target: torch.Tensor, mask: torch.Tensor
+                        ) -> torch.Tensor:
+    """Mean distance (metres) between the root-relative joint positions of denormalised
+    (B, T, 263) features over the real frames: the quantity a root-aligned MPJPE
+    measures, which the per-channel normalised loss weighs by each channel's spread."""
+    positions_r = recon[..., RIC_START:ROT_START].reshape(*recon.shape[:2], -1, 3)
+    positions_t = target[..., RIC_START:ROT_START].reshape(*target.shape[:2], -1, 3)
+    distance = torch.sqrt(((positions_r - positions_t) ** 2).sum(-1) + 1e-8).mean(-1)
+    w = mask.to(recon.dtype)
+    return (distance * w).sum() / w.sum().clamp_min(1.0)
+
+
+def training_loss(model: PartTokenizer, out, x: torch.Tensor, mask: torch.Tensor,
+                  cfg: TokenizerTrainConfig) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Total loss of one batch and its terms (detached by the caller for logging)."""
+    feat_loss, vel_loss = reconstruction_losses(out.recon, x, mask)
+    terms = {"recon": feat_loss, "vel": vel_loss, "commit": out.commit_loss}
+    total = feat_loss + cfg.vel_weight * vel_loss + out.commit_loss
+    if cfg.trajectory_weight or cfg.heading_weight or cfg.joint_weight:
+        recon_raw, target_raw = model.denormalize(out.recon), model.denormalize(x)
+        path, heading = trajectory_losses(recon_raw, target_raw, mask)
+        joints = joint_position_loss(recon_raw, target_raw, mask)
+        terms.update(path_m=path, heading_rad=heading, joints_m=joints)
+        total = (total + cfg.trajectory_weight * path + cfg.heading_weight * heading
+                 + cfg.joint_weight * joints)
+    return total, terms
+
+
 def lr_factor(step: int, cfg: TokenizerTrainConfig) -> float:
     """Linear warmup over warmup_steps, then cosine from 1 to min_lr_ratio at `steps`."""
     if step < cfg.warmup_steps:
@@ -255,12 +322,14 @@ def evaluate(model: PartTokenizer, val_x: np.ndarray, val_mask: np.ndarray,
     metrics = {"val_loss": feat_sum / n, "val_vel_loss": vel_sum / n,
                "val_usage": {p: float(u.float().mean()) for p, u in used.items()}}
     if with_joints:
-        errors = []
+        aligned, global_ = [], []
         for take in raw_takes:
             recon = model.reconstruct(take).cpu().numpy()
-            errors.append(mpjpe_mm(joints_from_features(take), joints_from_features(recon),
-                                   root_aligned=True).reshape(-1))
-        metrics["val_mpjpe_mm"] = float(np.concatenate(errors).mean())
+            reference, estimate = joints_from_features(take), joints_from_features(recon)
+            aligned.append(mpjpe_mm(reference, estimate, root_aligned=True).reshape(-1))
+            global_.append(mpjpe_mm(reference, estimate, root_aligned=False).reshape(-1))
+        metrics["val_mpjpe_mm"] = float(np.concatenate(aligned).mean())
+        metrics["val_mpjpe_global_mm"] = float(np.concatenate(global_).mean())
     model.train(was_training)
     return metrics
 
@@ -417,7 +486,8 @@ def _train(ctx, config, train_cfg, out_dir, resume, export_dir, cache_dir, max_s
                                with_joints=not synthetic_takes)
             val_history.append({"step": step, **metrics})
             log.info("step %d: val loss %.4f%s, usage min %.2f", step, metrics["val_loss"],
-                     f", val MPJPE {metrics['val_mpjpe_mm']:.1f} mm"
+                     f", val MPJPE {metrics['val_mpjpe_mm']:.1f} mm aligned, "
+                     f"{metrics['val_mpjpe_global_mm']:.1f} mm global"
                      if "val_mpjpe_mm" in metrics else "", min(metrics["val_usage"].values()))
         ddp.barrier(ctx)
 
@@ -429,8 +499,7 @@ def _train(ctx, config, train_cfg, out_dir, resume, export_dir, cache_dir, max_s
         x = torch.from_numpy(xb).to(ctx.device)
         mask = torch.from_numpy(mb).to(ctx.device)
         out = net(x, mask)
-        feat_loss, vel_loss = reconstruction_losses(out.recon, x, mask)
-        loss = feat_loss + train_cfg.vel_weight * vel_loss + out.commit_loss
+        loss, terms = training_loss(model, out, x, mask, train_cfg)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if train_cfg.grad_clip:
@@ -442,16 +511,17 @@ def _train(ctx, config, train_cfg, out_dir, resume, export_dir, cache_dir, max_s
         progress.update(1)
 
         if step % train_cfg.log_every == 0 or step == stop:
-            stats = torch.stack([loss.detach(), feat_loss.detach(), vel_loss.detach(),
-                                 out.commit_loss.detach(),
+            names = list(terms)
+            stats = torch.stack([loss.detach(), *(terms[k].detach() for k in names),
                                  torch.stack(list(out.perplexity.values())).mean(),
                                  torch.stack(list(out.usage.values())).min()])
             stats = ddp.all_reduce_mean(stats, ctx).tolist()
-            record = {"step": step, "loss": stats[0], "recon": stats[1], "vel": stats[2],
-                      "commit": stats[3], "perplexity_mean": stats[4], "batch_usage_min": stats[5],
+            record = {"step": step, "loss": stats[0],
+                      **{k: stats[1 + i] for i, k in enumerate(names)},
+                      "perplexity_mean": stats[-2], "batch_usage_min": stats[-1],
                       "lr": scheduler.get_last_lr()[0], "step_time_s": step_times[-1]}
             history.append(record)
-            progress.set_postfix(loss=f"{stats[0]:.4f}", ppl=f"{stats[4]:.0f}")
+            progress.set_postfix(loss=f"{stats[0]:.4f}", ppl=f"{stats[-2]:.0f}")
         if step % train_cfg.val_every == 0 or step == train_cfg.steps:
             validate()
         if step % train_cfg.checkpoint_every == 0 and step < stop:
