@@ -99,3 +99,20 @@ def test_hands_on_the_hips(walk):
     assert report.enforced == ["left_arm", "right_arm"] and all(row["after"] >= 0.6 for row in report.claims
                                                                  if row["quantity"] == "on_hip")
     assert stats.left_arm.hip_share >= 0.6 and stats.right_arm.hip_share >= 0.6
+
+
+def test_a_waving_hand_held_at_a_height_keeps_waving(bandai_files):
+    # "holds the left hand raised to head height, waves it ..." on a take whose hand waves
+    # above the head: the height claim fails, but an edit that would erase the wave the
+    # text names is dropped (as is one that would make the arm's claims hold less).
+    from smoogpt.eval.bench.fidelity import waves
+    from smoogpt.motion.retarget import load_motion_joints
+
+    take = load_motion_joints(bandai_files["dataset-2_wave-left-hand_normal_001"])
+    assert waves(take, "left") > 0.5
+    parts = dict(describe(take, canonical=True)["parts"],
+                 left_arm="holds the left hand raised to head height, waves it side to side quickly, elbow bent")
+    out, report = enforce_claims(take, parts)
+    assert waves(out, "left") > 0.5
+    rows = [r for r in report.claims if r["part"] == "left_arm"]
+    assert rows and all(r["after"] >= r["before"] for r in rows) and "left_arm" not in report.enforced

@@ -352,6 +352,14 @@ class ConstraintReport:
         return {"claims": self.claims, "enforced_parts": self.enforced}
 
 
+def _wave_share(joints: np.ndarray, part: str) -> float:
+    """Share of frames the describer's wave detector finds this arm waving in."""
+    from smoogpt.text.kinematics import measure
+
+    phases = measure(np.asarray(joints, dtype=np.float32)).part(part).wave_phases
+    return sum(p.frames for p in phases if p.label == "wave") / max(1, len(joints))
+
+
 def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarray, ConstraintReport]:
     """Joints (T, 22, 3) that meet the texts' claims, and a report of every claim with its
     share of frames in range before and after. The input comes back unchanged (the same
@@ -361,6 +369,7 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
     rows = [{**c.to_json(), "before": round(s, 3)} for c, s in zip(claims, before)]
     failing = [c for c, share in zip(claims, before) if share < c.share]
     out = joints
+    kept: set[str] = set()      # parts whose edit was dropped: it made their claims hold less
     if failing:
         out = np.asarray(joints, dtype=np.float64).copy()
         # The trunk and the pelvis first: the arms' poses are set relative to where the
@@ -370,12 +379,25 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
         for part in ("left_arm", "right_arm"):
             if any(c.part == part for c in failing):
                 arm_claims = [c for c in claims if c.part == part]
-                held = (bool(re.search(r"\b(held still|holds|keeps|does not move)\b", parts.get(part) or ""))
+                text = parts.get(part) or ""
+                # A hand held up that also waves or punches keeps moving: posing it still
+                # would erase the action the text names.
+                held = ((bool(re.search(r"\b(held still|holds|keeps|does not move)\b", text))
+                         and not re.search(r"\b(waves|punches|flaps)\b", text))
                         or any(c.quantity == "on_hip" for c in arm_claims))     # a hand on the hip rests
-                out = _pose_arm(out, arm_claims, _frame(out), held)
+                posed = _pose_arm(out, arm_claims, _frame(out), held)
+                # Keep the edit only when it brings the arm's claims closer to holding and
+                # leaves a wave the text names still waving.
+                better = np.mean(claim_shares(arm_claims, posed)) > np.mean(claim_shares(arm_claims, out))
+                if better and (not re.search(r"\bwaves\b", text)
+                               or _wave_share(posed, part) >= 0.5 * _wave_share(out, part)):
+                    out = posed
+                else:
+                    kept.add(part)
         out = out.astype(np.float32)
     after = claim_shares(claims, out)
-    failing_ids = {id(c) for c in failing}
+    edited = {c.part for c in failing} - kept
+    failing_ids = {id(c) for c in failing if c.part in edited}
     for row, claim, share in zip(rows, claims, after):
         row.update(after=round(share, 3), enforced=id(claim) in failing_ids)
-    return out, ConstraintReport(rows, sorted({c.part for c in failing}, key=sk.PART_NAMES.index))
+    return out, ConstraintReport(rows, sorted(edited, key=sk.PART_NAMES.index))
