@@ -804,11 +804,9 @@ def plot_style_heatmap(rows: Sequence[dict], path: Path, keys: Sequence[str] = H
 
 # --- markdown ---------------------------------------------------------------------------
 _THRESHOLD_KEYS = ("still_speed", "slow_speed", "fast_speed", "run_speed", "lean_slight_deg", "lean_strong_deg",
-                   "lean_back_deg", "hunch_deg", "chest_lift_deg", "head_down_deg", "head_up_deg", "sway_roll_deg",
-                   "stiff_twist_range_deg", "bounce_min", "sway_min", "crouch_ratio", "high_pelvis_ratio",
-                   "swing_min", "swing_small", "swing_wide", "elbow_bent_deg", "elbow_straight_deg",
-                   "step_short", "step_long", "cadence_slow", "cadence_fast", "knee_bent_deg", "knee_lift_deg",
-                   "wide_stance", "cross_share", "shuffle_clearance", "toes_share")
+                   "lean_back_deg", "hunch_deg", "sway_min", "crouch_ratio", "high_pelvis_ratio", "swing_min",
+                   "elbow_bent_deg", "elbow_straight_deg", "knee_lift_deg", "cross_share", "shuffle_clearance",
+                   "toes_share")
 _ABSOLUTE_UNITS = {"speed": "m/s", "step_length": "m", "cadence": "/min", "arm_swing": "m", "arm_speed": "m/s",
                    "pelvis_height": "m", "bounce": "m", "sway": "m", "stance_width": "m", "clearance": "m",
                    "twist_range_deg": "°", "roll_range_deg": "°"}

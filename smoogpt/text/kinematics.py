@@ -54,6 +54,9 @@ class Thresholds:
     normal style as the reference body) scaled to HumanML3D's leg length (hip→ankle
     0.82 m): standing pelvis ≈ 0.93 m, arm (shoulder→wrist) ≈ 0.53 m. Per-style medians
     behind the choices are in the describer's report; a field's comment says what it decides.
+    These decide what a part does (travel, raise, wave, kick); how it does it (swing size,
+    step length, bounce, head, knee, stance …) is graded against the train split's
+    distribution instead (`smoogpt.text.calibration`).
     """
 
     # --- signal processing -------------------------------------------------------------
@@ -81,7 +84,6 @@ class Thresholds:
     path_turn_edge_s: float = 0.5        # the path's turn: travel direction over the first and last this long
     spin_deg: float = 400.0              # a turn beyond this is spinning around several times
     oscillation_detrend_s: float = 0.5   # σ of the slow trend removed from bounce and sway signals
-    bounce_min: float = 0.075            # m: peak-to-peak vertical pelvis oscillation while moving
     sway_min: float = 0.09               # m: peak-to-peak lateral pelvis oscillation
     crouch_ratio: float = 0.88           # pelvis height / standing pelvis height below this: lowered
     high_pelvis_ratio: float = 1.04      # above this: pelvis high (on the toes, stretched)
@@ -95,15 +97,10 @@ class Thresholds:
     lean_back_deg: float = -6.0          # pitch below this leans back
     side_lean_deg: float = 7.0           # trunk roll for "leans to the left / right"
     hunch_deg: float = 20.0              # upper-spine pitch minus lower-trunk pitch for "hunched"
-    chest_lift_deg: float = -5.0         # ... below this: "chest lifted"
-    head_down_deg: float = 22.0          # neck→head pitch forward: "head down"
-    head_up_deg: float = -12.0           # ... backward: "head up"
     bow_min_deg: float = 18.0            # trunk pitch peak for a bow
     bow_return_deg: float = 10.0         # the bow ends at least this much below its peak
     twist_deg: float = 15.0              # shoulder line vs hip line yaw (median) for "twists"
-    stiff_twist_range_deg: float = 6.0   # walking with less twist oscillation than this is "stiff"
     stiff_travel_share: float = 0.5      # ... judged only when travelling at least this share of the clip
-    sway_roll_deg: float = 8.0           # peak-to-peak trunk roll for "sways"
     # --- arms -----------------------------------------------------------------------------
     above_head_margin: float = 0.06      # m: wrist this far above the head joint → "above the head"
     level_shoulder: float = -0.15        # (wrist − shoulder height) / arm length at or above → shoulder
@@ -116,8 +113,6 @@ class Thresholds:
     elbow_bent_deg: float = 125.0        # median elbow angle below this: "elbow bent"
     elbow_straight_deg: float = 160.0    # ... above this: "elbow straight"
     swing_min: float = 0.08              # m: forward wrist p2p while moving, below it: no swing
-    swing_small: float = 0.22            # ... below this: small swing
-    swing_wide: float = 0.42             # ... above this: wide swing
     wave_min_level: str = "chest"        # waving needs the hand at least this high
     wave_highpass_s: float = 0.3         # σ of the slow trend removed before looking for oscillation
     wave_trim_s: float = 0.25            # ends of a raised phase ignored (raising, lowering)
@@ -154,14 +149,8 @@ class Thresholds:
     contact_toe_height: float = 0.05     # m above the floor
     contact_ankle_height: float = 0.05   # m above the flat-foot ankle height
     contact_speed: float = 0.6           # m/s horizontal
-    step_short: float = 0.5              # m: step length below this: short steps
-    step_long: float = 0.8               # m: ... above this: long steps
-    cadence_slow: float = 90.0           # steps per minute below this: slowly
-    cadence_fast: float = 135.0          # ... above this: quickly
     knee_lift_deg: float = 60.0          # thigh flexion (from vertical, forward) peak: knee lifted high
-    knee_bent_deg: float = 34.0          # median knee flexion while on the ground: legs flexed
     stiff_knee_deg: float = 35.0         # walking with peak knee flexion below this: straight and stiff
-    wide_stance: float = 0.36            # m: median lateral ankle distance while standing/stepping
     cross_share: float = 0.35            # share of this foot's contacts across the midline: feet cross
     kick_height: float = 0.35            # m: ankle above the floor, ahead or to the side, for a kick
     kick_high: float = 0.7               # m: kick peak at or above this: high
