@@ -22,6 +22,7 @@ import argparse  # noqa: E402
 import logging  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from smoogpt.paths import ASSETS_DIR  # noqa: E402
 from ui import build_demo  # noqa: E402
 
 DEFAULT_HOST = "127.0.0.1"
@@ -31,7 +32,7 @@ CONCURRENCY = 2               # two cores: more parallel requests only queue ins
 MAX_UPLOAD = "21mb"           # the motion loader caps files at 20 MB; Gradio refuses bigger uploads first
 # A session keeps its uploaded motions (up to a few MB) in memory; the oldest go beyond this.
 STATE_SESSIONS = 500
-DEFAULT_ASSETS = Path(__file__).resolve().parent / "assets"
+DEFAULT_ASSETS = ASSETS_DIR
 
 log = logging.getLogger("smoogpt.app")
 

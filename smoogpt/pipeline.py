@@ -39,9 +39,10 @@ does not meet. docs/generation.md measures all of it.
 from __future__ import annotations
 
 import logging
+import math
+import numbers
 import re
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -134,6 +135,51 @@ GENERATE_TEMPERATURE, GENERATE_TOP_K = 0.8, 40
 # guidance 1 (docs/diffusion.md), so a style motion steers through its part texts only
 # unless a caller asks for guidance.
 DEFAULT_STYLE_GUIDANCE = 0.0
+
+
+@dataclass(frozen=True)
+class GenerationConfig:
+    """How a motion is made from its texts: one typed set of settings for `generate` and
+    `stylize`, shared by the CLI, the app and the benchmarks.
+
+        config = GenerationConfig(generator="lm", pace_control=False)
+        model.stylize(content="a person walks forward", style="old", config=config)
+        model.generate(parts, config=config.with_settings(temperature=0.7))
+
+    Settings given to `generate`/`stylize` as keywords override the config's."""
+
+    generator: str | None = None          # "lm" | "retrieval"; None: the pipeline's default
+    use_diffusion: bool = True            # the diffusion head (applied to the LM's tokens only)
+    temperature: float = GENERATE_TEMPERATURE
+    top_k: int = GENERATE_TOP_K           # 0: no top-k cut
+    style_guidance: float = DEFAULT_STYLE_GUIDANCE   # the style adapter's strength for a style motion
+    pace_control: bool = True             # match the walk's stride and cadence to the texts
+    constraints: bool = True              # enforce the texts' posture and arm claims
+    composer: str = DEFAULT_COMPOSER      # stylize: "rules" | "model"
+    style_prior: bool = True              # stylize: retrieval prefers the named style among ties
+
+    def __post_init__(self) -> None:
+        if self.generator is not None and self.generator not in GENERATORS:
+            raise InputError(f"generator must be one of {list(GENERATORS)}, got {self.generator!r}")
+        if self.composer not in COMPOSERS:
+            raise InputError(f"composer must be one of {list(COMPOSERS)}, got {self.composer!r}")
+        if not (isinstance(self.temperature, numbers.Real) and math.isfinite(self.temperature)
+                and self.temperature >= 0):
+            raise InputError(f"temperature must be a finite number >= 0, got {self.temperature!r}")
+        if isinstance(self.top_k, bool) or not isinstance(self.top_k, numbers.Integral) or self.top_k < 0:
+            raise InputError(f"top_k must be an integer >= 0, got {self.top_k!r}")
+        if not (isinstance(self.style_guidance, numbers.Real) and math.isfinite(self.style_guidance)):
+            raise InputError(f"style_guidance must be a finite number, got {self.style_guidance!r}")
+
+    def with_settings(self, **settings) -> "GenerationConfig":
+        """A copy with `settings` changed; an unknown setting name is an InputError."""
+        unknown = sorted(set(settings) - {f.name for f in fields(self)})
+        if unknown:
+            raise InputError(f"unknown generation settings {unknown}; they are {[f.name for f in fields(self)]}")
+        return replace(self, **settings) if settings else self
+
+
+DEFAULT_GENERATION = GenerationConfig()
 
 
 def check_text(text, what: str, limit: int = MAX_TEXT_CHARS) -> str:
@@ -556,21 +602,25 @@ class SMooGPT:
 
     def generate(self, parts: dict | None, seconds: float = 6.0, seed: int = 0, global_text: str | None = None,
                  keep_tokens: dict | None = None, regenerate: list[str] | tuple[str, ...] | None = None,
-                 use_diffusion: bool = True, temperature: float = GENERATE_TEMPERATURE, top_k: int = GENERATE_TOP_K,
-                 style_motion=None, style_guidance: float = DEFAULT_STYLE_GUIDANCE,
-                 pace_control: bool = True, generator: str | None = None,
-                 style_hint: str | None = None, constraints: bool = True) -> Generation:
-        """Part texts → motion. With keep_tokens and regenerate, only the listed parts are
-        generated again; the others keep exactly the given tokens. parts=None with a
-        global_text generates from the global sentence alone (every part text masked), the
-        task the global-text baseline runs. pace_control: rescale the decoded walk's stride
-        (and a hurried cadence) to the pace and step length the root and leg texts name
-        (smoogpt.refine.pace; the language model does not follow those words).
-        generator: "retrieval" (real part motion from the memory, default when one is loaded)
-        or "lm" (the language model); style_hint: a memory style preferred among equally
-        matching windows (`memory_style`). constraints: enforce the texts' posture and arm
-        claims the motion does not meet (smoogpt.refine.constraints; what was enforced is
-        in Generation.constraints)."""
+                 style_motion=None, style_hint: str | None = None, config: GenerationConfig | None = None,
+                 **settings) -> Generation:
+        """Part texts → motion, made as `config` says (GenerationConfig; keyword `settings`
+        such as generator="lm" or pace_control=False override it).
+
+        With keep_tokens and regenerate, only the listed parts are generated again; the
+        others keep exactly the given tokens. parts=None with a global_text generates from the
+        global sentence alone (every part text masked), the task the global-text baseline
+        runs. style_motion: the style adapter's reference (with config.style_guidance > 0);
+        style_hint: a memory style preferred among equally matching windows (`memory_style`).
+        The settings (GenerationConfig): generator "retrieval" (real part motion from the
+        memory, default when one is loaded) or "lm" (the language model); pace_control
+        rescales the decoded walk's stride (and a hurried cadence) to the pace and step length
+        the root and leg texts name (smoogpt.refine.pace); constraints enforce the texts'
+        posture and arm claims the motion does not meet (smoogpt.refine.constraints; what was
+        enforced is in Generation.constraints)."""
+        config = (config or DEFAULT_GENERATION).with_settings(**settings)
+        use_diffusion, temperature, top_k = config.use_diffusion, config.temperature, config.top_k
+        style_guidance, pace_control, constraints = config.style_guidance, config.pace_control, config.constraints
         timings: dict[str, float] = {}
         if parts is None:   # whole-body generation from the global sentence alone (the baseline)
             if global_text is None:
@@ -601,9 +651,7 @@ class SMooGPT:
         if style_motion is not None:
             style_features = self.load_motion(style_motion).features
 
-        generator = self.default_generator if generator is None else generator
-        if generator not in GENERATORS:
-            raise InputError(f"generator must be one of {list(GENERATORS)}, got {generator!r}")
+        generator = self.default_generator if config.generator is None else config.generator
         if generator == "retrieval" and self.retriever is None:
             raise InputError("the retrieval generator needs the part-motion memory (assets/memory; "
                              "`python -m smoogpt memory build`)")
@@ -686,12 +734,11 @@ class SMooGPT:
 
     # --- the whole chain ----------------------------------------------------------------
     def stylize(self, content: str | None = None, style: str | None = None, content_motion=None,
-                style_motion=None, seconds: float = 6.0, seed: int = 0, use_diffusion: bool = True,
-                style_guidance: float = DEFAULT_STYLE_GUIDANCE, temperature: float = GENERATE_TEMPERATURE,
-                top_k: int = GENERATE_TOP_K, composer: str = DEFAULT_COMPOSER,
-                pace_control: bool = True, generator: str | None = None,
-                constraints: bool = True, style_prior: bool = True) -> Stylization:
-        """Content (text or motion) + style (text or motion) → stylized motion, all intermediates kept."""
+                style_motion=None, seconds: float = 6.0, seed: int = 0, config: GenerationConfig | None = None,
+                **settings) -> Stylization:
+        """Content (text or motion) + style (text or motion) → stylized motion, all intermediates
+        kept; made as `config` says (keyword `settings` override it, as in `generate`)."""
+        config = (config or DEFAULT_GENERATION).with_settings(**settings)
         timings: dict[str, float] = {}
         if (content is None) == (content_motion is None):
             raise InputError("give the content as text or as a motion (exactly one)")
@@ -704,13 +751,10 @@ class SMooGPT:
             style_texts = (self.reason_style(style, seed=seed) if style is not None
                            else self.reason_motion(style_motion, seed=seed))
         with Timer(timings, "compose"):
-            composed = self.compose(content_texts.parts, style_texts.parts, seed=seed, composer=composer)
-        generation = self.generate(composed, seconds=seconds, seed=seed, use_diffusion=use_diffusion,
-                                   style_motion=style_motion, style_guidance=style_guidance,
-                                   temperature=temperature, top_k=top_k, pace_control=pace_control,
-                                   generator=generator,
-                                   style_hint=self._style_hint(style_texts) if style_prior else None,
-                                   constraints=constraints)
+            composed = self.compose(content_texts.parts, style_texts.parts, seed=seed, composer=config.composer)
+        generation = self.generate(composed, seconds=seconds, seed=seed, style_motion=style_motion,
+                                   style_hint=self._style_hint(style_texts) if config.style_prior else None,
+                                   config=config)
         timings.update(generation.timings)
         timings["total"] = round(sum(v for k, v in timings.items() if k != "total"), 4)
         return Stylization(content_texts, style_texts, composed, generation, timings)

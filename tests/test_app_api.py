@@ -274,9 +274,13 @@ def test_examples_build_and_gallery(pipeline, tmp_path):
 
     args = build_parser().parse_args(["examples", "build", "--out", str(tmp_path), "--seconds", "1"])
     assert args.func.__name__ == "_build" and args.out == tmp_path
-    index = build_examples(pipeline, tmp_path, seconds=1.0, specs=EXAMPLE_MOTIONS[:2], model={"lm": "tiny"})
+    index = build_examples(pipeline, tmp_path, seconds=1.0, specs=EXAMPLE_MOTIONS[:2], model={"lm": "tiny"},
+                           seed=3, candidates=2)
     entries = load_index(tmp_path)
     assert [e["file"] for e in entries] == ["walk_old.bvh", "walk_zombie.bvh"]
+    for entry in json.loads(index.read_text())["motions"]:   # the best of seeds 3 and 4 by read-back
+        assert entry["seed"] in (3, 4) and entry["seeds_tried"] == [3, 4]
+        assert set(entry["read_back"]) == set(PARTS) and 0.0 <= entry["read_back_agreement"] <= 1.0
     assert json.loads(index.read_text())["generated_by"]["lm"] == "tiny"
     for entry in entries:
         assert len(load_motion_file(entry["path"]).joints) == frames_for(1.0, pipeline)
@@ -366,3 +370,21 @@ def test_style_strength_steers_the_style_adapter(pipeline, walk_bvh, tmp_path):
     assert strong.texts_json["style_adapter_applied"] and "strength 2" in strong.texts_markdown
     assert np.array_equal(np.load(plain.files[2]), np.load(weak.files[2]))       # strength 0 = no style steering
     assert not np.allclose(np.load(weak.files[2]), np.load(strong.files[2]))
+
+
+def test_example_seed_score_ranks_travel_and_gait_on_a_real_walk(bandai_files):
+    """The example builder keeps the seed whose read-back holds the travel and the gait: a
+    real walk scores full marks against its own texts and loses the gait against "runs"."""
+    from smoogpt.cli.examples_commands import read_back_score
+    from smoogpt.motion.retarget import load_motion_joints
+    from smoogpt.text.describer import describe
+
+    joints = load_motion_joints(bandai_files["dataset-1_walk_normal_001"])
+    own = describe(joints, canonical=True)["parts"]
+    (travel, gait, share), described = read_back_score(own, joints)
+    assert (travel, gait, share) == (1, 2, 1.0) and described == own
+    running = {**own, "left_leg": "runs with normal steps", "right_leg": "runs with normal steps"}
+    backward = {**own, "root": "moves backward at a moderate pace"}
+    assert read_back_score(running, joints)[0][:2] == (1, 0)
+    assert read_back_score(backward, joints)[0][0] == 0
+    assert read_back_score(own, joints)[0] > read_back_score(running, joints)[0] > read_back_score(backward, joints)[0]

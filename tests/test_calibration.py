@@ -13,7 +13,7 @@ from smoogpt.errors import InputError
 from smoogpt.motion.retarget import load_motion_joints
 from smoogpt.text import calibration as cal
 from smoogpt.text.describer import describe, swap_sides
-from smoogpt.text.kinematics import measure
+from smoogpt.motion.kinematics import measure
 from smoogpt.text.lexicon import NEUTRAL_PART_TEXT
 from smoogpt.text.lexicon_calibration import clause_agreement, clause_key, modal_style_parts
 

@@ -10,7 +10,7 @@ import pytest
 from smoogpt import skeleton as sk
 from smoogpt.refine.constraints import claim_shares, enforce_claims, parse_claims
 from smoogpt.text.describer import describe
-from smoogpt.text.kinematics import measure
+from smoogpt.motion.kinematics import measure
 
 LEGS = [sk.JOINT_INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("hip", "knee", "ankle", "foot")]
 

@@ -1,6 +1,6 @@
-"""DDP test: the tokenizer trainer under `torchrun --nproc_per_node=2` (gloo, CPU) on the
-tiny config and synthetic takes; both replicas must end with identical weights and EMA
-codebooks, and rank 0 must have written the checkpoint, log and export."""
+"""DDP tests: every trainer under `torchrun --nproc_per_node=2` (gloo, CPU) on tiny configs and
+synthetic data (the tokenizer through its CLI, the others through tests/ddp_worker.py); both
+replicas must end with identical weights, and rank 0 must have written the checkpoint and log."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 
 from smoogpt.tokenizer import PartTokenizer
@@ -68,3 +69,22 @@ def test_two_ranks_end_with_identical_weights(tmp_path):
     for part, q in model.vqvae.quantizers.items():
         assert bool(q.initialised) and float(q.codebook.abs().sum()) > 0, part
     assert PartTokenizer.from_pretrained(tmp_path / "export").config == model.config
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("trainer", ["lm", "diffusion", "retrieval", "style"])
+def test_every_trainer_runs_on_two_ranks_with_identical_replicas(trainer, tmp_path):
+    """The one training loop (smoogpt.train.loop) under torchrun with gloo: both processes
+    train, rank 0 writes the run folder, and the replicas end bit-identical."""
+    env = {k: v for k, v in os.environ.items() if k not in ("RANK", "WORLD_SIZE", "LOCAL_RANK")}
+    env["OMP_NUM_THREADS"] = "1"
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", "--standalone",
+           str(REPO / "tests" / "ddp_worker.py"), trainer, str(tmp_path)]
+    proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    log = json.loads((tmp_path / "run" / "log.json").read_text())
+    assert log["world_size"] == 2
+    digests = log["replica_digests"]
+    assert len(digests) == 2 and digests[0] == digests[1]
+    checkpoint = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    assert all(steps > 0 for steps in checkpoint["steps"].values()) and checkpoint["history"]

@@ -1,4 +1,4 @@
-"""Tests of the kinematic describer (smoogpt.text.describer, smoogpt.text.kinematics) and of
+"""Tests of the kinematic describer (smoogpt.text.describer, smoogpt.motion.kinematics) and of
 `python -m smoogpt describe`.
 
 Synthetic motions with known properties are built here by forward kinematics of the rest
@@ -24,7 +24,7 @@ from smoogpt.errors import MotionFileError
 from smoogpt.motion.representation import (features_from_joints, joints_from_features, mirror_joints,
                                            rotate_about_y)
 from smoogpt.text import describer as d
-from smoogpt.text.kinematics import THRESHOLDS, Thresholds, measure, segment
+from smoogpt.motion.kinematics import THRESHOLDS, Thresholds, measure, segment
 
 from .conftest import BANDAI, HUMANML3D_REFERENCE
 

@@ -12,7 +12,7 @@ import torch
 
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
-from smoogpt.refine.bench import clip_metrics, part_discontinuity
+from smoogpt.eval.bench.diffusion import clip_metrics, part_discontinuity
 from smoogpt.refine.corruption import CorruptionConfig, TokenCorruptor
 from smoogpt.refine.head import DiffusionConfig, DiffusionHead
 from smoogpt.refine.latents import encoder_latents, split, unify

@@ -18,8 +18,8 @@ from smoogpt.eval.retrieval import (LabelTexts, RetrievalConfig, TextMotionRetri
 from smoogpt.eval.style_classifier import (StyleClassifier, StyleClassifierConfig,
                                            classifier_split)
 from tests.conftest import convert_bandai1_takes
-from smoogpt.train.evaluators import (CHECKPOINT_FILE, CURVE_FILE, EvaluatorTrainConfig,
-                                      RetrievalBatches, RetrievalTrainConfig, StyleTrainConfig,
+from smoogpt.train.loop import CHECKPOINT_FILE, CURVE_FILE
+from smoogpt.train.evaluators import (EvaluatorTrainConfig, RetrievalBatches, RetrievalTrainConfig, StyleTrainConfig,
                                       load_retrieval_recipe, load_style_recipe, train_retrieval,
                                       train_style_classifier)
 

@@ -13,7 +13,7 @@ from smoogpt.motion.gait import change_tempo, gait_variant, scale_stride
 from smoogpt.motion.representation import features_from_joints, joints_from_features
 from smoogpt.motion.retarget import load_motion_joints
 from smoogpt.text.describer import describe
-from smoogpt.text.kinematics import measure
+from smoogpt.motion.kinematics import measure
 
 J = sk.JOINT_INDEX
 

@@ -25,6 +25,7 @@ from smoogpt.lm.prompts import (MASK_TOKEN, CorpusError, InMemoryTokenSource, co
 from smoogpt.lm.text_tokenizer import (TokenIds, add_motion_tokens, load_text_tokenizer,
                                        train_text_tokenizer)
 from smoogpt.skeleton import PART_NAMES
+from smoogpt.lm.token_source import token_source_from_tokenizer
 from smoogpt.train import lm as train_lm_module
 from smoogpt.train.distributed import state_digest
 
@@ -566,7 +567,7 @@ def test_token_source_from_a_saved_part_tokenizer(tmp_path, monkeypatch):
                           synthetic_walk(frames=18 + 4 * i).astype(np.float32)) for i in range(2)]
              for split in smoogpt.data.SPLITS}
     monkeypatch.setattr(smoogpt.data, "load_takes", lambda split, cache_dir=None: takes[split])
-    source = train_lm_module.token_source_from_tokenizer(tmp_path / "tok", token_cache=tmp_path / "c")
+    source = token_source_from_tokenizer(tmp_path / "tok", token_cache=tmp_path / "c")
     saved = PartTokenizer.from_pretrained(tmp_path / "tok")
     for split_takes in takes.values():
         for take in split_takes:
@@ -586,7 +587,7 @@ def test_token_source_from_a_saved_part_tokenizer(tmp_path, monkeypatch):
         raise AssertionError("the cache should have been used")
 
     monkeypatch.setattr(smoogpt.data, "load_takes", no_loading)
-    cached = train_lm_module.token_source_from_tokenizer(tmp_path / "tok", token_cache=tmp_path / "c")
+    cached = token_source_from_tokenizer(tmp_path / "tok", token_cache=tmp_path / "c")
     assert np.array_equal(cached.tokens("val_1")["root"], source.tokens("val_1")["root"])
     assert MotionVocab.from_tokenizer_config(tmp_path / "tok").codebook_sizes["root"] == 32
 

@@ -9,7 +9,7 @@ import pytest
 
 from smoogpt import skeleton as sk
 from smoogpt.data import Take
-from smoogpt.eval import lm_bench
+from smoogpt.eval.bench import lm as lm_bench
 from smoogpt.lm.prompts import InMemoryTokenSource
 from smoogpt.motion.representation import features_from_joints, joints_from_features
 from smoogpt.render.synthetic import synthetic_walk
@@ -86,7 +86,7 @@ def test_examples_are_drawn_and_tabulated(pipeline, tmp_path):  # noqa: F811
 
 
 def test_style_effect_sets_generated_beside_real_walks(pipeline):  # noqa: F811
-    from smoogpt.text.kinematics import measure
+    from smoogpt.motion.kinematics import measure
 
     real_walk = synthetic_walk(121)
     rows = lm_bench.style_effect_probe(pipeline, seconds=1.0, seeds=2, real_walks={"normal": [real_walk]},
@@ -103,7 +103,7 @@ def test_style_effect_sets_generated_beside_real_walks(pipeline):  # noqa: F811
 
 
 def test_pace_probe_measures_each_text_pair(pipeline):  # noqa: F811
-    from smoogpt.text.kinematics import measure
+    from smoogpt.motion.kinematics import measure
 
     probes = lm_bench.PACE_PROBES[:2]
     rows = lm_bench.pace_probe(pipeline, seconds=1.0, seeds=2, probes=probes)

@@ -13,7 +13,8 @@ import torch
 
 from smoogpt import skeleton as sk
 from smoogpt.memory import MemoryRefused, PartMemory, Retriever
-from smoogpt.memory.retrieval import loop_point, value_words
+from smoogpt.memory.retrieval import loop_point
+from smoogpt.text.clause_values import value_words
 from smoogpt.text.describer import describe, says_direction
 from tests.conftest import convert_bandai1_takes
 

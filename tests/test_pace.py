@@ -11,7 +11,7 @@ from smoogpt import skeleton as sk
 from smoogpt.motion.representation import features_from_joints, joints_from_features
 from smoogpt.motion.retarget import load_motion_joints
 from smoogpt.refine.pace import step_range, MAX_LENGTHEN, SLOW_MARGIN, control_pace, pace_request
-from smoogpt.text.kinematics import THRESHOLDS, measure
+from smoogpt.motion.kinematics import THRESHOLDS, measure
 from smoogpt.text.lexicon import load_style_lexicon
 
 J = sk.JOINT_INDEX

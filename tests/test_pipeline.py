@@ -12,7 +12,7 @@ from smoogpt.errors import InputError
 from smoogpt.lm.model import SMooGPTLanguageModel
 from smoogpt.lm.motion_tokens import MotionVocab
 from smoogpt.lm.text_tokenizer import train_text_tokenizer
-from smoogpt.pipeline import SMooGPT, check_seconds, tidy_part_text
+from smoogpt.pipeline import GenerationConfig, SMooGPT, check_seconds, tidy_part_text
 from smoogpt.text.composition import compose_parts
 from smoogpt.text.lexicon import load_style_lexicon
 from smoogpt.tokenizer.model import PartTokenizer, TokenizerConfig
@@ -72,6 +72,41 @@ def test_generation_is_seeded(pipeline):
     c = pipeline.generate(parts, seconds=1.0, seed=4, temperature=1.0, top_k=20)
     assert all(np.array_equal(a.tokens[p], b.tokens[p]) for p in sk.PART_NAMES)
     assert any(not np.array_equal(a.tokens[p], c.tokens[p]) for p in sk.PART_NAMES)
+
+
+def test_a_generation_config_is_the_same_as_its_keyword_settings(pipeline):
+    parts = load_style_lexicon().get("Zombie").parts
+    config = GenerationConfig(temperature=1.0, top_k=20, pace_control=False, constraints=False)
+    by_config = pipeline.generate(parts, seconds=1.0, seed=3, config=config)
+    by_keywords = pipeline.generate(parts, seconds=1.0, seed=3, temperature=1.0, top_k=20, pace_control=False,
+                                    constraints=False)
+    overridden = pipeline.generate(parts, seconds=1.0, seed=3, config=config, top_k=0)
+    assert all(np.array_equal(by_config.tokens[p], by_keywords.tokens[p]) for p in sk.PART_NAMES)
+    assert np.array_equal(by_config.joints, by_keywords.joints)
+    assert by_config.pace is None and by_config.constraints is None
+    assert any(not np.array_equal(by_config.tokens[p], overridden.tokens[p]) for p in sk.PART_NAMES)
+    assert config.with_settings(top_k=0) == GenerationConfig(temperature=1.0, top_k=0, pace_control=False,
+                                                             constraints=False)
+    assert config.with_settings() is config
+
+
+@pytest.mark.parametrize("settings, message", [
+    ({"generator": "diffusion"}, "generator must be one of"), ({"composer": "llm"}, "composer must be one of"),
+    ({"temperature": -0.1}, "temperature must be"), ({"temperature": float("nan")}, "temperature must be"),
+    ({"top_k": 2.5}, "top_k must be"), ({"top_k": -1}, "top_k must be"),
+    ({"style_guidance": float("inf")}, "style_guidance must be"),
+])
+def test_a_generation_config_refuses_bad_settings(settings, message):
+    with pytest.raises(InputError, match=message):
+        GenerationConfig(**settings)
+
+
+def test_an_unknown_generation_setting_is_refused_and_changes_nothing(pipeline):
+    parts = load_style_lexicon().get("Zombie").parts
+    with pytest.raises(InputError, match=r"unknown generation settings \['use_difusion'\]"):
+        pipeline.generate(parts, seconds=1.0, seed=0, use_difusion=False)
+    with pytest.raises(InputError, match="unknown generation settings"):
+        pipeline.stylize(content="a person walks forward", style="old", seconds=1.0, speed=2)
 
 
 def test_partial_regeneration_keeps_other_parts(pipeline):

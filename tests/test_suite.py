@@ -15,7 +15,8 @@ import torch
 from smoogpt import skeleton as sk
 from smoogpt.data import HELDOUT_STYLES, LOCOMOTION_CONTENTS, Take
 from smoogpt.errors import InputError
-from smoogpt.eval import protocols, suite
+from smoogpt.eval import protocols
+from smoogpt.eval.bench import suite, suite_report
 from smoogpt.eval.baselines import RetrievalBaseline, using_baseline
 from smoogpt.eval.methods import method_names, run_method
 from tests.conftest import convert_bandai1_takes
@@ -228,7 +229,7 @@ def test_quick_bench_on_a_tiny_pipeline(pipeline, takes, encoder, evaluators, tm
     config = suite.BenchConfig(per_seed=2, seeds=(0, 1, 2), latency_prompts=1, reference_seconds=2.0)
     results = suite.run_benchmark(pipeline, retrieval, classifier, takes, config, encoder=encoder,
                                   quick=True, progress=False)
-    written = suite.write_outputs(results, tmp_path / "results.json", tmp_path / "results.md")
+    written = suite_report.write_outputs(results, tmp_path / "results.json", tmp_path / "results.md")
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["quick"] is True
     rows = {(r["method"], r["protocol"]): r for r in data["rows"]}

@@ -12,14 +12,14 @@ import torch
 
 from smoogpt.cli import build_parser
 from smoogpt.errors import InputError
-from smoogpt.eval.tokenizer_bench import evaluate_split, to_markdown
+from smoogpt.eval.bench.tokenizer import evaluate_split, to_markdown
 from smoogpt.motion.parts import split_parts
 from smoogpt.skeleton import FEATURE_DIM, PART_FEATURE_INDEX, PART_JOINTS, PART_NAMES
 from smoogpt.tokenizer import PartTokenizer, TokenizerConfig
 from smoogpt.tokenizer.vqvae import EMAQuantizer
 from smoogpt.train import distributed as ddp
-from smoogpt.train.tokenizer import (WindowSampler, load_recipe, reconstruction_losses,
-                                     synthetic_features, train_tokenizer)
+from smoogpt.train.data import WindowSampler, synthetic_features
+from smoogpt.train.tokenizer import load_recipe, reconstruction_losses, train_tokenizer
 
 
 REPO = Path(__file__).resolve().parents[1]

@@ -13,8 +13,7 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
-from smoogpt.cli.examples_commands import DEFAULT_OUT as EXAMPLES_DIR
-from smoogpt.cli.examples_commands import INDEX_FORMAT_VERSION, INDEX_NAME
+from smoogpt.paths import EXAMPLES_DIR, EXAMPLES_INDEX_FORMAT, EXAMPLES_INDEX_NAME
 
 log = logging.getLogger(__name__)
 
@@ -61,11 +60,11 @@ TEXT_EXAMPLES = (
 
 def load_index(folder: str | Path = EXAMPLES_DIR) -> list[dict]:
     """The generated example motions listed in folder/index.json (empty when absent)."""
-    path = Path(folder) / INDEX_NAME
+    path = Path(folder) / EXAMPLES_INDEX_NAME
     if not path.is_file():
         return []
     data = json.loads(path.read_text(encoding="utf-8"))
-    if data.get("format") != INDEX_FORMAT_VERSION:
+    if data.get("format") != EXAMPLES_INDEX_FORMAT:
         raise ValueError(f"{path}: unknown examples index format {data.get('format')!r}")
     entries = []
     for entry in data["motions"]:

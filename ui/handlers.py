@@ -27,8 +27,8 @@ from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.motion.io import LoadedMotion, load_motion_file
 from smoogpt.timing import Timer
-from smoogpt.pipeline import (DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE, LEXICON_ANSWER_SCORE, check_parts,
-                              check_seconds)
+from smoogpt.pipeline import (DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE, LEXICON_ANSWER_SCORE, GenerationConfig,
+                              check_parts, check_seconds)
 from ui.workspace import Workspace
 
 log = logging.getLogger(__name__)
@@ -341,15 +341,15 @@ class AppHandlers:
         seed = check_seed(seed)
         temperature, variations = self._sampling(temperature, variations)
         style_strength = check_range(style_strength, "the style strength", MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH)
-        generator = self._generator(generator)
+        config = GenerationConfig(generator=self._generator(generator), temperature=temperature,
+                                  style_guidance=style_strength)
         timings: dict[str, float] = {}
         results = []
         for i in range(variations):
             progress(0.05 + 0.5 * i / variations, desc=f"Generating motion {i + 1} of {variations}")
-            generation = self.pipeline.generate(parts, seconds=seconds, seed=seed + i, temperature=temperature,
+            generation = self.pipeline.generate(parts, seconds=seconds, seed=seed + i,
                                                 style_motion=self._style_reference(session),
-                                                style_guidance=style_strength, style_hint=self._style_hint(session),
-                                                generator=generator)
+                                                style_hint=self._style_hint(session), config=config)
             for name, value in generation.timings.items():
                 timings[name] = round(timings.get(name, 0.0) + value, 3)
             results.append(generation)
@@ -370,7 +370,8 @@ class AppHandlers:
         parts = check_parts(parts, "the composed part texts (Step 2)")
         temperature = check_range(temperature, "the temperature", MIN_TEMPERATURE, MAX_TEMPERATURE)
         style_strength = check_range(style_strength, "the style strength", MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH)
-        generator = self._generator(generator)
+        config = GenerationConfig(generator=self._generator(generator), temperature=temperature,
+                                  style_guidance=style_strength)
         changed = changed_parts(session["results"][0]["parts"], parts)
         if not changed:
             raise InputError("no part text changed since the last generation: edit a part text in Step 2 first "
@@ -381,10 +382,8 @@ class AppHandlers:
             progress(0.05 + 0.5 * i / len(session["results"]),
                      desc=f"Regenerating {', '.join(sk.PART_LABELS[p] for p in changed)}")
             generation = self.pipeline.generate(parts, seed=previous["seed"], keep_tokens=previous["tokens"],
-                                                regenerate=changed, temperature=temperature,
-                                                style_motion=self._style_reference(session),
-                                                style_guidance=style_strength, style_hint=self._style_hint(session),
-                                                generator=generator)
+                                                regenerate=changed, style_motion=self._style_reference(session),
+                                                style_hint=self._style_hint(session), config=config)
             for name, value in generation.timings.items():
                 timings[name] = round(timings.get(name, 0.0) + value, 3)
             results.append(generation)

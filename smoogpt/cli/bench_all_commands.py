@@ -7,7 +7,7 @@
 Trains nothing: loads the shipped pipeline (assets/lm, assets/tokenizer, assets/diffusion
 when present) and evaluators (assets/evaluators), generates every method × protocol,
 scores, and writes the tables, figures (next to the markdown) and discussion
-(`smoogpt.eval.suite`).
+(`smoogpt.eval.bench.suite`).
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def run_bench_all(args) -> int:
     from smoogpt.cli import CommandError
     from smoogpt.data import load_takes
     from smoogpt.errors import InputError
-    from smoogpt.eval import suite
+    from smoogpt.eval.bench import suite, suite_report
     from smoogpt.eval.baselines import EMBEDDING_CACHE_NAME
     from smoogpt.eval.retrieval import TextMotionRetrieval
     from smoogpt.eval.style_classifier import StyleClassifier
@@ -98,9 +98,9 @@ def run_bench_all(args) -> int:
     results = suite.run_benchmark(pipeline, retrieval, classifier, load_takes(cache_dir=args.cache), config,
                                   no_pretrain_pipeline=no_pretrain, encoder=encoder, quick=args.quick,
                                   embedding_cache=default_cache_dir() / EMBEDDING_CACHE_NAME)
-    written = suite.write_outputs(results, args.json, args.markdown, args.figures)
+    written = suite_report.write_outputs(results, args.json, args.markdown, args.figures)
     for table in suite.TABLES:
-        print(f"{table.title}\n{suite.table_markdown(results, table)}")
+        print(f"{table.title}\n{suite_report.table_markdown(results, table)}")
     for what, path in written.items():
         log.info("wrote %s: %s", what, path)
     return 0

@@ -86,7 +86,7 @@ def run_bench(args) -> int:
     import torch
 
     from smoogpt.pipeline import DEFAULT_ASSETS
-    from smoogpt.refine.bench import benchmark_diffusion, to_markdown
+    from smoogpt.eval.bench.diffusion import benchmark_diffusion, to_markdown
     from smoogpt.refine.head import DiffusionHead
     from smoogpt.tokenizer import PartTokenizer
 
@@ -110,7 +110,7 @@ def run_bench(args) -> int:
         results["training"] = {k: v for k, v in json.loads(training.read_text()).items()
                                if k in ("head_steps", "adapter_steps", "complete", "step_time_s")}
     if args.strip:
-        from smoogpt.refine.bench import write_strip
+        from smoogpt.eval.bench.diffusion import write_strip
 
         results["strip"] = write_strip(head, tokenizer, args.strip, cache_dir=args.cache)
     table = to_markdown(results)

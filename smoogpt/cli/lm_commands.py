@@ -56,7 +56,7 @@ def register(commands, train, bench) -> None:
     q = bench.add_parser("lm", help="reasoning/composition/generation quality and end-to-end speed",
                          description="Quality of the shipped model on the test and held-out-style "
                          "corpus records, combinations never seen together, and the per-stage speed "
-                         "of stylize() for 6-second clips (see smoogpt.eval.lm_bench).")
+                         "of stylize() for 6-second clips (see smoogpt.eval.bench.lm).")
     q.add_argument("--assets", type=Path, default=None, help="checkpoint folder (default: shipped assets/)")
     q.add_argument("--corpus", type=Path, default=Path("runs/corpus"),
                    help="built corpus folder with test.jsonl and heldout_test.jsonl (default runs/corpus)")
@@ -91,7 +91,8 @@ def register(commands, train, bench) -> None:
 
 def run_train(args) -> int:
     from smoogpt.lm.motion_tokens import MotionVocab
-    from smoogpt.train.lm import load_lm_recipe, token_source_from_tokenizer, train_lm
+    from smoogpt.lm.token_source import token_source_from_tokenizer
+    from smoogpt.train.lm import load_lm_recipe, train_lm
 
     recipe = load_lm_recipe(args.config)
     vocab = MotionVocab.from_tokenizer_config(args.tokenizer_checkpoint)
@@ -110,7 +111,7 @@ def run_train(args) -> int:
 def run_quality_bench(args) -> int:
     import torch
 
-    from smoogpt.eval.lm_bench import benchmark_lm, to_markdown
+    from smoogpt.eval.bench.lm import benchmark_lm, to_markdown
     from smoogpt.pipeline import SMooGPT
 
     torch.set_num_threads(args.threads)
@@ -129,12 +130,12 @@ def run_quality_bench(args) -> int:
     args.json.write_text(json.dumps(results, indent=2) + "\n")
     markdown = to_markdown(results)
     if args.training_plot:
-        from smoogpt.eval.lm_bench import plot_training
+        from smoogpt.eval.bench.lm import plot_training
         from smoogpt.pipeline import DEFAULT_ASSETS
         logs = json.loads(((args.assets or DEFAULT_ASSETS) / "lm" / "training.json").read_text())
         plot_training(logs, args.training_plot)
     if args.examples_dir:
-        from smoogpt.eval.lm_bench import examples_markdown, write_examples
+        from smoogpt.eval.bench.lm import examples_markdown, write_examples
         results["examples"] = write_examples(pipeline, args.examples_dir)
         args.json.write_text(json.dumps(results, indent=2) + "\n")
         markdown += "\n" + examples_markdown(results["examples"], image_prefix=f"{args.examples_dir.name}/")

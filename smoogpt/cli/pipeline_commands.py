@@ -24,7 +24,7 @@ from pathlib import Path
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.pipeline import (COMPOSERS, DEFAULT_COMPOSER, DEFAULT_MOTION_REASONER, DEFAULT_STYLE_GUIDANCE,
-                              GENERATE_TEMPERATURE, GENERATE_TOP_K, GENERATORS, MOTION_REASONERS)
+                              GENERATE_TEMPERATURE, GENERATE_TOP_K, GENERATORS, MOTION_REASONERS, GenerationConfig)
 
 
 def register(commands, train, bench) -> None:
@@ -187,20 +187,19 @@ def _generate(args) -> int:
     start = time.perf_counter()
     pipeline = _load_pipeline(args)
     load_seconds = time.perf_counter() - start
-    options = dict(seed=args.seed, use_diffusion=args.diffusion, pace_control=args.pace_control,
-                   generator=args.generator, constraints=args.constraints)
+    config = GenerationConfig(generator=args.generator, use_diffusion=args.diffusion, temperature=args.temperature,
+                              top_k=args.top_k, style_guidance=args.style_guidance, pace_control=args.pace_control,
+                              constraints=args.constraints, composer=args.composer)
     if parts is not None:
-        generation = pipeline.generate(parts, seconds=args.seconds, temperature=args.temperature,
-                                       top_k=args.top_k, style_motion=args.style_motion,
-                                       style_guidance=args.style_guidance, **options)
+        generation = pipeline.generate(parts, seconds=args.seconds, seed=args.seed, style_motion=args.style_motion,
+                                       config=config)
         texts = {"content": None, "style": None, "composed": dict(parts),
                  "seconds": generation.seconds, "seed": generation.seed}
         timings = dict(generation.timings)
     else:
         result = pipeline.stylize(content=args.content, style=args.style, content_motion=args.content_motion,
-                                  style_motion=args.style_motion, seconds=args.seconds,
-                                  style_guidance=args.style_guidance, temperature=args.temperature,
-                                  top_k=args.top_k, composer=args.composer, **options)
+                                  style_motion=args.style_motion, seconds=args.seconds, seed=args.seed,
+                                  config=config)
         generation, texts, timings = result.generation, result.texts_json(), dict(result.timings)
     texts["used_diffusion"] = generation.used_diffusion
     texts["pace_control"] = generation.pace

@@ -63,7 +63,7 @@ def agreement_markdown(rows: list[dict]) -> str:
 
 def _describe(args) -> int:
     from smoogpt.text.describer import describe_stats
-    from smoogpt.text.kinematics import measure
+    from smoogpt.motion.kinematics import measure
 
     stats = measure(load_motion_file(args.file))
     texts = describe_stats(stats, seed=args.seed)

@@ -7,7 +7,7 @@
 Describes every take of the built dataset once (about a minute on one core), then runs the
 describer's agreement table on the test split and on all takes, compares each Bandai
 style with `normal`, checks the style lexicon's Bandai entries against that comparison and
-reads the corpus statistics; see smoogpt/eval/text_space_bench.py.
+reads the corpus statistics; see smoogpt/eval/bench/text_space.py.
 """
 
 from __future__ import annotations
@@ -58,7 +58,8 @@ def _bench_text_space(args) -> int:
     from smoogpt import data
     from smoogpt.cli import CommandError
     from smoogpt.cli.text_commands import agreement_markdown
-    from smoogpt.eval.text_space_bench import plot_style_heatmap, run_text_space_bench, text_space_markdown
+    from smoogpt.eval.bench.text_space import plot_style_heatmap, run_text_space_bench
+    from smoogpt.eval.bench.text_space_report import text_space_markdown
 
     try:
         takes = data.load_takes(cache_dir=args.cache)

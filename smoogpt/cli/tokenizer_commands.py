@@ -73,7 +73,7 @@ def run_train(args) -> int:
 def run_bench(args) -> int:
     import torch
 
-    from smoogpt.eval.tokenizer_bench import benchmark_tokenizer, to_markdown
+    from smoogpt.eval.bench.tokenizer import benchmark_tokenizer, to_markdown
     from smoogpt.tokenizer import PartTokenizer
 
     torch.set_num_threads(args.threads)

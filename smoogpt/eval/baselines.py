@@ -17,7 +17,7 @@ its middle `seconds`. So the baseline is as good as real motion in distribution 
 compose: asked for a style it has no take of, it returns the nearest seen one.
 
 Only `train` takes may be indexed (a baseline that returned test takes would copy the
-answers it is scored on). The registered method `retrieval` uses the baseline given to
+answers it is scored on). The method `retrieval` (smoogpt.eval.methods) uses the baseline given to
 `use_baseline`, or builds one from the dataset's `train` split on first use.
 """
 
@@ -33,7 +33,7 @@ from typing import Sequence
 import numpy as np
 
 from smoogpt.errors import InputError
-from smoogpt.eval.methods import MethodResult, global_sentence, register_method
+from smoogpt.eval.method_result import MethodResult, global_sentence
 from smoogpt.eval.protocols import centre_crop, content_sentences
 from smoogpt.motion.representation import joints_from_features
 
@@ -170,10 +170,10 @@ def active_baseline() -> RetrievalBaseline:
         return _active
 
 
-def _retrieval_method(pipeline, content, style, style_motion, seconds, seed) -> MethodResult:
+def retrieval_method(pipeline, content, style, style_motion, seconds, seed) -> MethodResult:
+    """The `retrieval` method of smoogpt.eval.methods: the active baseline's answer."""
     return active_baseline()(pipeline, content, style, style_motion, seconds, seed)
 
 
-register_method("retrieval", _retrieval_method)
-
-__all__ = ["RetrievalBaseline", "Retrieved", "use_baseline", "using_baseline", "active_baseline"]
+__all__ = ["RetrievalBaseline", "Retrieved", "use_baseline", "using_baseline", "active_baseline",
+           "retrieval_method"]

@@ -20,75 +20,43 @@ Names (kept stable: the results tables and study files use them):
   ("ChatGPT + text-to-motion" / "w/o BP" of the paper). It shares the network with smoogpt:
   instruction tuning masks all part texts in a share of the generate examples, so the same
   weights learned the whole-body task; a separately trained baseline was not affordable.
-Other modules may add methods with `register_method` (e.g. the retrieval baseline).
+- `retrieval`: the nearest-neighbour baseline of smoogpt.eval.baselines.
+`METHODS` is the whole list: a new method is added there, not registered from elsewhere.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Callable
-
-import numpy as np
 
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
-
-_ADVERBIAL_STARTS = {"like", "as", "in", "with", "while", "without", "very", "quite"}
-
-
-@dataclass
-class MethodResult:
-    """What one method produced for one (content, style) prompt."""
-
-    method: str
-    features: np.ndarray            # (T, 263)
-    joints: np.ndarray              # (T, 22, 3)
-    parts: dict | None              # the part texts the motion was generated from (None: none)
-    global_text: str | None = None  # the sentence used, for global-text methods
-    timings: dict = field(default_factory=dict)
+from smoogpt.eval.baselines import retrieval_method
+from smoogpt.eval.method_result import MethodResult, global_sentence
+from smoogpt.pipeline import GenerationConfig
 
 
-MethodFn = Callable[..., MethodResult]
-_METHODS: dict[str, MethodFn] = {}
 
-
-def register_method(name: str, fn: MethodFn) -> None:
-    """Add a method: fn(pipeline, content, style, style_motion, seconds, seed) → MethodResult."""
-    _METHODS[name] = fn
+MethodFn = Callable[..., MethodResult]   # fn(pipeline, content, style, style_motion, seconds, seed)
 
 
 def method_names() -> list[str]:
-    return sorted(_METHODS)
+    return sorted(METHODS)
 
 
 def run_method(name: str, pipeline, content: str, style: str | None = None, style_motion=None,
                seconds: float = 6.0, seed: int = 0) -> MethodResult:
     """Run method `name` on a content text and a style text or style motion (exactly one)."""
-    if name not in _METHODS:
+    if name not in METHODS:
         raise InputError(f"unknown method {name!r}; methods are {method_names()}")
     if (style is None) == (style_motion is None):
         raise InputError("give the style as text or as a motion (exactly one)")
-    return _METHODS[name](pipeline, content, style, style_motion, seconds, seed)
+    return METHODS[name](pipeline, content, style, style_motion, seconds, seed)
 
 
-def global_sentence(content: str, style: str) -> str:
-    """The template that merges a content and a style into one sentence:
-    ("a person walks forward", "old") → "a person walks forward in an old way";
-    adverbs and phrases ("sadly", "like a zombie") are appended as they are."""
-    content, style = " ".join(content.split()).rstrip("."), " ".join(style.split())
-    first = style.split()[0].lower() if style else ""
-    if not style:
-        return content
-    if first in _ADVERBIAL_STARTS or (len(style.split()) == 1 and first.endswith("ly")):
-        return f"{content} {style}"
-    article = "an" if first[0] in "aeiou" else "a"
-    return f"{content} in {article} {style} way"
-
-
-def _stylize(use_diffusion: bool, **options):
+def _stylize(config: GenerationConfig):
     def run(pipeline, content, style, style_motion, seconds, seed) -> MethodResult:
         result = pipeline.stylize(content=content, style=style, style_motion=style_motion,
-                                  seconds=seconds, seed=seed, use_diffusion=use_diffusion, **options)
+                                  seconds=seconds, seed=seed, config=config)
         g = result.generation
         return MethodResult("", g.features, g.joints, dict(result.composed), None, dict(result.timings))
     return run
@@ -107,7 +75,8 @@ def _global_text(pipeline, content, style, style_motion, seconds, seed) -> Metho
     if style is None:
         raise InputError("the global-text method needs a style text (it cannot read a style motion)")
     sentence = global_sentence(content, style)
-    g = pipeline.generate(None, seconds=seconds, seed=seed, global_text=sentence, use_diffusion=False)
+    g = pipeline.generate(None, seconds=seconds, seed=seed, global_text=sentence,
+                          config=GenerationConfig(use_diffusion=False))
     return MethodResult("", g.features, g.joints, None, sentence, dict(g.timings))
 
 
@@ -119,12 +88,11 @@ def _named(name: str, fn: MethodFn) -> MethodFn:
     return run
 
 
-for _name, _fn in {"smoogpt": _stylize(True), "smoogpt-no-diffusion": _stylize(False),
-                   "smoogpt-lm": _stylize(True, generator="lm"),
-                   "smoogpt-no-style-prior": _stylize(True, style_prior=False),
-                   "smoogpt-no-compose": _no_compose, "global-text": _global_text}.items():
-    register_method(_name, _named(_name, _fn))
+METHODS: dict[str, MethodFn] = {name: _named(name, fn) for name, fn in {
+    "smoogpt": _stylize(GenerationConfig()), "smoogpt-no-diffusion": _stylize(GenerationConfig(use_diffusion=False)),
+    "smoogpt-lm": _stylize(GenerationConfig(generator="lm")),
+    "smoogpt-no-style-prior": _stylize(GenerationConfig(style_prior=False)),
+    "smoogpt-no-compose": _no_compose, "global-text": _global_text,
+    "retrieval": retrieval_method}.items()}
 
-__all__ = ["MethodResult", "register_method", "method_names", "run_method", "global_sentence"]
-
-import smoogpt.eval.baselines  # noqa: E402,F401  (registers "retrieval"; it imports this module)
+__all__ = ["METHODS", "MethodResult", "method_names", "run_method", "global_sentence"]

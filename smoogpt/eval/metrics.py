@@ -252,3 +252,12 @@ def mean_confidence_interval(values: Sequence[float], confidence: float = 0.95
         return mean, float("nan")
     sem = values.std(ddof=1) / np.sqrt(len(values))
     return mean, float(sem * stats.t.ppf((1 + confidence) / 2, len(values) - 1))
+
+
+def mpjpe_mm(reference: np.ndarray, estimate: np.ndarray, root_aligned: bool) -> np.ndarray:
+    """Per-joint position errors in mm, (T, 22, 3) pair → (T, 22); root-aligned subtracts
+    each frame's pelvis from both first."""
+    if root_aligned:
+        reference = reference - reference[:, :1]
+        estimate = estimate - estimate[:, :1]
+    return np.linalg.norm(reference - estimate, axis=-1) * 1000.0

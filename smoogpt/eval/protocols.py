@@ -126,6 +126,11 @@ def centre_crop(features: np.ndarray, seconds: float) -> np.ndarray:
     return features[start:start + frames]
 
 
+def reference_motion(prompt: "Prompt", takes_by_id: dict, seconds: float) -> np.ndarray:
+    """The middle `seconds` of the prompt's reference take (its style motion)."""
+    return centre_crop(takes_by_id[prompt.reference_take_id].features, seconds)
+
+
 def _rng(seed: int, *salt: str) -> np.random.Generator:
     """An independent stream per (seed, purpose): crc32 keeps the salt stable across runs."""
     return np.random.default_rng([int(seed), *(zlib.crc32(s.encode()) for s in salt)])

@@ -42,6 +42,7 @@ from scipy import sparse
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.memory.store import GROUPS, PartMemory, part_group
+from smoogpt.text.clause_values import angle_band, value_words
 
 MATCH_SIMILARITY = 0.8
 SLOT_MISMATCH = 0.15            # a clause of another slot counts this much less similar
@@ -65,41 +66,8 @@ CLAUSE_CACHE_SIZE = 20000     # clause embeddings kept (a few MB)
 TRAVEL_MARGIN = 0.25           # of a root score: travels as asked, nearly as cleanly as the best
 CONTINUE_MARGIN = 0.5           # a take is read past its window while its next windows score this close
 
-_VALUE_SYNONYMS = {
-    "slowly": "slow", "slow": "slow", "quickly": "fast", "quick": "fast", "fast": "fast", "briskly": "fast",
-    "steady": "moderate", "even": "moderate", "moderate": "moderate", "normal": "normal",
-    "short": "short", "small": "small", "long": "long", "big": "large", "large": "large", "wide": "wide",
-    "narrow": "narrow", "left": "left", "right": "right", "forward": "forward", "ahead": "forward",
-    "backward": "backward", "backwards": "backward", "back": "back", "up": "up", "down": "down",
-    "high": "high", "low": "low", "strongly": "strong", "far": "strong", "slightly": "slight", "little": "slight",
-    "bent": "bent", "straight": "straight", "stiff": "stiff", "above": "above", "head": "head", "chest": "chest",
-    "shoulder": "shoulder", "hip": "hip", "side": "side", "very": "very", "still": "still", "together": "together", "alternating": "alternate",
-    "raised": "raised", "lowers": "lowers", "walks": "walk", "runs": "run", "stands": "stand",
-    # graded quality words of the calibrated describer
-    "no": "no", "clear": "clear", "clearly": "clear", "rounded": "rounded", "lifted": "lifted",
-    "close": "close", "out": "out",
-}
-_WORD = re.compile(r"[a-z]+|\d+")
 _PACE_WORDS = re.compile(r"\s*\b(at an? (?:steady|even|moderate|slow|fast|quick|normal) pace|at full speed|"
                          r"very quickly|very fast|very slowly|quickly|slowly|fast)\b")
-
-
-def _angle_bin(degrees: int) -> str:
-    """Angles in the bands people tell apart: a little, clearly, a quarter turn, a half turn."""
-    return "deg<25" if degrees < 25 else "deg<60" if degrees < 60 else "deg~90" if degrees <= 130 else "deg~180"
-
-
-def value_words(clause: str) -> frozenset[str]:
-    """The graded words of a clause, synonyms merged, angles in bands (`_angle_bin`). Counts
-    ("twice", "three times") are not among them: a 4-s window holds part of a take's
-    repetitions."""
-    out = set()
-    for word in _WORD.findall(clause.lower()):
-        if word.isdigit():
-            out.add(_angle_bin(int(word)))
-        elif word in _VALUE_SYNONYMS:
-            out.add(_VALUE_SYNONYMS[word])
-    return frozenset(out)
 
 
 _TRAVEL = re.compile(r"\b(?:moves|travels|goes)\s+(?:diagonally\s+)?(forward and to the (?:left|right)|backward and to the "
@@ -121,7 +89,7 @@ def travel_signature(clause: str) -> frozenset:
     for m in _TURN_SIDE.finditer(clause):
         side = m.group(1) or m.group(4)
         angle = m.group(2) or m.group(3)
-        out.add(("turn", side, _angle_bin(int(angle)) if angle else "deg~90"))
+        out.add(("turn", side, angle_band(int(angle)) if angle else "deg~90"))
     return frozenset(out)
 
 

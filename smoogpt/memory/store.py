@@ -124,7 +124,7 @@ class PartMemory:
         from smoogpt.motion.representation import joints_from_features
         from smoogpt.text.composition import split_clauses
         from smoogpt.text.describer import describe
-        from smoogpt.text.kinematics import foot_contacts
+        from smoogpt.motion.kinematics import foot_contacts
 
         takes = list(takes)
         if not takes:

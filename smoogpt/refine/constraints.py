@@ -9,7 +9,7 @@ Why: neither generator reads every clause. The language model ignores most of th
 retrieved real window matches a composed text only as far as the memory has such a take
 (no train take walks with both arms held out forward). Pace and step length have their own
 edit (`smoogpt.refine.pace`); this module covers posture and arm claims, each a kinematic
-range in the describer's own terms and thresholds (`smoogpt.text.kinematics.Thresholds`):
+range in the describer's own terms and thresholds (`smoogpt.motion.kinematics.Thresholds`):
 
 | clause (part) | quantity | range |
 |---|---|---|
@@ -53,7 +53,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from smoogpt import skeleton as sk
-from smoogpt.text.kinematics import THRESHOLDS
+from smoogpt.motion.kinematics import THRESHOLDS
 
 HELD_SHARE, DEFAULT_SHARE, RAISE_SHARE = 0.8, 0.6, 0.2
 ABOVE_HEAD_MARGIN = 0.02
@@ -354,7 +354,7 @@ class ConstraintReport:
 
 def _wave_share(joints: np.ndarray, part: str) -> float:
     """Share of frames the describer's wave detector finds this arm waving in."""
-    from smoogpt.text.kinematics import measure
+    from smoogpt.motion.kinematics import measure
 
     phases = measure(np.asarray(joints, dtype=np.float32)).part(part).wave_phases
     return sum(p.frames for p in phases if p.label == "wave") / max(1, len(joints))

@@ -12,7 +12,7 @@ shorter-stepped walks. So the pipeline enforces what the texts ask after decodin
 What it does: it reads the root text's pace (`slowly`, `at a slow pace` / `quickly`, `at a
 fast pace`) and the legs' step length (`short` / `long` steps or strides) with the clause
 grammar of `smoogpt.text.composition`, measures the walk with the describer's kinematics
-(`smoogpt.text.kinematics.measure`), and when the measurement contradicts the text it
+(`smoogpt.motion.kinematics.measure`), and when the measurement contradicts the text it
 rescales the stride with `smoogpt.motion.gait.scale_stride` (the cadence stays, planted
 feet stay planted, knees by two-bone IK) to a value inside the category the text names,
 with the describer's own thresholds: slow → 0.8 × `Thresholds.slow_speed`; a step length
@@ -36,7 +36,7 @@ import numpy as np
 
 from smoogpt.motion.gait import change_tempo, scale_stride
 from smoogpt.text.composition import split_clauses
-from smoogpt.text.kinematics import THRESHOLDS, Thresholds, measure
+from smoogpt.motion.kinematics import THRESHOLDS, Thresholds, measure
 
 STEP_WORDS = ("very short", "short", "normal", "long", "very long")   # the describer's step grades
 

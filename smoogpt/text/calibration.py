@@ -28,7 +28,7 @@ import numpy as np
 
 from smoogpt.errors import InputError
 from smoogpt.paths import ASSETS_DIR
-from smoogpt.text.kinematics import THRESHOLDS, MotionStats, Thresholds, measure
+from smoogpt.motion.kinematics import THRESHOLDS, MotionStats, Thresholds, measure
 
 CALIBRATION_FILE = ASSETS_DIR / "lexicon" / "describer_calibration.json"
 FAMILIES = ("walk", "run", "in_place")

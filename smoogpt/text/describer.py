@@ -7,7 +7,7 @@
     rows = agreement_table(takes)            # per content-implied property: share of takes that agree
 
 No language model can write SMooGPT's part texts offline, so they are grounded in the
-numbers `smoogpt.text.kinematics.measure` takes from the motion. Every decision compares a
+numbers `smoogpt.motion.kinematics.measure` takes from the motion. Every decision compares a
 measured number with a field of `Thresholds`; the words come from the controlled
 vocabulary that the style lexicon shares (lower case, one to three short clauses per part,
 no style labels), so that content and style texts can be composed.
@@ -32,7 +32,7 @@ import numpy as np
 from smoogpt import skeleton as sk
 from smoogpt.errors import MotionFileError
 from smoogpt.motion.representation import joints_from_features
-from smoogpt.text.kinematics import ARM_LEVELS, THRESHOLDS, ArmStats, LegStats, MotionStats, Thresholds, measure
+from smoogpt.motion.kinematics import ARM_LEVELS, THRESHOLDS, ArmStats, LegStats, MotionStats, Thresholds, measure
 
 if TYPE_CHECKING:
     from smoogpt.text.calibration import Calibration

@@ -17,6 +17,7 @@ from collections import Counter, defaultdict
 from typing import Sequence
 
 from smoogpt.skeleton import PART_NAMES
+from smoogpt.text.clause_values import value_words
 from smoogpt.text.composition import split_clauses
 from smoogpt.text.lexicon import NEUTRAL_PART_TEXT
 
@@ -43,8 +44,6 @@ def _group(part: str) -> str:
 
 def clause_key(clause: str) -> frozenset[str]:
     """A clause's graded words without the content's direction and side words."""
-    from smoogpt.memory.retrieval import value_words
-
     return value_words(clause) - _CONTENT_WORDS
 
 

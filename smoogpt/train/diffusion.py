@@ -1,4 +1,4 @@
-"""Training of the diffusion head and its style adapter (one process, CPU or one GPU).
+"""Training of the diffusion head and its style adapter (one process or DDP, on smoogpt.train.loop).
 
     model_cfg, train_cfg, corruption = load_recipe("configs/diffusion.json")
     train_diffusion(model_cfg, train_cfg, corruption, tokenizer, "runs/diffusion",
@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import json
 import logging
-import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
@@ -51,14 +50,13 @@ from smoogpt.refine.head import DiffusionConfig, DiffusionHead
 from smoogpt.refine.latents import encoder_latents, unify
 from smoogpt.skeleton import FEATURE_DIM, PART_NAMES
 from smoogpt.train import distributed as ddp
-from smoogpt.train.tokenizer import WindowSampler, _write_log, lr_factor, mpjpe_mm, synthetic_features
+from smoogpt.eval.metrics import mpjpe_mm
+from smoogpt.train import loop
+from smoogpt.train.data import WindowSampler, synthetic_features
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_FILE = "checkpoint.pt"
 LATENT_CACHE = "latents.pt"
-LOG_FILE = "log.json"
-CURVE_FILE = "loss_curve.png"
 TRAINING_FILE = "training.json"
 STAGES = ("head", "adapter")
 
@@ -290,13 +288,6 @@ def _trained_fields(config: dict) -> dict:
     return {k: v for k, v in config.items() if k not in SAMPLING_FIELDS}
 
 
-class _Schedule:
-    """lr_factor's view of one stage: warmup, then cosine over `steps`."""
-
-    def __init__(self, steps: int, warmup_steps: int, min_lr_ratio: float):
-        self.steps, self.warmup_steps, self.min_lr_ratio = max(steps, 1), warmup_steps, min_lr_ratio
-
-
 # --- validation -------------------------------------------------------------------------
 @torch.no_grad()
 def validate_head(head: DiffusionHead, tokenizer, val: list[EncodedTake], corruptor: TokenCorruptor,
@@ -402,12 +393,27 @@ def train_diffusion(model_section: dict, train_cfg: DiffusionTrainConfig, corrup
 
     max_steps: stop each stage after this many of its steps (a later call resumes); the
         export's training.json then says "complete": false.
-    synthetic_takes: train on that many `synthetic_features` takes (tests, smoke runs)."""
-    out_dir = Path(out_dir)
-    device = ddp.resolve_device(train_cfg.device)
+    synthetic_takes: train on that many `synthetic_features` takes (tests, smoke runs).
+    Runs unchanged under torchrun: each process draws its own windows (or its share of the
+    adapter's triples) of every step; rank 0 writes every file."""
+    ctx = ddp.init_distributed(train_cfg.device)
+    try:
+        return _train(ctx, model_section, train_cfg, corruption, tokenizer, Path(out_dir), resume,
+                      None if export_dir is None else Path(export_dir), cache_dir, max_steps, synthetic_takes)
+    finally:
+        ddp.shutdown(ctx)
+
+
+def _train(ctx, model_section, train_cfg, corruption, tokenizer, out_dir, resume, export_dir, cache_dir,
+           max_steps, synthetic_takes) -> DiffusionTrainResult:
+    if train_cfg.batch_size % ctx.world_size:
+        raise InputError(f"batch_size {train_cfg.batch_size} is not divisible by the {ctx.world_size} processes")
+    device = ctx.device
     if train_cfg.threads:
-        torch.set_num_threads(train_cfg.threads)
-    ddp.seed_everything(train_cfg.seed)
+        torch.set_num_threads(max(1, train_cfg.threads // ctx.world_size))
+    ddp.quiet_non_main_ranks(ctx)
+    ddp.seed_everything(train_cfg.seed, ctx.rank)
+    local_batch = train_cfg.batch_size // ctx.world_size
     tokenizer = tokenizer.to(device).eval()
     for p in tokenizer.parameters():
         p.requires_grad_(False)
@@ -424,51 +430,26 @@ def train_diffusion(model_section: dict, train_cfg: DiffusionTrainConfig, corrup
     sampler = WindowSampler([np.concatenate([t.tokens.astype(np.float32), t.target], 1) for t in train],
                             train_cfg.window, train_cfg.seed)
     log.info("diffusion head: %d train takes (%d token steps), %d val takes; %.2fM base + %.2fM adapter "
-             "parameters on %s", len(train), int(sampler.lengths.sum()), len(val),
+             "parameters; %d process(es) on %s", len(train), int(sampler.lengths.sum()), len(val),
              sum(p.numel() for p in head.base_parameters()) / 1e6,
-             sum(p.numel() for p in head.adapter.parameters()) / 1e6, device)
+             sum(p.numel() for p in head.adapter.parameters()) / 1e6, ctx.world_size, device)
 
-    steps = {"head": 0, "adapter": 0}
-    history, val_history = [], []
-    optimizers = {"head": torch.optim.AdamW(head.base_parameters(), lr=train_cfg.lr,
-                                            weight_decay=train_cfg.weight_decay),
-                  "adapter": torch.optim.AdamW(head.adapter.parameters(), lr=train_cfg.adapter_lr,
-                                               weight_decay=train_cfg.weight_decay)}
     totals = {"head": train_cfg.head_steps, "adapter": train_cfg.adapter_steps}
-    lr_schedulers = {s: torch.optim.lr_scheduler.LambdaLR(
-        optimizers[s], lambda k, n=totals[s]: lr_factor(k, _Schedule(n, train_cfg.warmup_steps, train_cfg.min_lr_ratio)))
-        for s in STAGES}
-    ckpt_path = out_dir / CHECKPOINT_FILE
-    if resume and ckpt_path.is_file():
-        state = torch.load(ckpt_path, map_location=device, weights_only=False)
-        if _trained_fields(state["config"]) != _trained_fields(config.to_dict()):
-            raise InputError(f"{ckpt_path} was trained with a different diffusion config; use another "
-                             "--out folder or --no-resume")
-        head.load_state_dict(state["model"])
-        for s in STAGES:
-            optimizers[s].load_state_dict(state["optimizers"][s])
-            lr_schedulers[s].load_state_dict(state["schedulers"][s])
-        torch.set_rng_state(state["torch_rng"])
-        steps, history, val_history = state["steps"], state["history"], state["val_history"]
-        log.info("resumed from %s at head step %d, adapter step %d", ckpt_path, steps["head"], steps["adapter"])
-    out_dir.mkdir(parents=True, exist_ok=True)
-    step_times: list[float] = []
-
-    def save_state() -> None:
-        ddp.save_atomic({"config": config.to_dict(), "train_config": asdict(train_cfg),
-                         "corruption": corruption.to_dict(), "steps": steps, "model": head.state_dict(),
-                         "optimizers": {s: o.state_dict() for s, o in optimizers.items()},
-                         "schedulers": {s: o.state_dict() for s, o in lr_schedulers.items()},
-                         "torch_rng": torch.get_rng_state(), "history": history,
-                         "val_history": val_history}, ckpt_path)
-        _write_log(out_dir, {"config": config.to_dict(), "train_config": asdict(train_cfg),
-                             "corruption": corruption.to_dict(), "steps": steps, "device": str(device),
-                             "step_time_s": float(np.mean(step_times[2:] or step_times)) if step_times else None,
-                             "history": history, "val_history": val_history})
-        _write_curve(history, val_history, out_dir / CURVE_FILE)
+    parameters = {"head": list(head.base_parameters()), "adapter": list(head.adapter.parameters())}
+    lrs = {"head": train_cfg.lr, "adapter": train_cfg.adapter_lr}
+    phases = [loop.Phase(stage, torch.optim.AdamW(parameters[stage], lr=lrs[stage], weight_decay=train_cfg.weight_decay),
+                         loop.Schedule(totals[stage], train_cfg.warmup_steps, train_cfg.min_lr_ratio, train_cfg.grad_clip,
+                                       train_cfg.log_every, train_cfg.val_every, train_cfg.checkpoint_every),
+                         parameters[stage]) for stage in STAGES]
+    run = loop.TrainingRun("diffusion", out_dir, ctx, head, phases,
+                           identity={"config": config.to_dict(), "corruption": corruption.to_dict()},
+                           train_config=asdict(train_cfg), curve=_write_curve)
+    run.resume_from(run.read_checkpoint(device) if resume else None,
+                    compare=lambda saved: _trained_fields(saved["config"]) == _trained_fields(config.to_dict()))
 
     with_joints = not synthetic_takes
     style_val_batches = None
+    pair_sampler = None
     if train_cfg.adapter_steps:
         pair_sampler = StylePairSampler(train, train_cfg.window, train_cfg.reference_frames, train_cfg.seed)
         try:
@@ -483,87 +464,66 @@ def train_diffusion(model_section: dict, train_cfg: DiffusionTrainConfig, corrup
         except InputError:
             style_val_batches = None
 
-    def validate(stage: str) -> None:
-        if stage == "head":
-            metrics = validate_head(head, tokenizer, val, corruptor, with_joints)
-        elif style_val_batches:
-            metrics = validate_adapter(head, tokenizer, scheduler, style_val_batches)
-        else:
-            return
-        val_history.append({"stage": stage, "step": steps[stage], **metrics})
-        log.info("%s step %d: %s", stage, steps[stage], ", ".join(f"{k} {v:.4f}" for k, v in metrics.items()))
+    def validator(stage: str):
+        def validate(step: int) -> dict | None:
+            metrics = None
+            if ctx.is_main and (stage == "head" or style_val_batches):
+                metrics = (validate_head(head, tokenizer, val, corruptor, with_joints) if stage == "head"
+                           else validate_adapter(head, tokenizer, scheduler, style_val_batches))
+                log.info("%s step %d: %s", stage, step, ", ".join(f"{k} {v:.4f}" for k, v in metrics.items()))
+            ddp.barrier(ctx)
+            return metrics
+        return validate
 
-    def validated_now(stage: str) -> bool:
-        return any(v["stage"] == stage and v["step"] == steps[stage] for v in val_history)
+    def denoising(m, clean, cond, mask, generator, ref=None, ref_mask=None) -> torch.Tensor:
+        style = m.encode_style(ref, ref_mask) if ref is not None else None
+        return denoising_loss(m, scheduler, m.normalize_latent(clean), m.normalize_latent(cond), mask,
+                              generator, style)
 
     for stage in STAGES:
         total = totals[stage]
-        stop = min(total, steps[stage] + max_steps if max_steps is not None else total)
-        if steps[stage] >= stop:
-            if steps[stage] and not validated_now(stage):   # e.g. a recipe shortened to the steps done
-                validate(stage)
+        done = run.steps[stage]
+        stop = min(total, done + max_steps if max_steps is not None else total)
+        if done >= stop:
             continue
         if stage == "adapter":
-            head.adapter_steps.fill_(steps["adapter"])
+            head.adapter_steps.fill_(done)
         for p in head.base_parameters():
             p.requires_grad_(stage == "head")
         for p in head.adapter.parameters():
             p.requires_grad_(stage == "adapter")
-        optimizer, lr_sched = optimizers[stage], lr_schedulers[stage]
-        params = head.base_parameters() if stage == "head" else list(head.adapter.parameters())
-        head.train()
+        # wrapped per stage: DDP syncs the gradients of the parameters that train in it
+        net = ddp.wrap_ddp(loop.LossModule(head, denoising), ctx)
 
-        progress = tqdm(total=stop, initial=steps[stage], desc=f"diffusion {stage}", dynamic_ncols=True)
-        while steps[stage] < stop:
-            t0 = time.perf_counter()
-            step = steps[stage]
-            rng = np.random.default_rng([train_cfg.seed, step, STAGES.index(stage)])
+        def step_fn(step: int, stage=stage, net=net):
+            # one draw per (seed, step, stage); another process adds its rank
+            rng = np.random.default_rng([train_cfg.seed, step, STAGES.index(stage)] + ([ctx.rank] if ctx.rank else []))
             generator = torch.Generator().manual_seed(int(rng.integers(2**62)))
             if stage == "head":
-                xb, mb = sampler.batch(step, 0, train_cfg.batch_size)
+                xb, mb = sampler.batch(step, ctx.rank, local_batch)
                 tokens = torch.from_numpy(xb[..., :len(PART_NAMES)]).long()
                 noisy = corruptor({p: tokens[..., k] for k, p in enumerate(PART_NAMES)}, rng)
-                cond = unify(tokenizer.latents(noisy), config.code_dims)
+                cond = unify(tokenizer.latents(noisy), config.code_dims).to(device)
                 clean = torch.from_numpy(xb[..., len(PART_NAMES):]).to(device)
-                mask, style = torch.from_numpy(mb).to(device), None
-            else:
-                tokens, target, mb, ref, ref_mask = pair_sampler.batch(step, train_cfg.batch_size, rng)
-                tokens = torch.from_numpy(tokens)
-                noisy = corruptor({p: tokens[..., k] for k, p in enumerate(PART_NAMES)}, rng,
-                                  rate=float(rng.uniform(0, train_cfg.adapter_max_rate)))
-                cond = unify(tokenizer.latents(noisy), config.code_dims)
-                clean = torch.from_numpy(target).to(device)
-                mask = torch.from_numpy(mb).to(device)
-                style = head.encode_style(torch.from_numpy(ref).to(device), torch.from_numpy(ref_mask).to(device))
-            loss = denoising_loss(head, scheduler, head.normalize_latent(clean),
-                                  head.normalize_latent(cond.to(device)), mask, generator, style)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            if train_cfg.grad_clip:
-                torch.nn.utils.clip_grad_norm_(params, train_cfg.grad_clip)
-            optimizer.step()
-            lr_sched.step()
-            steps[stage] += 1
-            if stage == "adapter":
-                head.adapter_steps.fill_(steps["adapter"])
-            step_times.append(time.perf_counter() - t0)
-            progress.update(1)
-            if steps[stage] % train_cfg.log_every == 0 or steps[stage] == stop:
-                history.append({"stage": stage, "step": steps[stage], "loss": float(loss.detach()),
-                                "lr": lr_sched.get_last_lr()[0], "step_time_s": step_times[-1]})
-                progress.set_postfix(loss=f"{float(loss.detach()):.4f}")
-            if steps[stage] % train_cfg.val_every == 0 or steps[stage] == total:
-                validate(stage)
-            if steps[stage] % train_cfg.checkpoint_every == 0 and steps[stage] < stop:
-                save_state()
-        progress.close()
-        if not validated_now(stage):
-            validate(stage)
-        save_state()
-    save_state()
+                return net(clean, cond, torch.from_numpy(mb).to(device), generator), None
+            tokens, target, mb, ref, ref_mask = loop.rank_slice(
+                pair_sampler.batch(step, train_cfg.batch_size, rng), ctx)
+            tokens = torch.from_numpy(tokens)
+            noisy = corruptor({p: tokens[..., k] for k, p in enumerate(PART_NAMES)}, rng,
+                              rate=float(rng.uniform(0, train_cfg.adapter_max_rate)))
+            cond = unify(tokenizer.latents(noisy), config.code_dims).to(device)
+            return net(torch.from_numpy(target).to(device), cond, torch.from_numpy(mb).to(device), generator,
+                       torch.from_numpy(ref).to(device), torch.from_numpy(ref_mask).to(device)), None
 
+        on_step = (lambda k: head.adapter_steps.fill_(k)) if stage == "adapter" else None
+        run.run(stage, stop, step_fn, validator(stage), on_step=on_step)
+        if not run.validated(stage):
+            run.validate(stage, validator(stage))
+        run.save()
+    run.finish({s: validator(s) for s in STAGES})
+    steps, val_history = run.steps, run.val_history
     final_export = None
-    if export_dir is not None:
+    if export_dir is not None and ctx.is_main:
         head.eval()
         last = {s: next((v for v in reversed(val_history) if v["stage"] == s), {}) for s in STAGES}
         final_export = head.save_pretrained(export_dir, dtype=torch.float16,
@@ -574,7 +534,7 @@ def train_diffusion(model_section: dict, train_cfg: DiffusionTrainConfig, corrup
             "train_config": asdict(train_cfg), "corruption": corruption.to_dict(),
             "synthetic_data": bool(synthetic_takes), "train_takes": len(train),
             "heldout_styles_excluded": list(HELDOUT_STYLES),
-            "step_time_s": float(np.mean(step_times[2:] or step_times)) if step_times else None,
+            "step_time_s": run.mean_step_time, "world_size": ctx.world_size,
             "validation": last}, indent=1) + "\n")
         log.info("exported the diffusion head (head %d/%d, adapter %d/%d steps) to %s", steps["head"],
                  totals["head"], steps["adapter"], totals["adapter"], final_export)

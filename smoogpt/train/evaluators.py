@@ -12,8 +12,8 @@ model, optimiser, schedule, torch RNG and history, so a rerun resumes where a st
 left off and draws the batches the uninterrupted run would have drawn. Every
 `checkpoint_every` steps the run folder gets `checkpoint.pt`, `log.json` and
 `loss_curve.png`; when the schedule is complete the model is measured on its test takes
-(`validity` in log.json) and exported in fp16 with `save_pretrained`. Single process (the
-models are small); the device is a config field.
+(`validity` in log.json) and exported in fp16 with `save_pretrained`. The loop is
+smoogpt.train.loop's; under torchrun each process takes its share of every step's batch.
 
 Retrieval: each sample is a random crop of a `train` take (whole when shorter), of one
 length per batch drawn from `min_seconds`–`max_seconds`, with a random paraphrase of its
@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -58,12 +57,10 @@ from smoogpt.eval.style_classifier import (StyleClassifier, StyleClassifierConfi
 from smoogpt.motion.representation import Normalizer, features_from_joints, mirror_joints
 from smoogpt.skeleton import FPS
 from smoogpt.train import distributed as ddp
+from smoogpt.train import loop
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_FILE = "checkpoint.pt"
-LOG_FILE = "log.json"
-CURVE_FILE = "loss_curve.png"
 TEXT_CACHE_FILE = "text_embeddings.npz"
 PART_TEXT_CACHE_FILE = "part_texts.json"
 CONFUSION_FILE = "confusion.png"
@@ -176,140 +173,38 @@ class EvaluatorTrainResult:
     train_seconds: float        # wall time of this call
 
 
-def _lr_factor(step: int, cfg: EvaluatorTrainConfig) -> float:
-    """Linear warmup, then cosine from 1 to min_lr_ratio at cfg.steps."""
-    if step < cfg.warmup_steps:
-        return (step + 1) / cfg.warmup_steps
-    progress = min(1.0, (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps))
-    return cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * progress))
+def _run(name: str, ctx, out_dir: Path, model: torch.nn.Module, model_config: dict, cfg: EvaluatorTrainConfig,
+         resume: bool, val_keys: Sequence[str]) -> loop.TrainingRun:
+    optimizer = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    schedule = loop.Schedule(cfg.steps, cfg.warmup_steps, cfg.min_lr_ratio, cfg.grad_clip, cfg.log_every,
+                             cfg.val_every, cfg.checkpoint_every)
+    run = loop.TrainingRun(name, out_dir, ctx, model, [loop.Phase("train", optimizer, schedule)],
+                           identity={"config": model_config}, train_config=asdict(cfg),
+                           curve=lambda h, v, path: loop.plot_curve(h, v, path, name, val_keys=val_keys,
+                                                                    val_ylim=(0, 1)))
+    run.resume_from(run.read_checkpoint(ctx.device) if resume else None)
+    return run
 
 
-def _write_curve(history: list[dict], val: list[dict], path: Path, title: str,
-                 val_keys: Sequence[str]) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    from matplotlib import pyplot as plt
-
-    fig, (ax_loss, ax_val) = plt.subplots(1, 2, figsize=(10, 4))
-    if history:
-        steps = np.array([h["step"] for h in history])
-        loss = np.array([h["loss"] for h in history])
-        ax_loss.plot(steps, loss, lw=0.8, alpha=0.5, label="train loss")
-        if len(loss) >= 10:
-            k = max(1, len(loss) // 20)
-            smooth = np.convolve(loss, np.ones(k) / k, mode="valid")
-            ax_loss.plot(steps[k - 1:], smooth, lw=1.5, label=f"mean of {k}")
-        ax_loss.legend()
-    ax_loss.set_xlabel("step")
-    ax_loss.set_title(f"{title}: training loss")
-    plotted = False
-    for key in val_keys:
-        points = [(v["step"], v[key]) for v in val if key in v]
-        if points:
-            ax_val.plot(*zip(*points), "o-", label=key)
-            plotted = True
-    if plotted:
-        ax_val.legend()
-    ax_val.set_xlabel("step")
-    ax_val.set_ylim(0, 1)
-    ax_val.set_title(f"{title}: validation")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+def _validated(ctx, measure: Callable[[], dict]) -> dict | None:
+    """measure() on rank 0, the others wait; → its metrics (None elsewhere, or when empty)."""
+    metrics = measure() if ctx.is_main else None
+    ddp.barrier(ctx)
+    if metrics:
+        log.info("%s", ", ".join(f"{k} {v:.3f}" for k, v in metrics.items()))
+    return metrics or None
 
 
-class _Run:
-    """Checkpoint/resume, history, logging and the curve of one training run."""
-
-    def __init__(self, name: str, out_dir: Path, model: torch.nn.Module, model_config: dict,
-                 cfg: EvaluatorTrainConfig, resume: bool, val_keys: Sequence[str],
-                 parameters=None):
-        self.name, self.out_dir, self.model, self.cfg = name, out_dir, model, cfg
-        self.model_config, self.val_keys = model_config, tuple(val_keys)
-        self.optimizer = torch.optim.AdamW(parameters or model.parameters(), lr=cfg.lr,
-                                           weight_decay=cfg.weight_decay)
-        self.scheduler = torch.optim.lr_scheduler.LambdaLR(self.optimizer,
-                                                           lambda s: _lr_factor(s, cfg))
-        self.step, self.history, self.val_history = 0, [], []
-        self.step_times: list[float] = []
-        self.extra: dict = {}
-        path = out_dir / CHECKPOINT_FILE
-        if resume and path.is_file():
-            state = torch.load(path, map_location=model.mean.device, weights_only=False)
-            if state["config"] != model_config:
-                raise InputError(f"{path} was trained with a different {name} config; use "
-                                 "another --out folder or --no-resume")
-            if state["train_config"] != asdict(cfg):
-                log.warning("train config differs from the checkpoint's; continuing with the new one")
-            model.load_state_dict(state["model"])
-            self.optimizer.load_state_dict(state["optimizer"])
-            self.scheduler.load_state_dict(state["scheduler"])
-            torch.set_rng_state(state["torch_rng"].cpu())
-            self.step, self.history = state["step"], state["history"]
-            self.val_history, self.extra = state["val_history"], state.get("extra", {})
-            log.info("resumed %s from %s at step %d", name, path, self.step)
-        out_dir.mkdir(parents=True, exist_ok=True)
-
-    def save(self) -> None:
-        ddp.save_atomic({
-            "config": self.model_config, "train_config": asdict(self.cfg), "step": self.step,
-            "model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
-            "scheduler": self.scheduler.state_dict(), "torch_rng": torch.get_rng_state(),
-            "history": self.history, "val_history": self.val_history, "extra": self.extra,
-        }, self.out_dir / CHECKPOINT_FILE)
-        payload = {"config": self.model_config, "train_config": asdict(self.cfg),
-                   "step": self.step, "step_time_s": self.mean_step_time,
-                   "history": self.history, "val_history": self.val_history, **self.extra}
-        tmp = self.out_dir / (LOG_FILE + ".tmp")
-        tmp.write_text(json.dumps(payload, indent=1) + "\n")
-        tmp.replace(self.out_dir / LOG_FILE)
-        _write_curve(self.history, self.val_history, self.out_dir / CURVE_FILE, self.name,
-                     self.val_keys)
-
-    @property
-    def mean_step_time(self) -> float | None:
-        times = self.step_times[2:] or self.step_times
-        return float(np.mean(times)) if times else None
-
-    def loop(self, stop: int, loss_fn: Callable[[int], torch.Tensor],
-             validate: Callable[[], dict]) -> None:
-        """Optimise until step `stop`; loss_fn(step) → scalar loss on that step's batch."""
-        cfg = self.cfg
-        self.model.train()
-        progress = tqdm(total=stop, initial=self.step, desc=self.name, dynamic_ncols=True)
-        while self.step < stop:
-            start = time.perf_counter()
-            loss = loss_fn(self.step)
-            self.optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            if cfg.grad_clip:
-                torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)
-            self.optimizer.step()
-            self.scheduler.step()
-            self.step += 1
-            self.step_times.append(time.perf_counter() - start)
-            if self.step % cfg.log_every == 0 or self.step == stop:
-                value = loss.item()
-                self.history.append({"step": self.step, "loss": value,
-                                     "lr": self.scheduler.get_last_lr()[0]})
-                progress.set_postfix(loss=f"{value:.3f}")
-            if self.step % cfg.val_every == 0 or self.step == cfg.steps:
-                metrics = validate()
-                self.val_history.append({"step": self.step, **metrics})
-                log.info("%s step %d: %s", self.name, self.step,
-                         ", ".join(f"{k} {v:.3f}" for k, v in metrics.items()))
-                self.model.train()
-            if self.step % cfg.checkpoint_every == 0 or self.step == stop:
-                self.save()
-            progress.update(1)
-        progress.close()
-
-
-def _setup(cfg: EvaluatorTrainConfig) -> torch.device:
+def _setup(cfg: EvaluatorTrainConfig) -> ddp.DistContext:
+    ctx = ddp.init_distributed(cfg.device)
+    if cfg.batch_size % ctx.world_size:
+        ddp.shutdown(ctx)
+        raise InputError(f"batch_size {cfg.batch_size} is not divisible by the {ctx.world_size} processes")
     if cfg.threads:
-        torch.set_num_threads(cfg.threads)
-    ddp.seed_everything(cfg.seed)
-    return ddp.resolve_device(cfg.device)
+        torch.set_num_threads(max(1, cfg.threads // ctx.world_size))
+    ddp.quiet_non_main_ranks(ctx)
+    ddp.seed_everything(cfg.seed, ctx.rank)
+    return ctx
 
 
 def _crop(rng: np.random.Generator, length: int, size: int) -> tuple[int, int]:
@@ -409,10 +304,21 @@ def train_retrieval(config: RetrievalConfig, train_cfg: RetrievalTrainConfig,
     takes: {"train": [...], "val": [...], split: [...]} of `Take`-like objects instead of
         the built dataset (tests); the normaliser is then fitted on takes["train"].
     sentence_encoder: anything with .encode(list[str]) → (N, 384) and .fingerprint
-        (default: a `SentenceEncoder`)."""
+        (default: a `SentenceEncoder`).
+    Runs unchanged under torchrun: each process takes its share of every step's batch
+    (the contrastive loss then sees that share's negatives); rank 0 writes every file."""
+    ctx = _setup(train_cfg)
+    try:
+        return _train_retrieval(ctx, config, train_cfg, Path(out_dir), resume, export_dir, cache_dir, max_steps,
+                                takes, label_texts, sentence_encoder, eval_splits)
+    finally:
+        ddp.shutdown(ctx)
+
+
+def _train_retrieval(ctx, config, train_cfg, out_dir, resume, export_dir, cache_dir, max_steps, takes,
+                     label_texts, sentence_encoder, eval_splits) -> EvaluatorTrainResult:
     begin = time.perf_counter()
-    device = _setup(train_cfg)
-    out_dir = Path(out_dir)
+    device = ctx.device
     label_texts = label_texts or LabelTexts()
     train_takes = _load_split("train", cache_dir, takes)
     val_takes = _load_split("val", cache_dir, takes)
@@ -448,18 +354,21 @@ def train_retrieval(config: RetrievalConfig, train_cfg: RetrievalTrainConfig,
     log.info("retrieval: %d train takes, %d labels, %d texts, %d val takes; batch %d on %s",
              len(train_takes), len(label_names), len(all_texts), len(val_takes),
              train_cfg.batch_size, device)
-    run = _Run("retrieval", out_dir, model, config.to_dict(), train_cfg, resume,
+    run = _run("retrieval", ctx, out_dir, model, config.to_dict(), train_cfg, resume,
                ("r_precision_top1", "r_precision_top3"))
 
-    def loss_fn(step: int) -> torch.Tensor:
-        x, mask, text, groups = batches.batch(step)
-        motion = model.embed_motion(torch.from_numpy(x).to(device), torch.from_numpy(mask).to(device))
-        text = model.embed_text(torch.from_numpy(text).to(device))
-        return info_nce(motion, text, model.logit_scale, torch.from_numpy(groups).to(device))
+    def contrastive(m, x, mask, text, groups) -> torch.Tensor:
+        return info_nce(m.embed_motion(x, mask), m.embed_text(text), m.logit_scale, groups)
+
+    net = ddp.wrap_ddp(loop.LossModule(model, contrastive), ctx)
+
+    def step_fn(step: int):
+        x, mask, text, groups = loop.rank_slice(batches.batch(step), ctx)
+        return net(*(torch.from_numpy(a).to(device) for a in (x, mask, text, groups))), None
 
     pool = train_cfg.pool_size
 
-    def validate() -> dict:
+    def measure() -> dict:
         if not val_takes or len({(t.content, t.style) for t in val_takes}) < pool:
             return {}
         result = retrieval_validity(model, val_takes, label_texts, train_cfg.seed, pool,
@@ -467,10 +376,13 @@ def train_retrieval(config: RetrievalConfig, train_cfg: RetrievalTrainConfig,
         return {k: result[k] for k in ("r_precision_top1", "r_precision_top3", "mm_dist")}
 
     stop = min(train_cfg.steps, max_steps if max_steps is not None else train_cfg.steps)
-    run.loop(stop, loss_fn, validate)
+    validate = lambda step: _validated(ctx, measure)   # noqa: E731
+    run.run("train", stop, step_fn, validate)
+    run.finish({"train": validate} if run.step_times else {})
 
     validity, exported = None, None
-    if run.step >= train_cfg.steps:
+    step = run.steps["train"]
+    if step >= train_cfg.steps and ctx.is_main:
         validity = {}
         for split in eval_splits:
             split_takes = _load_split(split, cache_dir, takes)
@@ -486,7 +398,7 @@ def train_retrieval(config: RetrievalConfig, train_cfg: RetrievalTrainConfig,
         if export_dir is not None:
             exported = model.save_pretrained(export_dir)
             log.info("exported the retrieval model to %s", exported)
-    return EvaluatorTrainResult(out_dir, exported, run.step, validity, run.mean_step_time,
+    return EvaluatorTrainResult(out_dir, exported, step, validity, run.mean_step_time,
                                 time.perf_counter() - begin)
 
 
@@ -536,10 +448,20 @@ def train_style_classifier(model_fields: dict, train_cfg: StyleTrainConfig, out_
         styles). takes: every take (all splits, `Take`-like) instead of the built dataset
         (tests); the normaliser is then fitted on the classifier-train takes.
     The classifier-test measurement, its confusion matrix (`confusion.png`) and the export
-    happen once train_cfg.steps is reached."""
+    happen once train_cfg.steps is reached. Runs unchanged under torchrun (each process
+    takes its share of every step's batch; rank 0 writes every file)."""
+    ctx = _setup(train_cfg)
+    try:
+        return _train_style_classifier(ctx, model_fields, train_cfg, Path(out_dir), resume, export_dir,
+                                       cache_dir, max_steps, takes)
+    finally:
+        ddp.shutdown(ctx)
+
+
+def _train_style_classifier(ctx, model_fields, train_cfg, out_dir, resume, export_dir, cache_dir, max_steps,
+                            takes) -> EvaluatorTrainResult:
     begin = time.perf_counter()
-    device = _setup(train_cfg)
-    out_dir = Path(out_dir)
+    device = ctx.device
     if takes is None:
         from smoogpt.data import load_normalizer, load_takes
 
@@ -575,25 +497,31 @@ def train_style_classifier(model_fields: dict, train_cfg: StyleTrainConfig, out_
              "%d test takes; batch %d on %s", len(config.labels), len(groups),
              len(split["train"]), len(split["val"]), len(split["test"]), train_cfg.batch_size,
              device)
-    run = _Run("style classifier", out_dir, model, config.to_dict(), train_cfg, resume,
+    run = _run("style classifier", ctx, out_dir, model, config.to_dict(), train_cfg, resume,
                ("val_accuracy",))
 
-    def loss_fn(step: int) -> torch.Tensor:
-        x, mask, target = batches.batch(step)
-        logits = model(torch.from_numpy(x).to(device), torch.from_numpy(mask).to(device))
-        return F.cross_entropy(logits, torch.from_numpy(target).to(device),
-                               label_smoothing=train_cfg.label_smoothing)
+    def classification(m, x, mask, target) -> torch.Tensor:
+        return F.cross_entropy(m(x, mask), target, label_smoothing=train_cfg.label_smoothing)
 
-    def validate() -> dict:
+    net = ddp.wrap_ddp(loop.LossModule(model, classification), ctx)
+
+    def step_fn(step: int):
+        x, mask, target = loop.rank_slice(batches.batch(step), ctx)
+        return net(*(torch.from_numpy(a).to(device) for a in (x, mask, target))), None
+
+    def measure() -> dict:
         if not split["val"]:
             return {}
         return {"val_accuracy": classifier_validity(model, split["val"])["accuracy"]}
 
     stop = min(train_cfg.steps, max_steps if max_steps is not None else train_cfg.steps)
-    run.loop(stop, loss_fn, validate)
+    validate = lambda step: _validated(ctx, measure)   # noqa: E731
+    run.run("train", stop, step_fn, validate)
+    run.finish({"train": validate} if run.step_times else {})
 
     validity, exported = None, None
-    if run.step >= train_cfg.steps:
+    step = run.steps["train"]
+    if step >= train_cfg.steps and ctx.is_main:
         validity = classifier_validity(model, split["test"]) if split["test"] else {}
         if validity:
             log.info("style classifier on real classifier-test takes: accuracy %.3f "
@@ -607,7 +535,7 @@ def train_style_classifier(model_fields: dict, train_cfg: StyleTrainConfig, out_
         if export_dir is not None:
             exported = model.save_pretrained(export_dir)
             log.info("exported the style classifier to %s", exported)
-    return EvaluatorTrainResult(out_dir, exported, run.step, validity, run.mean_step_time,
+    return EvaluatorTrainResult(out_dir, exported, step, validity, run.mean_step_time,
                                 time.perf_counter() - begin)
 
 

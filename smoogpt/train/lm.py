@@ -2,7 +2,7 @@
 process or DDP.
 
     recipe = load_lm_recipe("configs/lm.json")
-    source = token_source_from_tokenizer("assets/tokenizer")        # take id → part codes
+    source = token_source_from_tokenizer("assets/tokenizer")   # smoogpt.lm.token_source
     train_lm("pretrain", recipe, ["corpus/"], source, "runs/lm/pretrain")
     train_lm("instruct", recipe, ["corpus/"], source, "runs/lm/instruct",
              init="runs/lm/pretrain/export")
@@ -34,11 +34,8 @@ folder loadable by `SMooGPTLanguageModel.from_pretrained`.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
-import math
-import time
 import re
 from collections import Counter
 from contextlib import nullcontext
@@ -47,24 +44,20 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from smoogpt.errors import InputError
 from smoogpt.lm.model import LMConfig, SMooGPTLanguageModel, is_saved_model
 from smoogpt.lm.motion_tokens import MotionVocab
-from smoogpt.lm.prompts import (INSTRUCT_TASKS, PRETRAIN_TASKS, CorpusError, InMemoryTokenSource,
-                                TokenSource, example_tasks, examples_from_record, is_heldout,
+from smoogpt.lm.prompts import (INSTRUCT_TASKS, PRETRAIN_TASKS, CorpusError, TokenSource,
+                                example_tasks, examples_from_record, is_heldout,
                                 load_corpus, record_texts)
 from smoogpt.lm.text_tokenizer import (extend_pretrained_tokenizer, load_text_tokenizer,
                                        save_tokenizer, train_text_tokenizer)
-from smoogpt.skeleton import PART_NAMES
 from smoogpt.train import distributed as ddp
+from smoogpt.train import loop
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_FILE = "checkpoint.pt"
-LOG_FILE = "log.json"
-CURVE_FILE = "loss_curve.png"
 TOKENIZER_DIR = "tokenizer"
 EXPORT_DIR = "export"
 STAGES = ("pretrain", "instruct")
@@ -193,56 +186,6 @@ class TrainResult:
     step: int
     val_loss: float | None
     step_time_s: float | None   # mean wall time of one optimisation step in this run
-
-
-# --- token source backed by the part tokenizer ---------------------------------------------
-def token_source_from_tokenizer(checkpoint_dir: str | Path, cache_dir: str | Path | None = None,
-                                token_cache: str | Path | None = None,
-                                device: str = "cpu") -> InMemoryTokenSource:
-    """Token streams of every take of the built dataset, encoded by a saved PartTokenizer.
-
-    cache_dir: the built dataset (default: smoogpt.data's default). The gait variants of
-    the walks (smoogpt.data.gait_variant_takes) are encoded with them. The encodings are
-    cached in token_cache (default .cache/smoogpt-lm-tokens) under a digest of the
-    tokenizer weights and the variant settings, so a retrained tokenizer never reuses
-    stale codes."""
-    from smoogpt.paths import REPO_ROOT
-    from smoogpt.data import GAIT_CONTENTS, GAIT_VARIANTS, SPLITS, gait_variant_takes, load_takes
-    from smoogpt.tokenizer import PartTokenizer
-    from smoogpt.tokenizer.model import WEIGHTS_FILE
-
-    checkpoint_dir = Path(checkpoint_dir)
-    weights = checkpoint_dir / WEIGHTS_FILE
-    if not weights.is_file():
-        raise InputError(f"{checkpoint_dir} is not a saved part tokenizer (no {WEIGHTS_FILE})")
-    digest = hashlib.sha256(weights.read_bytes() + repr((GAIT_VARIANTS, GAIT_CONTENTS)).encode()).hexdigest()[:16]
-    token_cache = Path(token_cache or REPO_ROOT / ".cache" / "smoogpt-lm-tokens")
-    path = token_cache / f"tokens-{digest}.npz"
-    tokenizer = PartTokenizer.from_pretrained(checkpoint_dir, device=device)
-    if path.is_file():
-        with np.load(path, allow_pickle=False) as arrays:
-            flat = {key: arrays[key] for key in arrays.files}
-    else:
-        # int16 halves the cache for the usual 512-code books
-        dtype = np.int16 if max(tokenizer.config.codebook_sizes.values()) <= 2**15 else np.int32
-        flat = {}
-        for split in SPLITS:
-            takes = load_takes(split, cache_dir=cache_dir)
-            for take in tqdm(takes + gait_variant_takes(takes), desc=f"encode {split}", dynamic_ncols=True):
-                codes = tokenizer.encode(take.features)
-                for part in PART_NAMES:
-                    flat[f"{take.take_id}/{part}"] = codes[part].cpu().numpy().astype(dtype)
-        token_cache.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.stem + ".tmp.npz")
-        np.savez(tmp, **flat)
-        tmp.replace(path)
-        log.info("encoded %d takes with %s into %s", len(flat) // len(PART_NAMES),
-                 checkpoint_dir, path)
-    streams: dict[str, dict] = {}
-    for key, codes in flat.items():
-        take_id, part = key.rsplit("/", 1)
-        streams.setdefault(take_id, {})[part] = codes.astype(np.int64)
-    return InMemoryTokenSource(streams, tokenizer_fingerprint=tokenizer.fingerprint())
 
 
 # --- examples and batches -------------------------------------------------------------------
@@ -392,11 +335,8 @@ def drop_decoder_inputs(lm: SMooGPTLanguageModel, labels: torch.Tensor, share: f
 
 
 def lr_factor(step: int, cfg: LMTrainConfig) -> float:
-    """Linear warmup over warmup_steps, then cosine from 1 to min_lr_ratio at `steps`."""
-    if step < cfg.warmup_steps:
-        return (step + 1) / cfg.warmup_steps
-    progress = min(1.0, (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps))
-    return cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * progress))
+    """The stage's learning-rate factor at `step` (smoogpt.train.loop.lr_factor)."""
+    return loop.lr_factor(step, cfg.steps, cfg.warmup_steps, cfg.min_lr_ratio)
 
 
 def _autocast(device: torch.device, amp: str):
@@ -454,35 +394,8 @@ def _val_items(pool: ExamplePool, limit: int) -> np.ndarray:
 
 # --- run bookkeeping --------------------------------------------------------------------------
 def _write_curve(history: list[dict], val: list[dict], path: Path, stage: str) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    from matplotlib import pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    if history:
-        steps = [h["step"] for h in history]
-        losses = np.array([h["loss"] for h in history])
-        ax.plot(steps, losses, lw=0.8, alpha=0.5, label="train")
-        if len(losses) >= 10:
-            k = max(5, len(losses) // 20)
-            smooth = np.convolve(losses, np.ones(k) / k, mode="valid")
-            ax.plot(steps[k - 1:], smooth, lw=1.5, label=f"train ({k}-point mean)")
-    if val:
-        ax.plot([v["step"] for v in val], [v["val_loss"] for v in val], "o-", label="val")
-    ax.set_yscale("log")
-    ax.set_xlabel("step")
-    ax.set_ylabel("answer cross-entropy (nats/token)")
-    ax.set_title(f"language model, {stage}")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
-def _write_log(out_dir: Path, payload: dict) -> None:
-    tmp = out_dir / (LOG_FILE + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=1) + "\n")
-    tmp.replace(out_dir / LOG_FILE)
+    loop.plot_curve(history, val, path, f"language model, {stage}", log_scale=True,
+                    val_title="val answer cross-entropy (nats/token)")
 
 
 def _split_records(records: list[dict]) -> tuple[list[dict], list[dict]]:
@@ -501,9 +414,9 @@ def _build_model(ctx, recipe: LMRecipe, out_dir: Path, init: Path | None, train_
                  ) -> SMooGPTLanguageModel:
     tok_dir = out_dir / TOKENIZER_DIR
     if state is not None:
-        lm = SMooGPTLanguageModel.from_config(LMConfig.from_dict(state["lm_config"]),
+        lm = SMooGPTLanguageModel.from_config(LMConfig.from_dict(state["identity"]["lm_config"]),
                                               load_text_tokenizer(tok_dir),
-                                              vocab_size=state["vocab_size"])
+                                              vocab_size=state["identity"]["vocab_size"])
     elif init is not None and is_saved_model(init):
         lm = SMooGPTLanguageModel.from_pretrained(init)
         log.info("starting from the SMooGPT model %s (its LMConfig replaces the recipe's)", init)
@@ -576,19 +489,15 @@ def _train(ctx, stage, recipe, train_cfg, corpus_paths, source, out_dir, init, r
     train_records, val_records = _split_records(load_corpus(corpus_paths))
     extra_texts = [r for r in load_corpus(text_corpus_paths) if r["split"] == "train"
                    and not is_heldout(r)] if text_corpus_paths else []
-    ckpt_path = out_dir / CHECKPOINT_FILE
-    state = None
-    if resume and ckpt_path.is_file():
-        state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
-        if state["stage"] != stage:
-            raise InputError(f"{ckpt_path} is a {state['stage']} run, not {stage}; use another "
-                             "out folder or resume=False")
+    state = loop.read_checkpoint(out_dir) if resume else None
+    if state is not None and state["identity"]["stage"] != stage:
+        raise InputError(f"{out_dir / loop.CHECKPOINT_FILE} is a {state['identity']['stage']} run, not {stage}; "
+                         "use another out folder or resume=False")
     if ctx.is_main:
         out_dir.mkdir(parents=True, exist_ok=True)
     ddp.barrier(ctx)
     lm = _build_model(ctx, recipe, out_dir, init, train_records, vocab, state, extra_texts)
     lm = lm.to(ctx.device)
-    lm_config = lm.config
     tasks = tuple(t for t in STAGE_TASKS[stage] if float(mix.get(t, 0)) > 0)
     pool = ExamplePool(train_records, tasks, lm, source)
     val_pool = ExamplePool(val_records, tasks, lm, source)
@@ -602,67 +511,19 @@ def _train(ctx, stage, recipe, train_cfg, corpus_paths, source, out_dir, init, r
     no_decay = [p for n, p in lm.named_parameters() if p.ndim < 2 or "layer_norm" in n]
     optimizer = torch.optim.AdamW([{"params": decay, "weight_decay": train_cfg.weight_decay},
                                    {"params": no_decay, "weight_decay": 0.0}], lr=train_cfg.lr)
-    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: lr_factor(s, train_cfg))
-    step, history, val_history = 0, [], []
-    if state is not None:
-        lm.t5.load_state_dict(state["model"])
-        optimizer.load_state_dict(state["optimizer"])
-        scheduler.load_state_dict(state["scheduler"])
-        torch.set_rng_state(state["torch_rng"])
-        if ctx.device.type == "cuda" and state.get("cuda_rng") is not None:
-            torch.cuda.set_rng_state(state["cuda_rng"], ctx.device)
-        if state["train_config"] != asdict(train_cfg):
-            log.warning("train config differs from the checkpoint's; continuing with the new one")
-        step, history, val_history = state["step"], state["history"], state["val_history"]
-        log.info("resumed from %s at step %d", ckpt_path, step)
-
+    schedule = loop.Schedule(train_cfg.steps, train_cfg.warmup_steps, train_cfg.min_lr_ratio,
+                             train_cfg.grad_clip, train_cfg.log_every, train_cfg.val_every,
+                             train_cfg.checkpoint_every)
+    run = loop.TrainingRun(
+        f"lm {stage}", out_dir, ctx, lm.t5, [loop.Phase(stage, optimizer, schedule, list(lm.parameters()))],
+        identity={"stage": stage, "lm_config": lm.config.to_dict(), "vocab_size": lm.t5.config.vocab_size},
+        train_config=asdict(train_cfg), curve=lambda h, v, path: _write_curve(h, v, path, stage),
+        log_fields=lambda: {"parameters": lm.num_parameters(), "train_examples": pool.counts()})
+    run.resume_from(state, compare=lambda saved: saved["stage"] == stage)
     net = ddp.wrap_ddp(lm.t5, ctx)
-    lm.train()
     stop = min(train_cfg.steps, max_steps if max_steps is not None else train_cfg.steps)
-    step_times: list[float] = []
 
-    def save_state(digests: list[str] | None = None) -> None:
-        if not ctx.is_main:
-            return
-        ddp.save_atomic({
-            "stage": stage, "lm_config": lm_config.to_dict(), "vocab_size": lm.t5.config.vocab_size,
-            "train_config": asdict(train_cfg), "step": step, "model": lm.t5.state_dict(),
-            "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
-            "torch_rng": torch.get_rng_state(),
-            "cuda_rng": torch.cuda.get_rng_state(ctx.device) if ctx.device.type == "cuda" else None,
-            "history": history, "val_history": val_history,
-        }, ckpt_path)
-        _write_log(out_dir, {
-            "stage": stage, "lm_config": lm_config.to_dict(), "train_config": asdict(train_cfg),
-            "step": step, "world_size": ctx.world_size, "device": str(ctx.device),
-            "parameters": lm.num_parameters(), "train_examples": pool.counts(),
-            "step_time_s": float(np.mean(step_times[2:] or step_times)) if step_times else None,
-            "history": history, "val_history": val_history,
-            **({"replica_digests": digests} if digests else {}),
-        })
-        _write_curve(history, val_history, out_dir / CURVE_FILE, stage)
-
-    # Every rank calls validate() at the same steps (it holds a barrier); only rank 0 fills
-    # val_history, so whether the final step was validated is tracked here, on all ranks.
-    validated_at = [val_history[-1]["step"] if val_history else -1]
-
-    def validate() -> None:
-        validated_at[0] = step
-        if ctx.is_main and len(val_items):
-            metrics = evaluate(lm, val_pool, val_items, local_batch, train_cfg.amp)
-            shuffled = evaluate(lm, val_pool, val_items, local_batch, train_cfg.amp, shuffle_prompts=True)
-            # nats/token the prompt is worth: ~0 means the decoder ignores its input
-            gain = {t: shuffled["val_loss_by_task"][t] - v for t, v in metrics["val_loss_by_task"].items()}
-            val_history.append({"step": step, **metrics, "val_prompt_gain_by_task": gain})
-            log.info("step %d: val loss %.4f %s; prompt gain %s", step, metrics["val_loss"],
-                     {t: round(v, 4) for t, v in metrics["val_loss_by_task"].items()},
-                     {t: round(v, 3) for t, v in gain.items()})
-        ddp.barrier(ctx)
-
-    progress = tqdm(total=stop, initial=step, desc=f"lm {stage}", disable=not ctx.is_main,
-                    dynamic_ncols=True)
-    while step < stop:
-        t0 = time.perf_counter()
+    def step_fn(step: int):
         task, items, rng = sampler.batch(step, ctx.rank, local_batch)
         batch = collate(pool, items, lm, source, rng, train_cfg.mask_prob)
         extra = {}
@@ -671,38 +532,28 @@ def _train(ctx, stage, recipe, train_cfg, corpus_paths, source, out_dir, init, r
         with _autocast(ctx.device, train_cfg.amp):
             loss = net(input_ids=batch["input_ids"], attention_mask=batch["attention_mask"],
                        labels=batch["labels"], **extra).loss
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        if train_cfg.grad_clip:
-            torch.nn.utils.clip_grad_norm_(lm.parameters(), train_cfg.grad_clip)
-        optimizer.step()
-        scheduler.step()
-        step += 1
-        step_times.append(time.perf_counter() - t0)
-        progress.update(1)
+        return loss, lambda: {"task": task, "input_tokens": int(batch["attention_mask"].sum()),
+                              "target_tokens": int((batch["labels"] != -100).sum())}
 
-        if step % train_cfg.log_every == 0 or step == stop:
-            mean_loss = float(ddp.all_reduce_mean(loss.detach().float(), ctx))
-            history.append({"step": step, "loss": mean_loss, "task": task,
-                            "lr": scheduler.get_last_lr()[0], "step_time_s": step_times[-1],
-                            "input_tokens": int(batch["attention_mask"].sum()),
-                            "target_tokens": int((batch["labels"] != -100).sum())})
-            progress.set_postfix(loss=f"{mean_loss:.4f}", task=task)
-        if step % train_cfg.val_every == 0 or step == train_cfg.steps:
-            validate()
-        if step % train_cfg.checkpoint_every == 0 and step < stop:
-            save_state()
-    progress.close()
+    def validate(step: int) -> dict | None:
+        metrics = None
+        if ctx.is_main and len(val_items):
+            measured = evaluate(lm, val_pool, val_items, local_batch, train_cfg.amp)
+            shuffled = evaluate(lm, val_pool, val_items, local_batch, train_cfg.amp, shuffle_prompts=True)
+            # nats/token the prompt is worth: ~0 means the decoder ignores its input
+            gain = {t: shuffled["val_loss_by_task"][t] - v for t, v in measured["val_loss_by_task"].items()}
+            metrics = {**measured, "val_prompt_gain_by_task": gain}
+            log.info("step %d: val loss %.4f %s; prompt gain %s", step, measured["val_loss"],
+                     {t: round(v, 4) for t, v in measured["val_loss_by_task"].items()},
+                     {t: round(v, 3) for t, v in gain.items()})
+        ddp.barrier(ctx)
+        return metrics
 
-    if validated_at[0] != step:
-        validate()
-    digests = ddp.gather_digests(lm.t5, ctx)
-    step_time = float(np.mean(step_times[2:] or step_times)) if step_times else None
+    run.run(stage, stop, step_fn, validate)
+    run.finish({stage: validate})
+    step, val_history, step_time = run.steps[stage], run.val_history, run.mean_step_time
     final_export = None
     if ctx.is_main:
-        if len(set(digests)) != 1:
-            log.error("replicas diverged: %s", digests)
-        save_state(digests)
         if step >= train_cfg.steps:
             lm.eval()
             final_export = lm.save_pretrained(

@@ -30,28 +30,25 @@ from __future__ import annotations
 
 import json
 import logging
-import math
-import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch.nn import functional as F
-from tqdm import tqdm
 
 from smoogpt.errors import InputError
 from smoogpt.motion.parts import split_parts
 from smoogpt.motion.representation import Normalizer, joints_from_features
-from smoogpt.skeleton import FEATURE_DIM, FPS, PART_NAMES, RIC_START, ROT_START
+from smoogpt.skeleton import PART_NAMES, RIC_START, ROT_START
 from smoogpt.tokenizer.model import PartTokenizer, TokenizerConfig
+from smoogpt.eval.metrics import mpjpe_mm
 from smoogpt.train import distributed as ddp
+from smoogpt.train.data import WindowSampler, synthetic_features, validation_windows
+from smoogpt.train import loop
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_FILE = "checkpoint.pt"
-LOG_FILE = "log.json"
-CURVE_FILE = "loss_curve.png"
 TRAINING_FILE = "training.json"   # written into the export folder
 
 
@@ -121,69 +118,6 @@ class TrainResult:
     val_loss: float | None
     val_mpjpe_mm: float | None
     step_time_s: float | None   # mean wall time of one optimisation step in this run
-
-
-# --- data -------------------------------------------------------------------------------
-def synthetic_features(count: int, seed: int = 0, min_frames: int = 24,
-                       max_frames: int = 120) -> list[np.ndarray]:
-    """`count` smooth random feature sequences (T, 263) float32 for tests and smoke runs:
-    every column is a sum of three sinusoids of random frequency (0.2–2 Hz), phase and
-    amplitude around a random offset. Not motion, but as smooth as motion features."""
-    rng = np.random.default_rng(seed)
-    takes = []
-    for _ in range(count):
-        t = np.arange(rng.integers(min_frames, max_frames + 1)) / FPS
-        freq = rng.uniform(0.2, 2.0, size=(3, FEATURE_DIM))
-        phase = rng.uniform(0, 2 * np.pi, size=(3, FEATURE_DIM))
-        amp = rng.uniform(0.1, 1.0, size=(3, FEATURE_DIM))
-        x = (amp[:, None] * np.sin(2 * np.pi * freq[:, None] * t[None, :, None]
-                                   + phase[:, None])).sum(0)
-        takes.append((x + rng.normal(0, 0.5, FEATURE_DIM)).astype(np.float32))
-    return takes
-
-
-class WindowSampler:
-    """Random fixed-length windows from a set of normalised takes.
-
-    `batch(step, rank, size)` → (x (size, window, 263) float32, mask (size, window) bool),
-    a pure function of (seed, step, rank)."""
-
-    def __init__(self, takes: list[np.ndarray], window: int, seed: int):
-        if not takes:
-            raise InputError("no training takes")
-        self.window = window
-        self.seed = seed
-        self.lengths = np.array([len(t) for t in takes])
-        self.offsets = np.concatenate([[0], np.cumsum(self.lengths)[:-1]])
-        self.frames = np.concatenate(takes).astype(np.float32)       # (ΣT, 263)
-        self.prob = self.lengths / self.lengths.sum()
-
-    def batch(self, step: int, rank: int, size: int) -> tuple[np.ndarray, np.ndarray]:
-        rng = np.random.default_rng([self.seed, step, rank])
-        take = rng.choice(len(self.lengths), size=size, p=self.prob)
-        length = self.lengths[take]
-        start = (rng.random(size) * np.maximum(length - self.window + 1, 1)).astype(np.int64)
-        frame = np.arange(self.window)[None, :]
-        mask = frame < length[:, None]
-        # Frames past a short take's end repeat its last frame (the inference padding).
-        local = np.minimum(start[:, None] + frame, length[:, None] - 1)
-        return self.frames[self.offsets[take][:, None] + local], mask
-
-
-def validation_windows(takes: list[np.ndarray], window: int) -> tuple[np.ndarray, np.ndarray]:
-    """Cut normalised takes into consecutive windows (last one padded and masked):
-    → (x (M, window, 263), mask (M, window))."""
-    xs, masks = [], []
-    for take in takes:
-        for start in range(0, len(take), window):
-            chunk = take[start:start + window]
-            mask = np.zeros(window, dtype=bool)
-            mask[:len(chunk)] = True
-            if len(chunk) < window:
-                chunk = np.concatenate([chunk, np.repeat(chunk[-1:], window - len(chunk), 0)])
-            xs.append(chunk)
-            masks.append(mask)
-    return np.stack(xs).astype(np.float32), np.stack(masks)
 
 
 # --- losses and schedule ----------------------------------------------------------------
@@ -280,23 +214,11 @@ def training_loss(model: PartTokenizer, out, x: torch.Tensor, mask: torch.Tensor
 
 
 def lr_factor(step: int, cfg: TokenizerTrainConfig) -> float:
-    """Linear warmup over warmup_steps, then cosine from 1 to min_lr_ratio at `steps`."""
-    if step < cfg.warmup_steps:
-        return (step + 1) / cfg.warmup_steps
-    progress = min(1.0, (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps))
-    return cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * progress))
+    """The recipe's learning-rate factor at `step` (smoogpt.train.loop.lr_factor)."""
+    return loop.lr_factor(step, cfg.steps, cfg.warmup_steps, cfg.min_lr_ratio)
 
 
 # --- validation -------------------------------------------------------------------------
-def mpjpe_mm(reference: np.ndarray, estimate: np.ndarray, root_aligned: bool) -> np.ndarray:
-    """Per-joint position errors in mm, (T, 22, 3) pair → (T, 22); root-aligned subtracts
-    each frame's pelvis from both first."""
-    if root_aligned:
-        reference = reference - reference[:, :1]
-        estimate = estimate - estimate[:, :1]
-    return np.linalg.norm(reference - estimate, axis=-1) * 1000.0
-
-
 @torch.no_grad()
 def evaluate(model: PartTokenizer, val_x: np.ndarray, val_mask: np.ndarray,
              raw_takes: list[np.ndarray], batch_size: int, with_joints: bool) -> dict:
@@ -336,36 +258,8 @@ def evaluate(model: PartTokenizer, val_x: np.ndarray, val_mask: np.ndarray,
 
 # --- run bookkeeping --------------------------------------------------------------------
 def _write_curve(history: list[dict], val: list[dict], path: Path) -> None:
-    # The object-oriented API (no pyplot state) with fixed margins: tight_layout costs
-    # seconds per call, which adds up over many checkpoints.
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10, 4))
-    FigureCanvasAgg(fig)
-    ax_loss, ax_mpjpe = fig.subplots(1, 2)
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.13, top=0.9, wspace=0.25)
-    if history:
-        steps = [h["step"] for h in history]
-        ax_loss.plot(steps, [h["loss"] for h in history], label="train total", lw=1)
-        ax_loss.plot(steps, [h["recon"] for h in history], label="train recon", lw=1)
-    if val:
-        ax_loss.plot([v["step"] for v in val], [v["val_loss"] for v in val], "o-", label="val recon")
-        with_mpjpe = [v for v in val if "val_mpjpe_mm" in v]
-        ax_mpjpe.plot([v["step"] for v in with_mpjpe], [v["val_mpjpe_mm"] for v in with_mpjpe], "o-")
-    ax_loss.set_yscale("log")
-    ax_loss.set_xlabel("step")
-    ax_loss.set_title("tokenizer losses (normalised features)")
-    ax_loss.legend()
-    ax_mpjpe.set_xlabel("step")
-    ax_mpjpe.set_title("val MPJPE, root-aligned (mm)")
-    fig.savefig(path, dpi=80)
-
-
-def _write_log(out_dir: Path, payload: dict) -> None:
-    tmp = out_dir / (LOG_FILE + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=1) + "\n")
-    tmp.replace(out_dir / LOG_FILE)
+    loop.plot_curve(history, val, path, "tokenizer", train_keys=("loss", "recon"),
+                    val_keys=("val_mpjpe_mm",), log_scale=True, val_title="val MPJPE, root-aligned (mm)")
 
 
 def _load_data(cache_dir, synthetic: int, seed: int):
@@ -430,130 +324,59 @@ def _train(ctx, config, train_cfg, out_dir, resume, export_dir, cache_dir, max_s
     model = PartTokenizer(config, normalizer.mean, normalizer.std).to(ctx.device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=train_cfg.lr,
                                   weight_decay=train_cfg.weight_decay)
-    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: lr_factor(s, train_cfg))
-    step, history, val_history = 0, [], []
-
-    ckpt_path = out_dir / CHECKPOINT_FILE
-    if resume and ckpt_path.is_file():
-        state = torch.load(ckpt_path, map_location=ctx.device, weights_only=False)
-        if state["config"] != config.to_dict():
-            raise InputError(f"{ckpt_path} was trained with a different tokenizer config; "
-                             "use another --out folder or resume=False")
-        if state["train_config"] != asdict(train_cfg):
-            log.warning("train config differs from the checkpoint's; continuing with the new one")
-        model.load_state_dict(state["model"])
-        optimizer.load_state_dict(state["optimizer"])
-        scheduler.load_state_dict(state["scheduler"])
-        torch.set_rng_state(state["torch_rng"].cpu())
-        if ctx.device.type == "cuda" and state.get("cuda_rng") is not None:
-            torch.cuda.set_rng_state(state["cuda_rng"].cpu(), ctx.device)
-        step, history, val_history = state["step"], state["history"], state["val_history"]
-        log.info("resumed from %s at step %d", ckpt_path, step)
-    elif ctx.is_main:
-        out_dir.mkdir(parents=True, exist_ok=True)
-
+    schedule = loop.Schedule(train_cfg.steps, train_cfg.warmup_steps, train_cfg.min_lr_ratio,
+                             train_cfg.grad_clip, train_cfg.log_every, train_cfg.val_every,
+                             train_cfg.checkpoint_every)
+    run = loop.TrainingRun("tokenizer", out_dir, ctx, model, [loop.Phase("train", optimizer, schedule)],
+                           identity={"config": config.to_dict()}, train_config=asdict(train_cfg),
+                           curve=_write_curve)
+    run.resume_from(run.read_checkpoint(ctx.device) if resume else None)
     net = ddp.wrap_ddp(model, ctx)
-    model.train()
     stop = min(train_cfg.steps, max_steps if max_steps is not None else train_cfg.steps)
-    step_times: list[float] = []
 
-    def save_state() -> None:
-        if not ctx.is_main:
-            return
-        ddp.save_atomic({
-            "config": config.to_dict(), "train_config": asdict(train_cfg), "step": step,
-            "model": model.state_dict(), "optimizer": optimizer.state_dict(),
-            "scheduler": scheduler.state_dict(), "torch_rng": torch.get_rng_state(),
-            "cuda_rng": (torch.cuda.get_rng_state(ctx.device) if ctx.device.type == "cuda"
-                         else None),
-            "history": history, "val_history": val_history,
-        }, ckpt_path)
-        _write_log(out_dir, {
-            "config": config.to_dict(), "train_config": asdict(train_cfg), "step": step,
-            "world_size": ctx.world_size, "device": str(ctx.device),
-            "step_time_s": float(np.mean(step_times[2:] or step_times)) if step_times else None,
-            "history": history, "val_history": val_history,
-        })
-        _write_curve(history, val_history, out_dir / CURVE_FILE)
-
-    last_val_step = -1  # tracked on every rank: the barrier below must be entered by all
-
-    def validate() -> None:
-        nonlocal last_val_step
-        last_val_step = step
-        if ctx.is_main:
-            metrics = evaluate(model, val_x, val_mask, val_raw, local_batch,
-                               with_joints=not synthetic_takes)
-            val_history.append({"step": step, **metrics})
-            log.info("step %d: val loss %.4f%s, usage min %.2f", step, metrics["val_loss"],
-                     f", val MPJPE {metrics['val_mpjpe_mm']:.1f} mm aligned, "
-                     f"{metrics['val_mpjpe_global_mm']:.1f} mm global"
-                     if "val_mpjpe_mm" in metrics else "", min(metrics["val_usage"].values()))
-        ddp.barrier(ctx)
-
-    progress = tqdm(total=stop, initial=step, desc="tokenizer", disable=not ctx.is_main,
-                    dynamic_ncols=True)
-    while step < stop:
-        t0 = time.perf_counter()
+    def step_fn(step: int):
         xb, mb = sampler.batch(step, ctx.rank, local_batch)
         x = torch.from_numpy(xb).to(ctx.device)
         mask = torch.from_numpy(mb).to(ctx.device)
         out = net(x, mask)
         loss, terms = training_loss(model, out, x, mask, train_cfg)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        if train_cfg.grad_clip:
-            torch.nn.utils.clip_grad_norm_(model.parameters(), train_cfg.grad_clip)
-        optimizer.step()
-        scheduler.step()
-        step += 1
-        step_times.append(time.perf_counter() - t0)
-        progress.update(1)
 
-        if step % train_cfg.log_every == 0 or step == stop:
+        def log_fn() -> dict:   # on every rank at the log steps: the terms all-reduced
             names = list(terms)
-            stats = torch.stack([loss.detach(), *(terms[k].detach() for k in names),
+            stats = torch.stack([*(terms[k].detach() for k in names),
                                  torch.stack(list(out.perplexity.values())).mean(),
                                  torch.stack(list(out.usage.values())).min()])
             stats = ddp.all_reduce_mean(stats, ctx).tolist()
-            record = {"step": step, "loss": stats[0],
-                      **{k: stats[1 + i] for i, k in enumerate(names)},
-                      "perplexity_mean": stats[-2], "batch_usage_min": stats[-1],
-                      "lr": scheduler.get_last_lr()[0], "step_time_s": step_times[-1]}
-            history.append(record)
-            progress.set_postfix(loss=f"{stats[0]:.4f}", ppl=f"{stats[-2]:.0f}")
-        if step % train_cfg.val_every == 0 or step == train_cfg.steps:
-            validate()
-        if step % train_cfg.checkpoint_every == 0 and step < stop:
-            save_state()
-    progress.close()
+            return {**{k: stats[i] for i, k in enumerate(names)},
+                    "perplexity_mean": stats[-2], "batch_usage_min": stats[-1]}
+        return loss, log_fn
 
-    if step_times and last_val_step != step:
-        validate()
-    digests = ddp.gather_digests(model, ctx)
-    step_time = float(np.mean(step_times[2:] or step_times)) if step_times else None
+    def validate(step: int) -> dict | None:
+        metrics = None
+        if ctx.is_main:
+            metrics = evaluate(model, val_x, val_mask, val_raw, local_batch, with_joints=not synthetic_takes)
+            log.info("step %d: val loss %.4f%s, usage min %.2f", step, metrics["val_loss"],
+                     f", val MPJPE {metrics['val_mpjpe_mm']:.1f} mm aligned, "
+                     f"{metrics['val_mpjpe_global_mm']:.1f} mm global"
+                     if "val_mpjpe_mm" in metrics else "", min(metrics["val_usage"].values()))
+        ddp.barrier(ctx)
+        return metrics
+
+    run.run("train", stop, step_fn, validate)
+    run.finish({"train": validate} if run.step_times else {})
+    step, val_history = run.steps["train"], run.val_history
     final_export = None
-    if ctx.is_main:
-        if len(set(digests)) != 1:
-            log.error("replicas diverged: %s", digests)
-        save_state()
-        payload = json.loads((out_dir / LOG_FILE).read_text())
-        payload["replica_digests"] = digests
-        _write_log(out_dir, payload)
-        if export_dir is not None:
-            model.eval()
-            final_export = model.save_pretrained(export_dir, dtype=torch.float16)
-            last_val = val_history[-1] if val_history else {}
-            (final_export / TRAINING_FILE).write_text(json.dumps({
-                "step": step, "steps": train_cfg.steps, "complete": step >= train_cfg.steps,
-                "world_size": ctx.world_size, "train_config": asdict(train_cfg),
-                "synthetic_data": bool(synthetic_takes), "validation": last_val,
-            }, indent=1) + "\n")
-            log.info("exported the tokenizer (step %d of %d) to %s", step, train_cfg.steps,
-                     final_export)
-        if step_time is not None:
-            log.info("mean step time %.3f s (%.1f windows/s)", step_time,
-                     train_cfg.batch_size / step_time)
+    if ctx.is_main and export_dir is not None:
+        model.eval()
+        final_export = model.save_pretrained(export_dir, dtype=torch.float16)
+        last_val = val_history[-1] if val_history else {}
+        (final_export / TRAINING_FILE).write_text(json.dumps({
+            "step": step, "steps": train_cfg.steps, "complete": step >= train_cfg.steps,
+            "world_size": ctx.world_size, "train_config": asdict(train_cfg),
+            "synthetic_data": bool(synthetic_takes), "validation": last_val,
+        }, indent=1) + "\n")
+        log.info("exported the tokenizer (step %d of %d) to %s", step, train_cfg.steps, final_export)
+    step_time = run.mean_step_time
     last_val = val_history[-1] if val_history else {}
     return TrainResult(out_dir, final_export, step, last_val.get("val_loss"),
                        last_val.get("val_mpjpe_mm"), step_time)

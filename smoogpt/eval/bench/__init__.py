@@ -1,2 +1,3 @@
-"""Benchmarks, one module per `python -m smoogpt bench <name>` command (reason so far; the
-older ones still live beside this package in smoogpt/eval)."""
+"""Benchmarks, one module per `python -m smoogpt bench <name>` command: tokenizer, lm,
+diffusion, text_space (with separation), reason, fidelity, and suite (`bench all`). Each
+returns a JSON-able dict and renders markdown; the stage packages never import them."""

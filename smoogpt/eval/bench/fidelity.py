@@ -33,7 +33,7 @@ only "lm" runs then (without the keyword) and other names are listed as skipped.
 Frames are read in the body's own frame: the facing at frame 0 comes from the hips and the
 up axis (forward = (left hip − right hip) × up); the performer's left is up × forward, +X
 when facing +Z (SMPL / HumanML3D). Predicates that the describer's measurements already
-cover (`smoogpt.text.kinematics.measure`: turn, speed, lean, hand-above-head share, waving
+cover (`smoogpt.motion.kinematics.measure`: turn, speed, lean, hand-above-head share, waving
 bursts, hands on the hips, side reach, pelvis height, bows, punches) use those numbers.
 """
 
@@ -55,7 +55,7 @@ from smoogpt import skeleton as sk
 from smoogpt.motion.representation import forward_directions
 from smoogpt.paths import ASSETS_DIR
 from smoogpt.text.composition import split_clauses
-from smoogpt.text.kinematics import THRESHOLDS, measure
+from smoogpt.motion.kinematics import THRESHOLDS, measure
 
 DEFAULT_PROMPTS = ASSETS_DIR / "bench" / "fidelity_prompts.json"
 REFERENCE_SECONDS = 6.0
@@ -606,23 +606,29 @@ def read_back(requested: dict[str, str], described: dict[str, str]) -> list[dict
 
 
 # --- the runner ---------------------------------------------------------------------------
+def _takes_generator(method) -> bool:
+    parameters = inspect.signature(method).parameters
+    return "generator" in parameters or "config" in parameters   # config: a GenerationConfig
+
+
 def accepts_generator(pipeline) -> bool:
-    """Whether both pipeline.stylize and pipeline.generate take a `generator` keyword."""
+    """Whether both pipeline.stylize and pipeline.generate can be told the generator (a
+    `generator` keyword, or a GenerationConfig `config`)."""
     try:
-        return all("generator" in inspect.signature(getattr(pipeline, m)).parameters for m in ("stylize", "generate"))
+        return all(_takes_generator(getattr(pipeline, m)) for m in ("stylize", "generate"))
     except (TypeError, ValueError, AttributeError):
         return False
 
 
 def default_generator(pipeline) -> str | None:
     """The generator the pipeline uses when none is named: the default of its `generator`
-    keyword (else its `default_generator` attribute); "lm" for a pipeline without the
-    keyword (the language model is its only generator)."""
+    keyword, else its `default_generator` attribute; "lm" for a pipeline that cannot be
+    told one (the language model is its only generator)."""
     if not accepts_generator(pipeline):
         return "lm"
-    default = inspect.signature(pipeline.stylize).parameters["generator"].default
-    if isinstance(default, str):
-        return default
+    parameter = inspect.signature(pipeline.stylize).parameters.get("generator")
+    if parameter is not None and isinstance(parameter.default, str):
+        return parameter.default
     value = getattr(pipeline, "default_generator", None)
     return value if isinstance(value, str) else None
 

@@ -39,7 +39,7 @@ def separation_takes(takes: Sequence) -> list:
 def describe_takes(takes: Sequence, thresholds=None) -> list[dict[str, str]]:
     """Canonical part texts ({part: text}) of each take: one wording per measured motion."""
     from smoogpt.text.describer import describe
-    from smoogpt.text.kinematics import THRESHOLDS
+    from smoogpt.motion.kinematics import THRESHOLDS
 
     th = thresholds if thresholds is not None else THRESHOLDS
     return [describe(t.joints, thresholds=th, canonical=True)["parts"] for t in takes]

@@ -284,7 +284,7 @@ def style_effect_probe(pipeline, content: str = "a person walks forward", second
     """Measured walk qualities per style: generated (mean of seeds) and real walks of that
     style (real_walks: style → joint arrays; default every Bandai walk take). Styles in
     without_pace_control get one more row (first composer) with the pace control off."""
-    from smoogpt.text.kinematics import measure
+    from smoogpt.motion.kinematics import measure
 
     if real_walks is None:
         from smoogpt.data import load_takes
@@ -325,7 +325,7 @@ def pace_probe(pipeline, seconds: float = 6.0, seeds: int = 3, probes=PACE_PROBE
     """Measured speed, step length and cadence of walks generated (diffusion head as
     shipped) from each (root text, legs text) pair, mean of `seeds` seeds: as the language
     model decodes them ("model") and after the pipeline's pace control ("controlled")."""
-    from smoogpt.text.kinematics import measure
+    from smoogpt.motion.kinematics import measure
 
     rows = []
     for root_text, legs_text in probes:
@@ -370,7 +370,7 @@ def benchmark_lm(pipeline, corpus_dir: str | Path, splits: tuple[str, ...] = ("t
     from smoogpt.data import load_takes
     from smoogpt.lm.prompts import load_corpus
     from smoogpt.pipeline import DEFAULT_ASSETS
-    from smoogpt.train.lm import token_source_from_tokenizer
+    from smoogpt.lm.token_source import token_source_from_tokenizer
 
     torch.manual_seed(seed)
     corpus_dir = Path(corpus_dir)
