@@ -313,7 +313,7 @@ class SMooGPT:
         # smoogpt.text.reasoning.ContentReasoner: content sentences from real takes' texts
         # (None: the language model reasons every sentence).
         self.content_reasoner = content_reasoner
-        # A style classifier (smoogpt.eval.style_classifier) that names the nearest known
+        # A style classifier (smoogpt.evaluators.style_classifier) that names the nearest known
         # style of an uploaded motion; None: not reported.
         self.style_classifier = style_classifier
         # The part-motion memory's retriever (smoogpt.memory): None without a memory or encoder.
@@ -370,7 +370,7 @@ class SMooGPT:
             reasoner = ContentReasoner(load_content_templates(), content_grounder, unknown_grounder)
         classifier = None
         if (root / STYLE_CLASSIFIER_DIR).is_dir():
-            from smoogpt.eval.style_classifier import StyleClassifier
+            from smoogpt.evaluators.style_classifier import StyleClassifier
             classifier = StyleClassifier.from_pretrained(root / STYLE_CLASSIFIER_DIR, device=device)
         memory = None
         if grounding and (root / MEMORY_DIR).is_dir():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import random
+import subprocess
 import tarfile
 from pathlib import Path
 
@@ -112,3 +113,52 @@ def bandai_files(tmp_path_factory) -> dict[str, Path]:
             if (out / f"{n}.bvh").exists():
                 found[n] = out / f"{n}.bvh"
     return found
+
+
+@pytest.fixture(scope="module")
+def pipeline(tmp_path_factory):
+    """The tiny untrained pipeline (tests/tiny.py), once per test module that asks for it."""
+    from tests.tiny import tiny_pipeline
+
+    return tiny_pipeline(tmp_path_factory.mktemp("tiny_text_tokenizer"))
+
+
+# --- the study tests' fixtures (helpers in tests/study_helpers.py) ----------------------
+@pytest.fixture(scope="session")
+def postgres_server():
+    """An admin URL of a PostgreSQL server (see tests/study_helpers.py)."""
+    from tests.study_helpers import POSTGRES_ENV, PrivatePostgres
+
+    url = os.environ.get(POSTGRES_ENV)
+    if url:
+        yield url
+        return
+    try:
+        server = PrivatePostgres()
+    except (RuntimeError, OSError, subprocess.TimeoutExpired) as error:
+        reason = f"no PostgreSQL server: {POSTGRES_ENV} is not set and a private one could not start ({error})"
+        if os.environ.get("CI"):
+            pytest.fail(reason + " — under CI the PostgreSQL tests must run")
+        pytest.skip(reason)
+    yield server.url
+    server.stop()
+
+
+@pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
+def db_url(request, tmp_path):
+    from tests.study_helpers import fresh_database
+
+    return fresh_database(request.param, tmp_path, request)
+
+
+@pytest.fixture(scope="module")
+def prepared(tmp_path_factory):
+    """(study, manifest, cache dir) of the synthetic files study, clips rendered once."""
+    from smoogpt.study.clips import prepare_clips
+    from smoogpt.study.definition import load_study
+    from tests.study_helpers import make_files_study
+
+    folder = tmp_path_factory.mktemp("study")
+    study = load_study(make_files_study(folder / "def"))
+    manifest, _ = prepare_clips(study, folder / "cache", progress=False)
+    return study, manifest, folder / "cache"

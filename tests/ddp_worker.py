@@ -53,7 +53,7 @@ def main(trainer: str, out: Path) -> None:
     torch.set_num_threads(1)
     if trainer == "lm":
         from smoogpt.train.lm import load_lm_recipe, train_lm
-        from tests.test_lm import synthetic_corpus
+        from tests.tiny import synthetic_corpus
 
         records, source = synthetic_corpus()
         corpus = out / "corpus"

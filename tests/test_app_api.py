@@ -1,6 +1,6 @@
 """The app's named API endpoints through gradio_client, 8 simultaneous calls, and the
 handlers, workspace, examples gallery and `examples build` command underneath — all on a
-tiny untrained pipeline (tests/tiny_pipeline.py) and 127.0.0.1 only."""
+tiny untrained pipeline (tests/tiny.py) and 127.0.0.1 only."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ from smoogpt import skeleton as sk  # noqa: E402
 from smoogpt.motion.bvh import write_bvh  # noqa: E402
 from smoogpt.motion.io import load_motion_file  # noqa: E402
 from smoogpt.render import synthetic_walk  # noqa: E402
-from tests.tiny_pipeline import serve, tiny_pipeline  # noqa: E402
+from tests.tiny import serve, tiny_pipeline  # noqa: E402
 from ui.handlers import AppHandlers, changed_parts, new_session  # noqa: E402
 from ui.workspace import Workspace  # noqa: E402
 
@@ -350,7 +350,7 @@ def test_style_strength_steers_the_style_adapter(pipeline, walk_bvh, tmp_path):
     import torch
 
     from smoogpt.pipeline import SMooGPT
-    from tests.test_diffusion import tiny_head
+    from tests.tiny import tiny_head
 
     head = tiny_head(pipeline.tokenizer)
     with_head = SMooGPT(pipeline.lm, pipeline.tokenizer, pipeline.style_lexicon, diffusion=head)

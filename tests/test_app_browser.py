@@ -26,7 +26,7 @@ import pytest
 os.environ.setdefault("GRADIO_ANALYTICS_ENABLED", "False")
 os.environ.setdefault("NO_PROXY", "127.0.0.1,localhost")
 
-from tests.tiny_pipeline import serve, tiny_pipeline  # noqa: E402
+from tests.tiny import serve, tiny_pipeline  # noqa: E402
 
 pytestmark = pytest.mark.browser   # headless Chromium: `pytest -m 'not browser'` skips these
 

@@ -20,8 +20,7 @@ from smoogpt.text.composition import compose_parts
 from smoogpt.text.lexicon import load_style_lexicon
 from smoogpt.tokenizer.model import PartTokenizer
 from smoogpt.train.tokenizer import load_recipe
-from tests.test_lm import tiny_config
-from tests.test_tokenizer import TINY as TINY_TOKENIZER
+from tests.tiny import TINY_TOKENIZER, tiny_config
 
 
 @pytest.fixture(scope="module")

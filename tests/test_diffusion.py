@@ -17,10 +17,9 @@ from smoogpt.refine.corruption import CorruptionConfig, TokenCorruptor
 from smoogpt.refine.head import DiffusionConfig, DiffusionHead
 from smoogpt.refine.latents import encoder_latents, split, unify
 from smoogpt.tokenizer.model import PartTokenizer
-from smoogpt.train.diffusion import (EncodedTake, StylePairSampler, check_no_heldout, load_recipe,
-                                     model_config, resample_tokens, train_diffusion)
+from smoogpt.train.diffusion import (EncodedTake, StylePairSampler, check_no_heldout, load_recipe, resample_tokens, train_diffusion)
 from smoogpt.train.tokenizer import load_recipe as load_tokenizer_recipe
-from tests.test_tokenizer import REPO, TINY as TINY_TOKENIZER
+from tests.tiny import REPO, TINY_TOKENIZER, tiny_head
 
 TINY = REPO / "configs" / "diffusion_tiny.json"
 SHIPPED_TOKENIZER = REPO / "assets" / "tokenizer"
@@ -31,18 +30,6 @@ def tokenizer() -> PartTokenizer:
     torch.set_num_threads(1)
     torch.manual_seed(0)
     return PartTokenizer(load_tokenizer_recipe(TINY_TOKENIZER)[0]).eval()
-
-
-def tiny_head(tokenizer, seed: int = 0, untrained_output: bool = False, **overrides) -> DiffusionHead:
-    """A tiny head; its zero-initialised residual output layer is filled with random
-    weights (as training would), so the denoiser's output depends on its inputs."""
-    torch.manual_seed(seed)
-    model, _, _ = load_recipe(TINY)
-    head = DiffusionHead(model_config({**model, **overrides}, tokenizer)).eval()
-    if not untrained_output:
-        with torch.no_grad():
-            head.denoiser.out.weight.normal_(0, 0.05)
-    return head
 
 
 def random_latents(tokenizer, n: int, seed: int = 0, batch: int | None = None) -> dict:
@@ -418,7 +405,7 @@ def pipeline_with_head(tokenizer, tmp_path_factory):
     from smoogpt.lm.text_tokenizer import train_text_tokenizer
     from smoogpt.pipeline import SMooGPT
     from smoogpt.text.lexicon import load_style_lexicon
-    from tests.test_lm import tiny_config
+    from tests.tiny import tiny_config
 
     lexicon = load_style_lexicon()
     texts = [t for entry in lexicon for t in entry.parts.values()] + ["a person walks forward"]

@@ -13,10 +13,9 @@ import torch
 from smoogpt import skeleton as sk
 from smoogpt.data import Take
 from smoogpt.eval.retrieval import (LabelTexts, RetrievalConfig, TextMotionRetrieval,
-                                    cached_sentence_embeddings, info_nce, join_part_texts,
-                                    pad_batch, window_starts)
-from smoogpt.eval.style_classifier import (StyleClassifier, StyleClassifierConfig,
-                                           classifier_split)
+                                    cached_sentence_embeddings, info_nce, join_part_texts)
+from smoogpt.evaluators.encoders import pad_batch, window_starts
+from smoogpt.evaluators.style_classifier import StyleClassifier, StyleClassifierConfig, classifier_split
 from tests.conftest import convert_bandai1_takes
 from smoogpt.train.loop import CHECKPOINT_FILE, CURVE_FILE
 from smoogpt.train.evaluators import (EvaluatorTrainConfig, RetrievalBatches, RetrievalTrainConfig, StyleTrainConfig,

@@ -243,7 +243,7 @@ def test_read_back_of_any_wording_agrees_with_the_first_wording(takes):
 # --- runner and CLI on the tiny pipeline ----------------------------------------------------
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    from tests.tiny_pipeline import tiny_pipeline
+    from tests.tiny import tiny_pipeline
 
     return tiny_pipeline(tmp_path_factory.mktemp("fidelity_tiny"))
 

@@ -17,71 +17,17 @@ from smoogpt.errors import InputError
 from smoogpt.lm import decoding
 from smoogpt.lm.model import LMConfig, SMooGPTLanguageModel
 from smoogpt.lm.motion_tokens import MotionTokenFormatError, MotionVocab
-from smoogpt.lm.prompts import (MASK_TOKEN, CorpusError, InMemoryTokenSource, compose_prompt,
-                                examples_from_record, format_part_texts, generate_prompt,
-                                load_corpus, mask_generate_inputs, parse_part_texts,
-                                part_to_text_prompt, reason_motion_prompt, reason_text_prompt,
-                                text_to_part_prompt, window_tokens)
+from smoogpt.lm.prompts import (MASK_TOKEN, CorpusError, compose_prompt, examples_from_record, format_part_texts, generate_prompt, load_corpus, mask_generate_inputs, parse_part_texts, part_to_text_prompt, reason_motion_prompt, reason_text_prompt, text_to_part_prompt, window_tokens)
 from smoogpt.lm.text_tokenizer import (TokenIds, add_motion_tokens, load_text_tokenizer,
                                        train_text_tokenizer)
 from smoogpt.skeleton import PART_NAMES
 from smoogpt.lm.token_source import token_source_from_tokenizer
 from smoogpt.train import lm as train_lm_module
 from smoogpt.train.distributed import state_digest
+from tests.tiny import TAKE_TOKENS, synthetic_corpus, synthetic_text, tiny_config
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = REPO / "configs" / "lm_tiny.json"
-TAKE_TOKENS = 40   # tokens per stream of each synthetic take
-
-SUBJECTS = ["the arm", "the hand", "the knee", "the hip", "the torso", "the foot", "the head"]
-VERBS = ["swings", "lifts", "bends", "sways", "stays", "drops", "reaches", "steps", "turns"]
-HOW = ["forward", "backward", "slowly", "quickly", "to the left", "to the right", "a little",
-       "with big steps", "in a steady rhythm", "high above the head"]
-
-
-def _text(rng: np.random.Generator) -> str:
-    words = [str(rng.choice(SUBJECTS)), str(rng.choice(VERBS)), str(rng.choice(HOW))]
-    if rng.random() < 0.4:
-        words[-1] += ","
-        words += ["then", str(rng.choice(VERBS)), str(rng.choice(HOW))]
-    return " ".join(words)
-
-
-def _parts(rng) -> dict[str, str]:
-    return {p: _text(rng) for p in PART_NAMES}
-
-
-def synthetic_corpus(seed: int = 0, per_task: int = 6) -> tuple[list[dict], InMemoryTokenSource]:
-    rng = np.random.default_rng(seed)
-    takes = {f"take_{i}": {p: rng.integers(0, 512, TAKE_TOKENS) for p in PART_NAMES}
-             for i in range(4)}
-    records = []
-    for i in range(per_task):
-        split = "val" if i == 0 else "train"
-        meta = {"heldout": False}
-        sources = {p: f"take_{int(rng.integers(4))}" for p in PART_NAMES}
-        start = 4 * int(rng.integers(0, 10))
-        window = [start, start + 4 * int(rng.integers(3, 8))]
-        records += [
-            {"task": "reason", "source": "text", "global": f"a person walks {rng.choice(HOW)}",
-             "target_parts": _parts(rng), "split": split, "meta": meta},
-            {"task": "reason", "source": "motion", "token_sources": sources, "window": window,
-             "target_parts": _parts(rng), "split": split, "meta": meta},
-            {"task": "compose", "content_parts": _parts(rng), "style_parts": _parts(rng),
-             "target_parts": _parts(rng), "split": split, "meta": meta},
-            {"task": "generate", "global": None if i % 2 else "a person waves", "parts": _parts(rng),
-             "token_sources": sources, "window": window, "split": split, "meta": meta},
-            {"task": "part_text", "part": PART_NAMES[i % 6], "token_sources": sources,
-             "window": window, "text": _text(rng), "split": split, "meta": meta},
-        ]
-    return records, InMemoryTokenSource(takes)
-
-
-def tiny_config(dropout: float = 0.0) -> LMConfig:
-    model = json.loads(TINY.read_text())["model"]
-    return LMConfig.from_dict({**model, "dropout_rate": dropout})
-
-
 @pytest.fixture(scope="module")
 def corpus():
     return synthetic_corpus()
@@ -446,7 +392,7 @@ def test_from_init_extends_a_local_pretrained_t5(tmp_path, corpus):
     from transformers import T5ForConditionalGeneration, T5Tokenizer
 
     base_dir = tmp_path / "base"
-    texts = [_text(np.random.default_rng(i)) for i in range(200)]
+    texts = [synthetic_text(np.random.default_rng(i)) for i in range(200)]
     trained = train_text_tokenizer(texts, tmp_path / "tok", vocab_size=200)
     pieces = [(trained.convert_ids_to_tokens(i), 0.0) for i in range(trained.vocab_size)
               if i < 150]

@@ -14,7 +14,6 @@ from smoogpt.lm.prompts import InMemoryTokenSource
 from smoogpt.motion.representation import features_from_joints, joints_from_features
 from smoogpt.render.synthetic import synthetic_walk
 from smoogpt.text.describer import describe
-from tests.test_pipeline import pipeline  # noqa: F401  (module-scoped tiny pipeline fixture)
 
 
 @pytest.fixture(scope="module")

@@ -85,7 +85,7 @@ def test_fast_or_long_requests_lengthen_the_stride_at_most_by_the_cap(walk):
 
 
 def test_the_pipeline_reports_pace_control_and_keeps_the_tokens(tmp_path):
-    from tests.tiny_pipeline import tiny_pipeline
+    from tests.tiny import tiny_pipeline
 
     pipeline = tiny_pipeline(tmp_path)
     parts = load_style_lexicon().get("Old").parts

@@ -5,33 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
-from smoogpt.lm.model import SMooGPTLanguageModel
-from smoogpt.lm.motion_tokens import MotionVocab
-from smoogpt.lm.text_tokenizer import train_text_tokenizer
 from smoogpt.pipeline import GenerationConfig, SMooGPT, check_seconds, tidy_part_text
 from smoogpt.text.composition import compose_parts
 from smoogpt.text.lexicon import load_style_lexicon
 from smoogpt.tokenizer.model import PartTokenizer, TokenizerConfig
-from smoogpt.train.tokenizer import load_recipe
-from tests.test_lm import tiny_config
-from tests.test_tokenizer import TINY as TINY_TOKENIZER
-
-
-@pytest.fixture(scope="module")
-def pipeline(tmp_path_factory):
-    torch.set_num_threads(1)
-    lexicon = load_style_lexicon()
-    texts = [t for entry in lexicon for t in entry.parts.values()] + ["a person walks forward"]
-    tokenizer = PartTokenizer(load_recipe(TINY_TOKENIZER)[0]).eval()
-    vocab = MotionVocab.from_tokenizer_config(tokenizer.config)
-    text_tokenizer = train_text_tokenizer(texts, tmp_path_factory.mktemp("tok"), vocab_size=300, vocab=vocab)
-    torch.manual_seed(0)
-    lm = SMooGPTLanguageModel.from_config(tiny_config(), text_tokenizer).eval()
-    return SMooGPT(lm, tokenizer, lexicon)
 
 
 def test_stylize_runs_every_stage(pipeline):

@@ -1,6 +1,6 @@
 """User-study definitions, pair planning (counterbalancing), clip cache and the report's
 numbers on a hand-made vote table. Storage is in test_study_storage.py, the server in
-test_study_server.py; both use `make_files_study` from here."""
+test_study_server.py; all use `make_files_study` from tests/study_helpers.py."""
 
 from __future__ import annotations
 
@@ -25,32 +25,9 @@ from smoogpt.study.clips import ClipsNotPreparedError, broken_motion, clip_key, 
 from smoogpt.study.definition import StudyDefinitionError, load_study, parse_study
 from smoogpt.study.planning import group_pool, plan_participant, williams_design
 from smoogpt.study.report import build_report, preference_chart, write_report
+from tests.study_helpers import CRITERIA, make_files_study
 
 REPO = Path(__file__).resolve().parents[1]
-CRITERIA = ("content", "style", "realism")
-
-
-def make_files_study(folder: Path, prompts=("walk", "wave", "kick"), pairs=3, checks=2, extra: dict | None = None) -> Path:
-    """A study of two `files` methods on synthetic 1-second walks (no real data, no model):
-    method x's clips walk forward, method y's play the walk backwards."""
-    folder.mkdir(parents=True, exist_ok=True)
-    walk = synthetic_walk(20)
-    for n, prompt in enumerate(prompts):
-        np.save(folder / f"x_{prompt}.npy", walk + 0.01 * n)
-        np.save(folder / f"y_{prompt}.npy", walk[::-1] + 0.01 * n)
-    definition = {
-        "id": "files-study", "title": "Synthetic study", "seconds": 1.0, "video_size": [160, 128],
-        "pairs_per_participant": pairs, "attention_checks": checks,
-        "methods": {"x": {"files": {p: f"x_{p}.npy" for p in prompts}, "label": "forward"},
-                    "y": {"files": {p: f"y_{p}.npy" for p in prompts}, "label": "backward"}},
-        "prompts": [{"id": p, "content": f"a person does {p}", "style": "old"} for p in prompts],
-        **(extra or {}),
-    }
-    path = folder / "study.json"
-    path.write_text(json.dumps(definition))
-    return path
-
-
 def _parse(**changes):
     raw = {"title": "t", "methods": {"a": {"run": "smoogpt"}, "b": {"run": "global-text"}},
            "prompts": [{"id": "p1", "content": "a person walks", "style": "old"},

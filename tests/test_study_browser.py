@@ -12,8 +12,7 @@ from pathlib import Path
 import pytest
 
 from smoogpt.study.storage import StudyStore
-from tests.test_study_server import Server
-from tests.test_study_storage import prepared  # noqa: F401
+from tests.study_helpers import Server
 
 pytestmark = pytest.mark.browser   # headless Chromium: `pytest -m 'not browser'` skips these
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 import csv
 import io
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -22,12 +21,10 @@ import pytest
 from fastapi.testclient import TestClient
 
 from smoogpt.study.storage import StudyStore
-from tests.test_study import CRITERIA
-from tests.test_study_storage import _free_port, db_url, fresh_database, postgres_server, prepared  # noqa: F401
+from tests.study_helpers import ADMIN_TOKEN, CRITERIA, Server
 from ui.study import MAX_BODY_BYTES, build_study_app
 
 REPO = Path(__file__).resolve().parents[1]
-ADMIN_TOKEN = "admin-token-for-tests-0123456789"
 ALL_A = dict.fromkeys(CRITERIA, "A")
 
 
@@ -180,36 +177,6 @@ def test_short_admin_tokens_are_refused(prepared, tmp_path):
 
 
 # --- durability ----------------------------------------------------------------------------
-class Server:
-    """`python -m smoogpt study serve` in a child process on a free 127.0.0.1 port."""
-
-    def __init__(self, study, cache: Path, url: str, log: Path):
-        self.port = _free_port()
-        self.base = f"http://127.0.0.1:{self.port}"
-        env = {**os.environ, "SMOOGPT_STUDY_ADMIN_TOKEN": ADMIN_TOKEN, "OMP_NUM_THREADS": "1",
-               "NO_PROXY": "127.0.0.1,localhost", "no_proxy": "127.0.0.1,localhost"}
-        self.log = log.open("ab")
-        self.process = subprocess.Popen(
-            [sys.executable, "-m", "smoogpt", "study", "serve", str(study.source), "--db", url, "--cache",
-             str(cache), "--port", str(self.port)], cwd=REPO, env=env, stdout=self.log, stderr=subprocess.STDOUT)
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline:
-            if self.process.poll() is not None:
-                raise AssertionError(f"the server exited with {self.process.returncode}: {log.read_text()[-2000:]}")
-            try:
-                if httpx.get(self.base + "/study/", timeout=2).status_code == 200:
-                    return
-            except httpx.TransportError:
-                time.sleep(0.2)
-        self.process.kill()
-        raise AssertionError(f"the server did not answer within 90 s: {log.read_text()[-2000:]}")
-
-    def kill(self) -> None:
-        os.kill(self.process.pid, signal.SIGKILL)
-        self.process.wait(timeout=30)
-        self.log.close()
-
-
 @pytest.mark.timeout(300)
 def test_votes_survive_sigkill(prepared, db_url, tmp_path):
     """Three clients stream votes; the server is SIGKILLed once ten are acknowledged. After

@@ -11,130 +11,20 @@ set), where they fail instead.
 from __future__ import annotations
 
 import json
-import os
-import pwd
-import shutil
-import socket
-import subprocess
-import tempfile
 import threading
 import uuid
-from glob import glob
 from pathlib import Path
 
 import pytest
 import sqlalchemy as sa
 
-from smoogpt.study.clips import prepare_clips
 from smoogpt.study.definition import load_study
 from smoogpt.study.planning import plan_participant
 from smoogpt.study.storage import (VERSION_TABLE, AnswerConflictError, InvalidAnswerError, StudyChangedError,
                                    StudyStore, UnknownPairError, UnknownParticipantError, metadata, schema_revision)
-from tests.test_study import CRITERIA, make_files_study
+from tests.study_helpers import CRITERIA
 
-POSTGRES_ENV = "SMOOGPT_TEST_POSTGRES_URL"
 ALL_A = dict.fromkeys(CRITERIA, "A")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _postgres_binaries() -> Path | None:
-    found = shutil.which("initdb")
-    if found:
-        return Path(found).resolve().parent
-    candidates = sorted(glob("/usr/lib/postgresql/*/bin/initdb"), key=lambda p: int(p.split("/")[4]))
-    return Path(candidates[-1]).parent if candidates else None
-
-
-class PrivatePostgres:
-    """A throwaway PostgreSQL cluster in a temp folder, listening on 127.0.0.1 only."""
-
-    def __init__(self):
-        self.bin = _postgres_binaries()
-        if self.bin is None:
-            raise RuntimeError("no initdb found (apt-get install postgresql)")
-        self.root = Path(tempfile.mkdtemp(prefix="smoogpt-test-pg-"))
-        self.as_user: list[str] = []
-        if os.geteuid() == 0:   # PostgreSQL refuses to run as root
-            try:
-                user = pwd.getpwnam("postgres")
-            except KeyError:
-                raise RuntimeError("running as root and there is no 'postgres' user to run the server") from None
-            os.chown(self.root, user.pw_uid, user.pw_gid)
-            self.as_user = ["runuser", "-u", "postgres", "--"]
-        self.port = _free_port()
-        data = self.root / "data"
-        self._run("initdb", "-D", str(data), "-A", "trust", "-U", "postgres", "--no-sync", "-E", "UTF8")
-        self._run("pg_ctl", "-D", str(data), "-l", str(self.root / "log"), "-w", "-t", "60",
-                  "-o", f"-h 127.0.0.1 -p {self.port} -k {self.root} -c fsync=off", "start")
-        self.url = f"postgresql+psycopg://postgres@127.0.0.1:{self.port}/postgres"
-
-    def _run(self, tool: str, *args: str) -> None:
-        result = subprocess.run([*self.as_user, str(self.bin / tool), *args], capture_output=True, text=True,
-                                timeout=120)
-        if result.returncode:
-            raise RuntimeError(f"{tool} failed: {result.stderr.strip() or result.stdout.strip()}")
-
-    def stop(self) -> None:
-        try:
-            self._run("pg_ctl", "-D", str(self.root / "data"), "-m", "immediate", "-w", "stop")
-        finally:
-            shutil.rmtree(self.root, ignore_errors=True)
-
-
-@pytest.fixture(scope="session")
-def postgres_server():
-    """An admin URL of a PostgreSQL server (see the module docstring)."""
-    url = os.environ.get(POSTGRES_ENV)
-    if url:
-        yield url
-        return
-    try:
-        server = PrivatePostgres()
-    except (RuntimeError, OSError, subprocess.TimeoutExpired) as error:
-        reason = f"no PostgreSQL server: {POSTGRES_ENV} is not set and a private one could not start ({error})"
-        if os.environ.get("CI"):
-            pytest.fail(reason + " — under CI the PostgreSQL tests must run")
-        pytest.skip(reason)
-    yield server.url
-    server.stop()
-
-
-def fresh_database(kind: str, tmp_path: Path, request) -> str:
-    """A URL of an empty database of `kind` ("sqlite" or "postgresql")."""
-    if kind == "sqlite":
-        return f"sqlite:///{tmp_path / 'study.sqlite'}"
-    admin_url = request.getfixturevalue("postgres_server")
-    name = f"smoogpt_study_{uuid.uuid4().hex[:12]}"
-    admin = sa.create_engine(admin_url, isolation_level="AUTOCOMMIT")
-    with admin.connect() as db:
-        db.execute(sa.text(f'CREATE DATABASE "{name}"'))
-
-    def drop():
-        with admin.connect() as db:
-            db.execute(sa.text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
-        admin.dispose()
-
-    request.addfinalizer(drop)
-    return sa.engine.make_url(admin_url).set(database=name).render_as_string(hide_password=False)
-
-
-@pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
-def db_url(request, tmp_path):
-    return fresh_database(request.param, tmp_path, request)
-
-
-@pytest.fixture(scope="module")
-def prepared(tmp_path_factory):
-    """(study, manifest, cache dir) of the synthetic files study, clips rendered once."""
-    folder = tmp_path_factory.mktemp("study")
-    study = load_study(make_files_study(folder / "def"))
-    manifest, _ = prepare_clips(study, folder / "cache", progress=False)
-    return study, manifest, folder / "cache"
 
 
 @pytest.fixture

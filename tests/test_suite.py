@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from smoogpt import skeleton as sk
 from smoogpt.data import HELDOUT_STYLES, LOCOMOTION_CONTENTS, Take
@@ -54,26 +53,12 @@ def pipeline(tmp_path_factory):
     """A tiny untrained pipeline, built like tests/test_pipeline.py's. Its part texts are
     capped at 16 pieces: untrained, it writes every text to the cap, and two sets of six
     48-piece texts overflow the 512-token compose prompt (a trained model stops earlier)."""
-    from smoogpt.lm.model import SMooGPTLanguageModel
-    from smoogpt.lm.motion_tokens import MotionVocab
-    from smoogpt.lm.text_tokenizer import train_text_tokenizer
-    from smoogpt.pipeline import SMooGPT
-    from smoogpt.text.lexicon import load_style_lexicon
-    from smoogpt.tokenizer.model import PartTokenizer
-    from smoogpt.train.tokenizer import load_recipe
-    from tests.test_lm import tiny_config
-    from tests.test_tokenizer import TINY as TINY_TOKENIZER
+    from tests.tiny import tiny_pipeline
 
-    lexicon = load_style_lexicon()
-    texts = [t for entry in lexicon for t in entry.parts.values()] + ["a person walks forward"]
-    tokenizer = PartTokenizer(load_recipe(TINY_TOKENIZER)[0]).eval()
-    vocab = MotionVocab.from_tokenizer_config(tokenizer.config)
-    text_tokenizer = train_text_tokenizer(texts, tmp_path_factory.mktemp("tok"), vocab_size=300, vocab=vocab)
-    torch.manual_seed(0)
-    lm = SMooGPTLanguageModel.from_config(tiny_config(), text_tokenizer).eval()
+    model = tiny_pipeline(tmp_path_factory.mktemp("tok"))
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr("smoogpt.pipeline.MAX_PART_TOKENS", 16)
-        yield SMooGPT(lm, tokenizer, lexicon)
+        yield model
 
 
 # --- protocols ------------------------------------------------------------------------------
@@ -216,7 +201,7 @@ ROW_KEYS = {"method", "protocol", "sra_l", "sra_l_ci", "sra", "sra_ci", "mm_dist
 @pytest.fixture(scope="module")
 def evaluators():
     from smoogpt.eval.retrieval import TextMotionRetrieval
-    from smoogpt.eval.style_classifier import StyleClassifier
+    from smoogpt.evaluators.style_classifier import StyleClassifier
 
     return (TextMotionRetrieval.from_pretrained(EVALUATORS / "retrieval"),
             StyleClassifier.from_pretrained(EVALUATORS / "style_classifier"))
@@ -266,7 +251,7 @@ def test_ablation_rows_run_when_their_models_are_given(pipeline, takes, encoder,
     smoogpt-no-diffusion and smoogpt-no-pretrain rows are measured instead of missing."""
     import copy
 
-    from tests.test_diffusion import tiny_head
+    from tests.tiny import tiny_head
 
     retrieval, classifier = evaluators
     retrieval.sentence_encoder = encoder

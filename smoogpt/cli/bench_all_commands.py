@@ -62,7 +62,7 @@ def run_bench_all(args) -> int:
     from smoogpt.eval.bench import suite, suite_report
     from smoogpt.eval.baselines import EMBEDDING_CACHE_NAME
     from smoogpt.eval.retrieval import TextMotionRetrieval
-    from smoogpt.eval.style_classifier import StyleClassifier
+    from smoogpt.evaluators.style_classifier import StyleClassifier
     from smoogpt.pipeline import SMooGPT
     from smoogpt.text.grounding import default_cache_dir
 

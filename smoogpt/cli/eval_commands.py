@@ -101,7 +101,7 @@ def run_bench(args) -> int:
     import numpy as np
 
     from smoogpt.eval.retrieval import TextMotionRetrieval
-    from smoogpt.eval.style_classifier import StyleClassifier
+    from smoogpt.evaluators.style_classifier import StyleClassifier
     from smoogpt.train.evaluators import measure_evaluators, plot_confusion, validity_markdown
 
     retrieval = TextMotionRetrieval.from_pretrained(args.retrieval)

@@ -9,7 +9,7 @@
 
 Content preservation (R-Precision, MM-Dist, CLIP score) is computed on embeddings of the
 text–motion retrieval evaluator (`smoogpt.eval.retrieval`), style on the predictions of the
-style classifier (`smoogpt.eval.style_classifier`), realism on joint positions (FS-Ratio,
+style classifier (`smoogpt.evaluators.style_classifier`), realism on joint positions (FS-Ratio,
 jerk). FID and diversity are here for reference only: the paper deliberately does not
 report FID, because stylisation moves the motion distribution away from the real one by
 design, so a lower FID would reward ignoring the style.

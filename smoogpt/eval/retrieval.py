@@ -40,38 +40,29 @@ from __future__ import annotations
 import json
 import logging
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 import torch
-from safetensors.torch import load_file, save_file
 from torch import nn
 from torch.nn import functional as F
 
 from smoogpt.paths import ASSETS_DIR
+from smoogpt.checkpoint import config_from_dict, load_state, read_pretrained
+from smoogpt.evaluators.encoders import MotionEncoder, pad_batch, window_starts, write_pretrained
 from smoogpt.errors import InputError
 from smoogpt.eval import metrics
-from smoogpt.motion.representation import Normalizer, validate_features
+from smoogpt.motion.representation import validate_features
 from smoogpt.skeleton import FEATURE_DIM, FPS, PART_LABELS, PART_NAMES
 
 log = logging.getLogger(__name__)
 
 STYLE_PHRASES_FILE = ASSETS_DIR / "corpus" / "style_phrases.json"
-CONFIG_FILE = "config.json"
-WEIGHTS_FILE = "model.safetensors"
 FORMAT_NAME = "smoogpt-text-motion-retrieval"
 FORMAT_VERSION = 1
 TEXT_EMBEDDING_DIM = 384  # all-MiniLM-L6-v2
-
-
-def check_config_keys(cls, data: dict, what: str) -> dict:
-    """`data` restricted to the fields of dataclass `cls`; InputError naming unknown keys."""
-    unknown = set(data) - {f.name for f in fields(cls)}
-    if unknown:
-        raise InputError(f"unknown {what} config keys: {sorted(unknown)}")
-    return dict(data)
 
 
 @dataclass(frozen=True)
@@ -103,93 +94,10 @@ class RetrievalConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "RetrievalConfig":
-        return cls(**check_config_keys(cls, data, "retrieval"))
+        return config_from_dict(cls, data, "retrieval")
 
     def to_dict(self) -> dict:
         return asdict(self)
-
-
-# --- batching ---------------------------------------------------------------------------
-def pad_batch(motions: Sequence[np.ndarray], multiple: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """Stack variable-length (T_i, C) arrays: → (x (B, T, C) float32, mask (B, T) bool), T the
-    longest length rounded up to `multiple`. Padding repeats each motion's last frame (so a
-    convolution over the boundary sees no jump) and is False in the mask."""
-    if not motions:
-        raise InputError("no motions to batch")
-    length = max(len(m) for m in motions)
-    length = int(math.ceil(length / multiple) * multiple)
-    x = np.empty((len(motions), length, motions[0].shape[1]), dtype=np.float32)
-    mask = np.zeros((len(motions), length), dtype=bool)
-    for i, m in enumerate(motions):
-        x[i, :len(m)] = m
-        x[i, len(m):] = m[-1]
-        mask[i, :len(m)] = True
-    return x, mask
-
-
-def window_starts(length: int, size: int) -> list[int]:
-    """Start frames of windows of `size` covering `length` frames with half-window overlap
-    (the last window ends at the last frame); one window [0] when length <= size."""
-    if length <= size:
-        return [0]
-    stride = max(1, size // 2)
-    starts = list(range(0, length - size + 1, stride))
-    if starts[-1] != length - size:
-        starts.append(length - size)
-    return starts
-
-
-def sinusoidal_positions(length: int, dim: int, device=None) -> torch.Tensor:
-    """Transformer sinusoidal position codes (length, dim): sin on even, cos on odd channels."""
-    position = torch.arange(length, device=device, dtype=torch.float32)[:, None]
-    rate = torch.exp(torch.arange(0, dim, 2, device=device, dtype=torch.float32)
-                     * (-math.log(10000.0) / dim))
-    codes = torch.zeros(length, dim, device=device)
-    codes[:, 0::2] = torch.sin(position * rate)
-    codes[:, 1::2] = torch.cos(position * rate[: dim // 2])
-    return codes
-
-
-# --- networks ---------------------------------------------------------------------------
-class MotionEncoder(nn.Module):
-    """Normalised features (B, T, C) + mask (B, T) → pooled vector (B, out_dim).
-
-    T must be a multiple of 2**num_down (`pad_batch(..., multiple=model.frame_multiple)`).
-    Shared by the retrieval model and the style classifier."""
-
-    def __init__(self, input_dim: int, d_model: int, layers: int, heads: int, ff_dim: int,
-                 dropout: float, num_down: int, out_dim: int):
-        super().__init__()
-        self.num_down = num_down
-        self.input = nn.Linear(input_dim, d_model)
-        # kernel 4, stride 2, padding 1 halves an even length exactly.
-        self.down = nn.ModuleList(nn.Conv1d(d_model, d_model, 4, stride=2, padding=1)
-                                  for _ in range(num_down))
-        layer = nn.TransformerEncoderLayer(d_model, heads, ff_dim, dropout, activation="gelu",
-                                           batch_first=True, norm_first=True)
-        self.transformer = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
-        self.norm = nn.LayerNorm(d_model)
-        self.dropout = nn.Dropout(dropout)
-        self.output = nn.Linear(d_model, out_dim)
-
-    @property
-    def frame_multiple(self) -> int:
-        return 2 ** self.num_down
-
-    def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        if x.shape[1] % self.frame_multiple:
-            raise ValueError(f"length {x.shape[1]} is not a multiple of {self.frame_multiple}")
-        h = self.input(x)                                                  # (B, T, d)
-        h = h.transpose(1, 2)                                              # (B, d, T)
-        for conv in self.down:
-            h = F.gelu(conv(h))
-        h = h.transpose(1, 2)                                              # (B, T', d)
-        token_mask = mask[:, ::self.frame_multiple]                        # (B, T')
-        h = self.dropout(h + sinusoidal_positions(h.shape[1], h.shape[2], h.device))
-        h = self.transformer(h, src_key_padding_mask=~token_mask)
-        w = token_mask.unsqueeze(-1).to(h.dtype)
-        pooled = (h * w).sum(1) / w.sum(1).clamp_min(1.0)                  # (B, d)
-        return self.output(self.norm(pooled))                              # (B, out_dim)
 
 
 class TextProjection(nn.Module):
@@ -353,54 +261,6 @@ class TextMotionRetrieval(nn.Module):
         load_state(model, state)
         model.text_encoder_fingerprint = meta.get("text_encoder_fingerprint")
         return model.to(device).eval()
-
-
-EVALUATOR_LICENSE = ("CC BY-NC 4.0 (trained on the Bandai Namco Research Motion Dataset, "
-                     "Bandai Namco Research Inc.); non-commercial use only")
-
-
-def write_pretrained(directory: str | Path, model: nn.Module, format_name: str, version: int,
-                     config: dict, dtype: torch.dtype, keep_float32: tuple[str, ...] = ("mean", "std"),
-                     extra_meta: dict | None = None) -> Path:
-    """Save an evaluator: config.json, model.safetensors (floating weights in `dtype`, the
-    `keep_float32` tensors as they are) and its normaliser (mean.npy, std.npy)."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    state = {name: (t.detach().cpu().to(dtype) if t.is_floating_point() and name not in keep_float32
-                    else t.detach().cpu()).contiguous() for name, t in model.state_dict().items()}
-    save_file(state, str(directory / WEIGHTS_FILE))
-    meta = {"format": format_name, "version": version, "config": config,
-            "weights_dtype": str(dtype).replace("torch.", ""), **(extra_meta or {}),
-            "license": EVALUATOR_LICENSE}
-    (directory / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
-    Normalizer(model.mean.cpu().numpy(), model.std.cpu().numpy()).save(directory)
-    return directory
-
-
-def read_pretrained(directory: str | Path, format_name: str, version: int
-                    ) -> tuple[dict, dict[str, torch.Tensor]]:
-    """(config.json contents, safetensors state) of a saved evaluator; InputError when the
-    folder is missing files or holds another format or version."""
-    directory = Path(directory)
-    config_path, weights_path = directory / CONFIG_FILE, directory / WEIGHTS_FILE
-    if not config_path.is_file() or not weights_path.is_file():
-        raise InputError(f"{directory} is not a saved {format_name} (needs {CONFIG_FILE} and "
-                         f"{WEIGHTS_FILE})")
-    meta = json.loads(config_path.read_text())
-    if meta.get("format") != format_name:
-        raise InputError(f"{config_path} is not a {format_name} config "
-                         f"(format {meta.get('format')!r})")
-    if meta.get("version") != version:
-        raise InputError(f"{config_path} has format version {meta.get('version')}, this code "
-                         f"reads version {version}")
-    return meta, load_file(str(weights_path))
-
-
-def load_state(model: nn.Module, state: dict[str, torch.Tensor]) -> None:
-    """Load a saved state into `model`, casting each tensor to the dtype the model uses."""
-    reference = model.state_dict()
-    model.load_state_dict({k: v.to(reference[k].dtype) if k in reference else v
-                           for k, v in state.items()}, strict=True)
 
 
 # --- label texts --------------------------------------------------------------------------

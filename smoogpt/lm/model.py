@@ -22,12 +22,14 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
 from torch import nn
 
+from smoogpt import checkpoint
+from smoogpt.checkpoint import config_from_dict
 from smoogpt.errors import InputError
 from smoogpt.lm.motion_tokens import MotionVocab
 from smoogpt.lm.text_tokenizer import (TokenIds, extend_pretrained_tokenizer, load_text_tokenizer,
@@ -73,11 +75,7 @@ class LMConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "LMConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise InputError(f"unknown LM config keys: {sorted(unknown)}")
-        return cls(**data)
+        return config_from_dict(cls, data, "LM")
 
     def to_t5_config(self, vocab_size: int, pad_id: int, eos_id: int):
         from transformers import T5Config
@@ -251,16 +249,7 @@ class SMooGPTLanguageModel(nn.Module):
 
 def read_meta(directory: str | Path) -> dict:
     """The smoogpt_lm.json of a saved model folder (checked)."""
-    path = Path(directory) / META_FILE
-    if not path.is_file():
-        raise InputError(f"{directory} is not a saved SMooGPT language model (no {META_FILE})")
-    meta = json.loads(path.read_text())
-    if meta.get("format") != FORMAT_NAME:
-        raise InputError(f"{path} is not a {FORMAT_NAME} file")
-    if meta.get("version") != FORMAT_VERSION:
-        raise InputError(f"{path} has format version {meta.get('version')}, this code reads "
-                         f"version {FORMAT_VERSION}")
-    return meta
+    return checkpoint.read_meta(Path(directory) / META_FILE, FORMAT_NAME, FORMAT_VERSION, "SMooGPT language model")
 
 
 def is_saved_model(directory: str | Path) -> bool:

@@ -33,7 +33,7 @@ def token_source_from_tokenizer(checkpoint_dir: str | Path, cache_dir: str | Pat
     from smoogpt.paths import REPO_ROOT
     from smoogpt.data import GAIT_CONTENTS, GAIT_VARIANTS, SPLITS, gait_variant_takes, load_takes
     from smoogpt.tokenizer import PartTokenizer
-    from smoogpt.tokenizer.model import WEIGHTS_FILE
+    from smoogpt.checkpoint import WEIGHTS_FILE
 
     checkpoint_dir = Path(checkpoint_dir)
     weights = checkpoint_dir / WEIGHTS_FILE

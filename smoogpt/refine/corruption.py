@@ -18,11 +18,12 @@ with correct tokens (undo the quantisation error, not invent changes).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
 
+from smoogpt.checkpoint import config_from_dict
 from smoogpt.errors import InputError
 from smoogpt.skeleton import PART_NAMES
 
@@ -48,10 +49,7 @@ class CorruptionConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "CorruptionConfig":
-        unknown = set(data) - {f.name for f in fields(cls)}
-        if unknown:
-            raise InputError(f"unknown corruption config keys: {sorted(unknown)}")
-        return cls(**data)
+        return config_from_dict(cls, data, "corruption")
 
 
 class TokenCorruptor:

@@ -48,25 +48,22 @@ head whose adapter never trained refuses style input.
 
 from __future__ import annotations
 
-import json
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
-from safetensors.torch import load_file, save_file
 from torch import nn
 from torch.nn import functional as F
 
+from smoogpt.checkpoint import config_from_dict, load_state, read_pretrained, write_pretrained
 from smoogpt.errors import InputError
 from smoogpt.motion.io import MIN_FRAMES as MIN_STYLE_FRAMES
 from smoogpt.refine.latents import split, unify
 from smoogpt.refine.style import StyleAdapter
 from smoogpt.skeleton import FEATURE_DIM, PART_NAMES
 
-CONFIG_FILE = "config.json"
-WEIGHTS_FILE = "model.safetensors"
 FORMAT_NAME = "smoogpt-diffusion-head"
 FORMAT_VERSION = 1
 SAMPLERS = ("ddim", "dpm")
@@ -129,10 +126,7 @@ class DiffusionConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "DiffusionConfig":
-        unknown = set(data) - {f.name for f in fields(cls)}
-        if unknown:
-            raise InputError(f"unknown diffusion config keys: {sorted(unknown)}")
-        return cls(**data)
+        return config_from_dict(cls, data, "diffusion")
 
 
 class DenoiserBlock(nn.Module):
@@ -340,36 +334,16 @@ class DiffusionHead(nn.Module):
                         extra: dict | None = None) -> Path:
         """Write config.json and model.safetensors (parameters in `dtype`, normalisers and
         counters kept as they are) into `directory`."""
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        params = {name for name, _ in self.named_parameters()}
-        state = {name: (t.detach().cpu().to(dtype) if name in params else t.detach().cpu()).contiguous()
-                 for name, t in self.state_dict().items()}
-        save_file(state, str(directory / WEIGHTS_FILE))
-        meta = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "config": self.config.to_dict(),
-                "weights_dtype": str(dtype).replace("torch.", ""),
-                "style_adapter": self.has_style_adapter, **(extra or {})}
-        (directory / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
-        return directory
+        return write_pretrained(directory, self.state_dict(), FORMAT_NAME, FORMAT_VERSION, self.config.to_dict(),
+                                dtype, {name for name, _ in self.named_parameters()},
+                                {"style_adapter": self.has_style_adapter, **(extra or {})})
 
     @classmethod
     def from_pretrained(cls, directory: str | Path, device: str | torch.device = "cpu") -> "DiffusionHead":
         """Rebuild a head saved by save_pretrained (weights as float32), in eval mode."""
-        directory = Path(directory)
-        config_path, weights_path = directory / CONFIG_FILE, directory / WEIGHTS_FILE
-        if not config_path.is_file() or not weights_path.is_file():
-            raise InputError(f"{directory} is not a saved diffusion head (needs {CONFIG_FILE} and {WEIGHTS_FILE})")
-        meta = json.loads(config_path.read_text())
-        if meta.get("format") != FORMAT_NAME:
-            raise InputError(f"{config_path} is not a {FORMAT_NAME} config")
-        if meta.get("version") != FORMAT_VERSION:
-            raise InputError(f"{config_path} has format version {meta.get('version')}, this code reads "
-                             f"version {FORMAT_VERSION}")
+        meta, state = read_pretrained(directory, FORMAT_NAME, FORMAT_VERSION, "diffusion head")
         model = cls(DiffusionConfig.from_dict(meta["config"]))
-        reference = model.state_dict()
-        state = {k: v.to(reference[k].dtype) if k in reference else v
-                 for k, v in load_file(str(weights_path)).items()}
-        model.load_state_dict(state, strict=True)
+        load_state(model, state)
         model.tokenizer_fingerprint = meta.get("tokenizer_fingerprint")
         return model.to(device).eval()
 

@@ -18,23 +18,20 @@ returns r · N frames for N tokens.
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
-from safetensors.torch import load_file, save_file
 from torch import nn
 
+from smoogpt.checkpoint import config_from_dict, load_state, read_pretrained, write_pretrained
 from smoogpt.errors import InputError
 from smoogpt.motion.parts import merge_parts, split_parts
 from smoogpt.motion.representation import Normalizer
 from smoogpt.skeleton import FEATURE_DIM, PART_DIMS, PART_NAMES
 from smoogpt.tokenizer.vqvae import PartVQVAEs
 
-CONFIG_FILE = "config.json"
-WEIGHTS_FILE = "model.safetensors"
 FORMAT_NAME = "smoogpt-part-tokenizer"
 FORMAT_VERSION = 1
 
@@ -85,11 +82,7 @@ class TokenizerConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "TokenizerConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise InputError(f"unknown tokenizer config keys: {sorted(unknown)}")
-        return cls(**data)
+        return config_from_dict(cls, data, "tokenizer")
 
 
 @dataclass
@@ -298,20 +291,10 @@ class PartTokenizer(nn.Module):
 
         Network weights and codebooks are stored in `dtype` (fp16 by default, to ship
         small); the normaliser and the EMA statistics stay float32."""
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
         low_precision = {name for name, _ in self.named_parameters()}
         low_precision |= {f"vqvae.quantizers.{p}.codebook" for p in PART_NAMES}
-        state = {}
-        for name, tensor in self.state_dict().items():
-            tensor = tensor.detach().cpu()
-            if name in low_precision:
-                tensor = tensor.to(dtype)
-            state[name] = tensor.contiguous()
-        save_file(state, str(directory / WEIGHTS_FILE))
-        meta = {"format": FORMAT_NAME, "version": FORMAT_VERSION,
-                "config": self.config.to_dict(), "weights_dtype": str(dtype).replace("torch.", "")}
-        (directory / CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+        directory = write_pretrained(directory, self.state_dict(), FORMAT_NAME, FORMAT_VERSION, self.config.to_dict(),
+                                     dtype, low_precision)
         Normalizer(self.mean.cpu().numpy(), self.std.cpu().numpy()).save(directory)
         return directory
 
@@ -319,21 +302,8 @@ class PartTokenizer(nn.Module):
     def from_pretrained(cls, directory: str | Path, device: str | torch.device = "cpu"
                         ) -> "PartTokenizer":
         """Rebuild a tokenizer saved by save_pretrained (weights cast to float32), in eval mode."""
-        directory = Path(directory)
-        config_path, weights_path = directory / CONFIG_FILE, directory / WEIGHTS_FILE
-        if not config_path.is_file() or not weights_path.is_file():
-            raise InputError(f"{directory} is not a saved tokenizer (needs {CONFIG_FILE} and "
-                             f"{WEIGHTS_FILE})")
-        meta = json.loads(config_path.read_text())
-        if meta.get("format") != FORMAT_NAME:
-            raise InputError(f"{config_path} is not a {FORMAT_NAME} config")
-        if meta.get("version") != FORMAT_VERSION:
-            raise InputError(f"{config_path} has format version {meta.get('version')}, "
-                             f"this code reads version {FORMAT_VERSION}")
+        meta, state = read_pretrained(directory, FORMAT_NAME, FORMAT_VERSION, "tokenizer")
         model = cls(TokenizerConfig.from_dict(meta["config"]))
-        state = load_file(str(weights_path))
-        reference = model.state_dict()
-        state = {k: v.to(reference[k].dtype) if k in reference else v for k, v in state.items()}
-        model.load_state_dict(state, strict=True)
+        load_state(model, state)
         return model.to(device).eval()
 

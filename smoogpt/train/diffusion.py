@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +43,7 @@ import torch
 from tqdm import tqdm
 
 from smoogpt.data import HELDOUT_STYLES
+from smoogpt.checkpoint import config_from_dict
 from smoogpt.errors import InputError
 from smoogpt.motion.representation import joints_from_features
 from smoogpt.refine.corruption import CorruptionConfig, TokenCorruptor
@@ -98,10 +99,7 @@ class DiffusionTrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "DiffusionTrainConfig":
-        unknown = set(data) - {f.name for f in fields(cls)}
-        if unknown:
-            raise InputError(f"unknown diffusion train config keys: {sorted(unknown)}")
-        return cls(**data)
+        return config_from_dict(cls, data, "diffusion train")
 
 
 def load_recipe(path: str | Path) -> tuple[dict, DiffusionTrainConfig, CorruptionConfig]:

@@ -39,7 +39,7 @@ from __future__ import annotations
 import json
 import logging
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -48,12 +48,14 @@ import torch
 from torch.nn import functional as F
 from tqdm import tqdm
 
+from smoogpt.checkpoint import config_from_dict
 from smoogpt.errors import InputError
 from smoogpt.eval.retrieval import (LabelTexts, RetrievalConfig, TextMotionRetrieval,
                                     cached_sentence_embeddings, evaluation_texts, info_nce,
-                                    join_part_texts, pad_batch, retrieval_validity)
-from smoogpt.eval.style_classifier import (StyleClassifier, StyleClassifierConfig,
-                                           classifier_split, classifier_validity, style_labels)
+                                    join_part_texts, retrieval_validity)
+from smoogpt.evaluators.encoders import pad_batch
+from smoogpt.eval.style_classifier import classifier_validity
+from smoogpt.evaluators.style_classifier import StyleClassifier, StyleClassifierConfig, classifier_split, style_labels
 from smoogpt.motion.representation import Normalizer, features_from_joints, mirror_joints
 from smoogpt.skeleton import FPS
 from smoogpt.train import distributed as ddp
@@ -95,10 +97,7 @@ class EvaluatorTrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict):
-        unknown = set(data) - {f.name for f in fields(cls)}
-        if unknown:
-            raise InputError(f"unknown {cls.__name__} keys: {sorted(unknown)}")
-        return cls(**data)
+        return config_from_dict(cls, data, "evaluator train")
 
 
 @dataclass(frozen=True)

@@ -39,12 +39,13 @@ import logging
 import re
 from collections import Counter
 from contextlib import nullcontext
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from smoogpt.checkpoint import config_from_dict
 from smoogpt.errors import InputError
 from smoogpt.lm.model import LMConfig, SMooGPTLanguageModel, is_saved_model
 from smoogpt.lm.motion_tokens import MotionVocab
@@ -125,11 +126,7 @@ class LMTrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "LMTrainConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise InputError(f"unknown LM train config keys: {sorted(unknown)}")
-        return cls(**data)
+        return config_from_dict(cls, data, "LM train")
 
 
 @dataclass(frozen=True)
@@ -138,10 +135,7 @@ class TextTokenizerConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "TextTokenizerConfig":
-        unknown = set(data) - {"vocab_size"}
-        if unknown:
-            raise InputError(f"unknown text tokenizer config keys: {sorted(unknown)}")
-        return cls(**data)
+        return config_from_dict(cls, data, "text tokenizer")
 
 
 @dataclass(frozen=True)

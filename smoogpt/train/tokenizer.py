@@ -30,13 +30,14 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch.nn import functional as F
 
+from smoogpt.checkpoint import config_from_dict
 from smoogpt.errors import InputError
 from smoogpt.motion.parts import split_parts
 from smoogpt.motion.representation import Normalizer, joints_from_features
@@ -85,11 +86,7 @@ class TokenizerTrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "TokenizerTrainConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise InputError(f"unknown tokenizer train config keys: {sorted(unknown)}")
-        return cls(**data)
+        return config_from_dict(cls, data, "tokenizer train")
 
 
 def load_recipe(path: str | Path) -> tuple[TokenizerConfig, TokenizerTrainConfig]:

@@ -236,7 +236,7 @@ def benchmark_diffusion(head, tokenizer, cache_dir=None, max_takes: int | None =
             results["lm"] = lm_harmonisation(pipeline, takes[:lm_takes], seed=seed)
     if "stylization" in sections and head.has_style_adapter:
         from smoogpt.eval.retrieval import TextMotionRetrieval
-        from smoogpt.eval.style_classifier import StyleClassifier
+        from smoogpt.evaluators.style_classifier import StyleClassifier
         from smoogpt.pipeline import DEFAULT_ASSETS
 
         classifier = StyleClassifier.from_pretrained(DEFAULT_ASSETS / "evaluators" / "style_classifier")

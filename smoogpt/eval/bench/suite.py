@@ -392,7 +392,8 @@ def evaluator_validity(retrieval, classifier, takes: Sequence, seed: int = 0, po
     `test` (and `heldout_test`) takes against their own texts, style accuracy on the
     classifier's test takes (`classifier_split`), overall and per dataset."""
     from smoogpt.eval.retrieval import LabelTexts, retrieval_validity
-    from smoogpt.eval.style_classifier import classifier_split, classifier_validity
+    from smoogpt.eval.style_classifier import classifier_validity
+    from smoogpt.evaluators.style_classifier import classifier_split
 
     label_texts = LabelTexts()
     out: dict = {}
