@@ -42,6 +42,24 @@ def config_from_dict(cls, data: dict, what: str):
     return cls(**data)
 
 
+def read_recipe(path: str | Path, what: str, sections: Iterable[str]) -> dict:
+    """A training recipe (configs/*.json): the JSON object at `path` with no section outside
+    `sections` (plus "description"); InputError when missing, invalid or unknown."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{what} recipe {path} does not exist")
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise InputError(f"{what} recipe {path} is not valid JSON: {error}") from error
+    if not isinstance(data, dict):
+        raise InputError(f"{what} recipe {path} must be a JSON object")
+    unknown = set(data) - set(sections) - {"description"}
+    if unknown:
+        raise InputError(f"{what} recipe {path} has unknown sections {sorted(unknown)}")
+    return data
+
+
 def check_header(meta: dict, path: Path, format_name: str, version: int) -> dict:
     """`meta` when it names `format_name` at `version`; InputError otherwise."""
     if meta.get("format") != format_name:

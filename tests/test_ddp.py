@@ -88,3 +88,13 @@ def test_every_trainer_runs_on_two_ranks_with_identical_replicas(trainer, tmp_pa
     assert len(digests) == 2 and digests[0] == digests[1]
     checkpoint = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
     assert all(steps > 0 for steps in checkpoint["steps"].values()) and checkpoint["history"]
+
+
+def test_the_learning_rate_warms_up_then_decays_to_its_floor():
+    from smoogpt.train.loop import lr_factor
+
+    factors = [lr_factor(step, 100, 10, 0.05) for step in range(0, 130)]
+    assert factors[0] == pytest.approx(0.1) and factors[9] == pytest.approx(1.0)
+    assert all(a >= b for a, b in zip(factors[10:], factors[11:]))       # cosine, never up
+    assert factors[55] == pytest.approx(0.05 + 0.95 * 0.5, abs=0.02)      # half way down
+    assert factors[100] == pytest.approx(0.05) and factors[129] == pytest.approx(0.05)

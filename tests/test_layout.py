@@ -8,8 +8,9 @@ import ast
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-# Lowest first. A module or package may import only those listed before it (and itself).
-STAGES = ("errors", "paths", "timing", "skeleton", "checkpoint", "motion", "data", "render", "text",
+# Lowest first, as in the README's layout section. A module or package may import only those listed
+# before it (and itself).
+STAGES = ("errors", "timing", "skeleton", "paths", "checkpoint", "motion", "data", "render", "text",
           "tokenizer", "lm", "memory", "refine", "evaluators", "pipeline", "outputs", "eval", "train",
           "study", "cli", "__main__")
 

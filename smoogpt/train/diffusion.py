@@ -43,7 +43,7 @@ import torch
 from tqdm import tqdm
 
 from smoogpt.data import HELDOUT_STYLES
-from smoogpt.checkpoint import config_from_dict
+from smoogpt.checkpoint import config_from_dict, read_recipe
 from smoogpt.errors import InputError
 from smoogpt.motion.representation import joints_from_features
 from smoogpt.refine.corruption import CorruptionConfig, TokenCorruptor
@@ -105,16 +105,7 @@ class DiffusionTrainConfig:
 def load_recipe(path: str | Path) -> tuple[dict, DiffusionTrainConfig, CorruptionConfig]:
     """Read {"model": {...DiffusionConfig without code_dims}, "train": {...}, "corruption": {...}}.
     The model section stays a dict: code_dims come from the tokenizer (`model_config`)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"diffusion recipe {path} does not exist")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as error:
-        raise InputError(f"diffusion recipe {path} is not valid JSON: {error}") from error
-    unknown = set(data) - {"model", "train", "corruption", "description"}
-    if unknown:
-        raise InputError(f"diffusion recipe {path} has unknown sections {sorted(unknown)}")
+    data = read_recipe(path, "diffusion", ("model", "train", "corruption"))
     model = dict(data.get("model", {}))
     DiffusionConfig.from_dict(model)   # validate early
     return (model, DiffusionTrainConfig.from_dict(data.get("train", {})),
@@ -436,8 +427,7 @@ def _train(ctx, model_section, train_cfg, corruption, tokenizer, out_dir, resume
     parameters = {"head": list(head.base_parameters()), "adapter": list(head.adapter.parameters())}
     lrs = {"head": train_cfg.lr, "adapter": train_cfg.adapter_lr}
     phases = [loop.Phase(stage, torch.optim.AdamW(parameters[stage], lr=lrs[stage], weight_decay=train_cfg.weight_decay),
-                         loop.Schedule(totals[stage], train_cfg.warmup_steps, train_cfg.min_lr_ratio, train_cfg.grad_clip,
-                                       train_cfg.log_every, train_cfg.val_every, train_cfg.checkpoint_every),
+                         loop.Schedule.of(train_cfg, totals[stage]),
                          parameters[stage]) for stage in STAGES]
     run = loop.TrainingRun("diffusion", out_dir, ctx, head, phases,
                            identity={"config": config.to_dict(), "corruption": corruption.to_dict()},

@@ -48,7 +48,7 @@ import torch
 from torch.nn import functional as F
 from tqdm import tqdm
 
-from smoogpt.checkpoint import config_from_dict
+from smoogpt.checkpoint import config_from_dict, read_recipe
 from smoogpt.errors import InputError
 from smoogpt.eval.retrieval import (LabelTexts, RetrievalConfig, TextMotionRetrieval,
                                     cached_sentence_embeddings, evaluation_texts, info_nce,
@@ -127,23 +127,9 @@ class StyleTrainConfig(EvaluatorTrainConfig):
     noise_std: float = 0.05       # Gaussian noise on normalised features (augmentation)
 
 
-def _read_recipe(path: str | Path, what: str) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{what} recipe {path} does not exist")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as error:
-        raise InputError(f"{what} recipe {path} is not valid JSON: {error}") from error
-    unknown = set(data) - {"model", "train", "description"}
-    if unknown:
-        raise InputError(f"{what} recipe {path} has unknown sections {sorted(unknown)}")
-    return data
-
-
 def load_retrieval_recipe(path: str | Path) -> tuple[RetrievalConfig, RetrievalTrainConfig]:
     """Read {"model": {...RetrievalConfig}, "train": {...RetrievalTrainConfig}}."""
-    data = _read_recipe(path, "retrieval")
+    data = read_recipe(path, "retrieval", ("model", "train"))
     return (RetrievalConfig.from_dict(data.get("model", {})),
             RetrievalTrainConfig.from_dict(data.get("train", {})))
 
@@ -151,7 +137,7 @@ def load_retrieval_recipe(path: str | Path) -> tuple[RetrievalConfig, RetrievalT
 def load_style_recipe(path: str | Path) -> tuple[dict, StyleTrainConfig]:
     """Read {"model": {...StyleClassifierConfig without labels}, "train": {...}}; the labels
     come from the dataset at training time. → (model fields dict, StyleTrainConfig)."""
-    data = _read_recipe(path, "style classifier")
+    data = read_recipe(path, "style classifier", ("model", "train"))
     model = dict(data.get("model", {}))
     if "labels" in model:
         raise InputError(f"style classifier recipe {path}: 'labels' come from the dataset, "
@@ -175,14 +161,25 @@ class EvaluatorTrainResult:
 def _run(name: str, ctx, out_dir: Path, model: torch.nn.Module, model_config: dict, cfg: EvaluatorTrainConfig,
          resume: bool, val_keys: Sequence[str]) -> loop.TrainingRun:
     optimizer = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    schedule = loop.Schedule(cfg.steps, cfg.warmup_steps, cfg.min_lr_ratio, cfg.grad_clip, cfg.log_every,
-                             cfg.val_every, cfg.checkpoint_every)
+    schedule = loop.Schedule.of(cfg)
     run = loop.TrainingRun(name, out_dir, ctx, model, [loop.Phase("train", optimizer, schedule)],
                            identity={"config": model_config}, train_config=asdict(cfg),
                            curve=lambda h, v, path: loop.plot_curve(h, v, path, name, val_keys=val_keys,
                                                                     val_ylim=(0, 1)))
     run.resume_from(run.read_checkpoint(ctx.device) if resume else None)
     return run
+
+
+def _optimise(run: loop.TrainingRun, ctx, cfg: EvaluatorTrainConfig, max_steps: int | None, step_fn,
+              measure: Callable[[], dict]) -> int:
+    """Train to the schedule's end (or max_steps), validating with measure() on rank 0. → the step reached."""
+    stop = min(cfg.steps, max_steps if max_steps is not None else cfg.steps)
+
+    def validate(step: int) -> dict | None:
+        return _validated(ctx, measure)
+    run.run("train", stop, step_fn, validate)
+    run.finish({"train": validate} if run.step_times else {})
+    return run.steps["train"]
 
 
 def _validated(ctx, measure: Callable[[], dict]) -> dict | None:
@@ -374,13 +371,8 @@ def _train_retrieval(ctx, config, train_cfg, out_dir, resume, export_dir, cache_
                                     text_embeddings=val_text_emb)
         return {k: result[k] for k in ("r_precision_top1", "r_precision_top3", "mm_dist")}
 
-    stop = min(train_cfg.steps, max_steps if max_steps is not None else train_cfg.steps)
-    validate = lambda step: _validated(ctx, measure)   # noqa: E731
-    run.run("train", stop, step_fn, validate)
-    run.finish({"train": validate} if run.step_times else {})
-
+    step = _optimise(run, ctx, train_cfg, max_steps, step_fn, measure)
     validity, exported = None, None
-    step = run.steps["train"]
     if step >= train_cfg.steps and ctx.is_main:
         validity = {}
         for split in eval_splits:
@@ -513,13 +505,8 @@ def _train_style_classifier(ctx, model_fields, train_cfg, out_dir, resume, expor
             return {}
         return {"val_accuracy": classifier_validity(model, split["val"])["accuracy"]}
 
-    stop = min(train_cfg.steps, max_steps if max_steps is not None else train_cfg.steps)
-    validate = lambda step: _validated(ctx, measure)   # noqa: E731
-    run.run("train", stop, step_fn, validate)
-    run.finish({"train": validate} if run.step_times else {})
-
+    step = _optimise(run, ctx, train_cfg, max_steps, step_fn, measure)
     validity, exported = None, None
-    step = run.steps["train"]
     if step >= train_cfg.steps and ctx.is_main:
         validity = classifier_validity(model, split["test"]) if split["test"] else {}
         if validity:

@@ -34,7 +34,6 @@ folder loadable by `SMooGPTLanguageModel.from_pretrained`.
 
 from __future__ import annotations
 
-import json
 import logging
 import re
 from collections import Counter
@@ -45,7 +44,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from smoogpt.checkpoint import config_from_dict
+from smoogpt.checkpoint import config_from_dict, read_recipe
 from smoogpt.errors import InputError
 from smoogpt.lm.model import LMConfig, SMooGPTLanguageModel, is_saved_model
 from smoogpt.lm.motion_tokens import MotionVocab
@@ -155,31 +154,13 @@ class LMRecipe:
 
 def load_lm_recipe(path: str | Path) -> LMRecipe:
     """Read {"model": LMConfig, "text_tokenizer": {...}, "pretrain": {...}, "instruct": {...}}."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"LM recipe {path} does not exist")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as error:
-        raise InputError(f"LM recipe {path} is not valid JSON: {error}") from error
-    unknown = set(data) - {"description", "model", "text_tokenizer", "pretrain", "instruct"}
-    if unknown:
-        raise InputError(f"LM recipe {path} has unknown sections {sorted(unknown)}")
+    data = read_recipe(path, "LM", ("model", "text_tokenizer", "pretrain", "instruct"))
     return LMRecipe(LMConfig.from_dict(data.get("model", {})),
                     TextTokenizerConfig.from_dict(data.get("text_tokenizer", {})),
                     LMTrainConfig.from_dict(data.get("pretrain", {})),
                     LMTrainConfig.from_dict(data.get("instruct", {})))
 
 
-@dataclass(frozen=True)
-class TrainResult:
-    """What a training run ended with."""
-
-    out_dir: Path
-    export_dir: Path | None
-    step: int
-    val_loss: float | None
-    step_time_s: float | None   # mean wall time of one optimisation step in this run
 
 
 # --- examples and batches -------------------------------------------------------------------
@@ -328,11 +309,6 @@ def drop_decoder_inputs(lm: SMooGPTLanguageModel, labels: torch.Tensor, share: f
     return inputs.masked_fill(drop, lm.ids.mask_id)
 
 
-def lr_factor(step: int, cfg: LMTrainConfig) -> float:
-    """The stage's learning-rate factor at `step` (smoogpt.train.loop.lr_factor)."""
-    return loop.lr_factor(step, cfg.steps, cfg.warmup_steps, cfg.min_lr_ratio)
-
-
 def _autocast(device: torch.device, amp: str):
     if device.type == "cuda" and amp in ("auto", "bf16"):
         return torch.autocast("cuda", dtype=torch.bfloat16)
@@ -437,7 +413,7 @@ def _build_model(ctx, recipe: LMRecipe, out_dir: Path, init: Path | None, train_
 def train_lm(stage: str, config: LMRecipe | str | Path, corpus_paths, token_source: TokenSource | None,
              out_dir: str | Path, init: str | Path | None = None, resume: bool = True,
              max_steps: int | None = None, export_dir: str | Path | None = None,
-             vocab: MotionVocab | None = None, text_corpus_paths=None) -> TrainResult:
+             vocab: MotionVocab | None = None, text_corpus_paths=None) -> loop.TrainResult:
     """Train (or resume) one stage into `out_dir`; export when the schedule is complete.
 
     config: an LMRecipe or the path of its JSON. corpus_paths: JSONL files or folders.
@@ -465,7 +441,7 @@ def _as_list(paths) -> list:
 
 
 def _train(ctx, stage, recipe, train_cfg, corpus_paths, source, out_dir, init, resume, max_steps,
-           export_dir, vocab, text_corpus_paths) -> TrainResult:
+           export_dir, vocab, text_corpus_paths) -> loop.TrainResult:
     if train_cfg.batch_size % ctx.world_size:
         raise InputError(f"batch_size {train_cfg.batch_size} is not divisible by the "
                          f"{ctx.world_size} processes")
@@ -505,9 +481,7 @@ def _train(ctx, stage, recipe, train_cfg, corpus_paths, source, out_dir, init, r
     no_decay = [p for n, p in lm.named_parameters() if p.ndim < 2 or "layer_norm" in n]
     optimizer = torch.optim.AdamW([{"params": decay, "weight_decay": train_cfg.weight_decay},
                                    {"params": no_decay, "weight_decay": 0.0}], lr=train_cfg.lr)
-    schedule = loop.Schedule(train_cfg.steps, train_cfg.warmup_steps, train_cfg.min_lr_ratio,
-                             train_cfg.grad_clip, train_cfg.log_every, train_cfg.val_every,
-                             train_cfg.checkpoint_every)
+    schedule = loop.Schedule.of(train_cfg)
     run = loop.TrainingRun(
         f"lm {stage}", out_dir, ctx, lm.t5, [loop.Phase(stage, optimizer, schedule, list(lm.parameters()))],
         identity={"stage": stage, "lm_config": lm.config.to_dict(), "vocab_size": lm.t5.config.vocab_size},
@@ -556,5 +530,4 @@ def _train(ctx, stage, recipe, train_cfg, corpus_paths, source, out_dir, init, r
         if step_time is not None:
             log.info("mean step time %.3f s (%.1f examples/s)", step_time,
                      train_cfg.batch_size / step_time)
-    last_val = val_history[-1] if val_history else {}
-    return TrainResult(out_dir, final_export, step, last_val.get("val_loss"), step_time)
+    return loop.TrainResult(out_dir, final_export, step, step_time, val_history[-1] if val_history else {})

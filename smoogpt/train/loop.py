@@ -64,6 +64,13 @@ class Schedule:
     val_every: int = 250
     checkpoint_every: int = 250
 
+    @classmethod
+    def of(cls, cfg, steps: int | None = None) -> "Schedule":
+        """The schedule of a component's train config (any dataclass with these field names);
+        `steps` when its length is not `cfg.steps` (the diffusion head's two stages)."""
+        return cls(cfg.steps if steps is None else steps, cfg.warmup_steps, cfg.min_lr_ratio, cfg.grad_clip,
+                   cfg.log_every, cfg.val_every, cfg.checkpoint_every)
+
 
 @dataclass
 class Phase:
@@ -80,6 +87,22 @@ class Phase:
         s = self.schedule
         self.scheduler = torch.optim.lr_scheduler.LambdaLR(
             self.optimizer, lambda k: lr_factor(k, max(s.steps, 1), s.warmup_steps, s.min_lr_ratio))
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What a training run ended with: its folder, the export (None when the schedule was
+    not finished), the step reached, the mean step time of this call and the last validation."""
+
+    out_dir: Path
+    export_dir: Path | None
+    step: int
+    step_time_s: float | None
+    validation: dict = field(default_factory=dict)
+
+    @property
+    def val_loss(self) -> float | None:
+        return self.validation.get("val_loss")
 
 
 def plot_curve(history: list[dict], val: list[dict], path: Path, title: str, train_keys: Sequence[str] = ("loss",),

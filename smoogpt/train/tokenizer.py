@@ -37,7 +37,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from smoogpt.checkpoint import config_from_dict
+from smoogpt.checkpoint import config_from_dict, read_recipe
 from smoogpt.errors import InputError
 from smoogpt.motion.parts import split_parts
 from smoogpt.motion.representation import Normalizer, joints_from_features
@@ -91,30 +91,11 @@ class TokenizerTrainConfig:
 
 def load_recipe(path: str | Path) -> tuple[TokenizerConfig, TokenizerTrainConfig]:
     """Read a recipe JSON {"model": {...TokenizerConfig}, "train": {...TrainConfig}}."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"tokenizer recipe {path} does not exist")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as error:
-        raise InputError(f"tokenizer recipe {path} is not valid JSON: {error}") from error
-    unknown = set(data) - {"model", "train", "description"}
-    if unknown:
-        raise InputError(f"tokenizer recipe {path} has unknown sections {sorted(unknown)}")
+    data = read_recipe(path, "tokenizer", ("model", "train"))
     return (TokenizerConfig.from_dict(data.get("model", {})),
             TokenizerTrainConfig.from_dict(data.get("train", {})))
 
 
-@dataclass(frozen=True)
-class TrainResult:
-    """What a training run ended with."""
-
-    out_dir: Path
-    export_dir: Path | None
-    step: int
-    val_loss: float | None
-    val_mpjpe_mm: float | None
-    step_time_s: float | None   # mean wall time of one optimisation step in this run
 
 
 # --- losses and schedule ----------------------------------------------------------------
@@ -210,11 +191,6 @@ def training_loss(model: PartTokenizer, out, x: torch.Tensor, mask: torch.Tensor
     return total, terms
 
 
-def lr_factor(step: int, cfg: TokenizerTrainConfig) -> float:
-    """The recipe's learning-rate factor at `step` (smoogpt.train.loop.lr_factor)."""
-    return loop.lr_factor(step, cfg.steps, cfg.warmup_steps, cfg.min_lr_ratio)
-
-
 # --- validation -------------------------------------------------------------------------
 @torch.no_grad()
 def evaluate(model: PartTokenizer, val_x: np.ndarray, val_mask: np.ndarray,
@@ -276,7 +252,7 @@ def _load_data(cache_dir, synthetic: int, seed: int):
 def train_tokenizer(config: TokenizerConfig, train_cfg: TokenizerTrainConfig,
                     out_dir: str | Path, resume: bool = True,
                     export_dir: str | Path | None = None, cache_dir: str | Path | None = None,
-                    max_steps: int | None = None, synthetic_takes: int = 0) -> TrainResult:
+                    max_steps: int | None = None, synthetic_takes: int = 0) -> loop.TrainResult:
     """Train (or resume) the tokenizer into `out_dir`; export to `export_dir` at the end.
 
     max_steps: stop after this global step without changing the LR schedule (a later call
@@ -297,7 +273,7 @@ def train_tokenizer(config: TokenizerConfig, train_cfg: TokenizerTrainConfig,
 
 
 def _train(ctx, config, train_cfg, out_dir, resume, export_dir, cache_dir, max_steps,
-           synthetic_takes) -> TrainResult:
+           synthetic_takes) -> loop.TrainResult:
     if train_cfg.batch_size % ctx.world_size:
         raise InputError(f"batch_size {train_cfg.batch_size} is not divisible by the "
                          f"{ctx.world_size} processes")
@@ -321,9 +297,7 @@ def _train(ctx, config, train_cfg, out_dir, resume, export_dir, cache_dir, max_s
     model = PartTokenizer(config, normalizer.mean, normalizer.std).to(ctx.device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=train_cfg.lr,
                                   weight_decay=train_cfg.weight_decay)
-    schedule = loop.Schedule(train_cfg.steps, train_cfg.warmup_steps, train_cfg.min_lr_ratio,
-                             train_cfg.grad_clip, train_cfg.log_every, train_cfg.val_every,
-                             train_cfg.checkpoint_every)
+    schedule = loop.Schedule.of(train_cfg)
     run = loop.TrainingRun("tokenizer", out_dir, ctx, model, [loop.Phase("train", optimizer, schedule)],
                            identity={"config": config.to_dict()}, train_config=asdict(train_cfg),
                            curve=_write_curve)
@@ -374,6 +348,4 @@ def _train(ctx, config, train_cfg, out_dir, resume, export_dir, cache_dir, max_s
         }, indent=1) + "\n")
         log.info("exported the tokenizer (step %d of %d) to %s", step, train_cfg.steps, final_export)
     step_time = run.mean_step_time
-    last_val = val_history[-1] if val_history else {}
-    return TrainResult(out_dir, final_export, step, last_val.get("val_loss"),
-                       last_val.get("val_mpjpe_mm"), step_time)
+    return loop.TrainResult(out_dir, final_export, step, step_time, val_history[-1] if val_history else {})
