@@ -38,10 +38,13 @@ does not meet. docs/generation.md measures all of it.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import math
 import numbers
 import re
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
@@ -52,6 +55,7 @@ from smoogpt.paths import ASSETS_DIR
 from smoogpt.timing import Timer
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
+from smoogpt.memory.store import UPLOAD_STYLE
 from smoogpt.motion.io import LoadedMotion, load_motion_array, load_motion_file
 from smoogpt.motion.representation import features_from_joints, joints_from_features
 
@@ -81,6 +85,7 @@ REASON_SAMPLE_TEMPERATURE = 0.8
 GENERATORS = ("lm", "retrieval")
 DEFAULT_GENERATOR = "retrieval"
 MEMORY_DIR = "memory"
+UPLOAD_RETRIEVERS_KEPT = 4      # uploads whose windows stay ready (a few MB each with the memory)
 # Who reads an uploaded motion: the kinematic describer (exact by construction: it measures
 # the motion) or the model's motion reasoner (bench reason compares them on real takes).
 MOTION_REASONERS = ("describer", "model")
@@ -157,6 +162,7 @@ class GenerationConfig:
     constraints: bool = True              # enforce the texts' posture and arm claims
     composer: str = DEFAULT_COMPOSER      # stylize: "rules" | "model"
     style_prior: bool = True              # stylize: retrieval prefers the named style among ties
+    upload_candidates: bool = True        # retrieval: a style motion's own windows join the memory's
 
     def __post_init__(self) -> None:
         if self.generator is not None and self.generator not in GENERATORS:
@@ -326,6 +332,10 @@ class SMooGPT:
                 raise InputError("the part-motion memory needs the sentence encoder (grounding=True)")
             memory.check_tokenizer(tokenizer)
             self.retriever = Retriever(memory, encoder, tokenizer)
+        # Retrievers over the memory plus one uploaded style motion's windows, by the upload's
+        # digest: a user generates many times from one upload (a lock: requests run concurrently).
+        self._upload_retrievers: OrderedDict[str, object] = OrderedDict()
+        self._upload_lock = threading.Lock()
         self.frames_per_token = tokenizer.downsample
         lm_sizes = dict(lm.vocab.codebook_sizes)
         tokenizer_sizes = {p: int(n) for p, n in tokenizer.config.codebook_sizes.items()}
@@ -590,6 +600,27 @@ class SMooGPT:
         label = style_name.strip().lower().replace(" ", "-")
         return label if label in self.retriever.memory.styles else None
 
+    def upload_retriever(self, features: np.ndarray):
+        """A retriever whose candidates are the memory's windows plus those of `features` (a
+        request's uploaded style motion, tokenised and described as the memory's train takes
+        were; style label UPLOAD_STYLE), or None when the motion is shorter than one window.
+        The parts the composition gives to the style can then take the upload's own motion."""
+        from smoogpt.memory import PartMemory, Retriever
+
+        key = hashlib.sha256(np.ascontiguousarray(features, dtype=np.float32).tobytes()).hexdigest()
+        with self._upload_lock:
+            if key in self._upload_retrievers:
+                self._upload_retrievers.move_to_end(key)
+                return self._upload_retrievers[key]
+        own = PartMemory.from_motion(features, self.tokenizer, self.retriever.encoder)
+        retriever = None if own is None else Retriever(self.retriever.memory.merged(own), self.retriever.encoder,
+                                                       self.tokenizer)
+        with self._upload_lock:
+            self._upload_retrievers[key] = retriever
+            while len(self._upload_retrievers) > UPLOAD_RETRIEVERS_KEPT:
+                self._upload_retrievers.popitem(last=False)
+        return retriever
+
     def _style_hint(self, style: PartTexts) -> str | None:
         """The memory style a reasoned style names: its lexicon entry, or an upload's nearest style."""
         if style.grounded_to is not None:
@@ -610,7 +641,8 @@ class SMooGPT:
         With keep_tokens and regenerate, only the listed parts are generated again; the
         others keep exactly the given tokens. parts=None with a global_text generates from the
         global sentence alone (every part text masked), the task the global-text baseline
-        runs. style_motion: the style adapter's reference (with config.style_guidance > 0);
+        runs. style_motion: the style adapter's reference (with config.style_guidance > 0), and with
+        retrieval its own windows join the candidates (config.upload_candidates; they win ties);
         style_hint: a memory style preferred among equally matching windows (`memory_style`).
         The settings (GenerationConfig): generator "retrieval" (real part motion from the
         memory, default when one is loaded) or "lm" (the language model); pace_control
@@ -661,8 +693,13 @@ class SMooGPT:
         with Timer(timings, "generate_tokens"):
             if generator == "retrieval":
                 todo = tuple(p for p in sk.PART_NAMES if fixed is None or p not in fixed)
-                found = self.retriever.retrieve(parts, length, seed=seed or 0, style=style_hint,
-                                                only=None if fixed is None else todo)
+                retriever = self.retriever
+                if style_features is not None and config.upload_candidates:
+                    with_upload = self.upload_retriever(style_features)
+                    if with_upload is not None:   # the upload's windows win ties: it is the style asked for
+                        retriever, style_hint = with_upload, UPLOAD_STYLE
+                found = retriever.retrieve(parts, length, seed=seed or 0, style=style_hint,
+                                           only=None if fixed is None else todo)
                 tokens = {p: (fixed[p].cpu().numpy().astype(np.int64) if fixed is not None and p in fixed
                               else np.asarray(found.tokens[p], dtype=np.int64)) for p in sk.PART_NAMES}
                 retrieval = found.to_json()

@@ -176,3 +176,30 @@ def test_retrieval_generator_in_the_pipeline_keeps_unedited_parts(memory, encode
     assert bones.std(axis=0).max() < 1e-4                   # one rigid skeleton
     with pytest.raises(Exception, match="generator must be one of"):
         pipeline.generate(parts, seconds=2.0, generator="oracle")
+
+
+def test_a_request_motion_joins_the_memory_as_its_own_take(memory, takes, tokenizer, encoder):
+    """An uploaded style motion's windows (PartMemory.from_motion) are appended to the memory
+    for that request: its tokens and window texts are read back unchanged, the memory's own
+    are untouched, and a motion shorter than one window gives none."""
+    from smoogpt.memory.store import UPLOAD_STYLE, UPLOAD_TAKE
+
+    upload = next(t for t in takes if t.content == "bye")
+    own = PartMemory.from_motion(upload.features, tokenizer, encoder)
+    assert own is not None and list(own.take_ids) == [UPLOAD_TAKE] and own.styles == (UPLOAD_STYLE,)
+    merged = memory.merged(own)
+    assert merged.num_windows == memory.num_windows + own.num_windows
+    assert len(merged.take_ids) == len(memory.take_ids) + 1
+    for w in range(own.num_windows):
+        for p in sk.PART_NAMES:
+            assert merged.window_text(memory.num_windows + w, p) == own.window_text(w, p)
+        assert all(np.array_equal(merged.window_tokens(memory.num_windows + w)[p], own.window_tokens(w)[p])
+                   for p in sk.PART_NAMES)
+    for w in range(memory.num_windows):
+        assert merged.window_text(w, "left_arm") == memory.window_text(w, "left_arm")
+    assert PartMemory.from_motion(upload.features[:20], tokenizer, encoder) is None
+    # Retrieval over the merged memory finds the upload for its own texts, as a tie-winning style.
+    retriever = Retriever(merged, encoder, tokenizer)
+    parts = {p: own.window_text(0, p) for p in sk.PART_NAMES}
+    found = retriever.retrieve(parts, length=10, seed=0, style=UPLOAD_STYLE)
+    assert all(source["take"] == UPLOAD_TAKE for source in found.sources.values())

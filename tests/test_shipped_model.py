@@ -86,3 +86,23 @@ def test_package_exposes_the_pipeline():
     assert smoogpt.SMooGPT is SMooGPT
     with pytest.raises(AttributeError):
         smoogpt.NoSuchThing  # noqa: B018
+
+
+def test_an_uploaded_style_motion_gives_its_own_parts(model, bandai_files):
+    """With retrieval, the windows of an uploaded style motion join the memory's for that
+    request: texts that describe the upload are answered with the upload's own motion (it
+    wins ties as the style asked for), and without the setting with the memory's takes."""
+    from smoogpt.memory import PartMemory
+    from smoogpt.memory.store import UPLOAD_TAKE
+
+    path = bandai_files["dataset-2_raise-up-right-hand_normal_001"]
+    features = model.load_motion(path).features
+    own = PartMemory.from_motion(features, model.tokenizer, model.retriever.encoder)
+    parts = {p: own.window_text(0, p) for p in sk.PART_NAMES}
+    with_upload = model.generate(parts, seconds=3.0, seed=0, style_motion=path, generator="retrieval")
+    assert {s["take"] for s in with_upload.retrieval["sources"].values()} == {UPLOAD_TAKE}
+    without = model.generate(parts, seconds=3.0, seed=0, style_motion=path, generator="retrieval",
+                             upload_candidates=False)
+    assert UPLOAD_TAKE not in {s["take"] for s in without.retrieval["sources"].values()}
+    assert model.upload_retriever(features) is model.upload_retriever(features)   # built once per upload
+    assert model.retriever.memory.num_windows < model.upload_retriever(features).memory.num_windows

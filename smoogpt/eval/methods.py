@@ -12,6 +12,9 @@ Names (kept stable: the results tables and study files use them):
 - `smoogpt-no-style-prior`: the default chain without the style prior of retrieval (ties
   between equally matching windows are broken by the seed alone, not by the named style):
   what the body-part text space does by itself.
+- `smoogpt-no-upload-windows`: the default chain with a style motion, its own windows kept
+  out of retrieval's candidates (only the memory's train takes answer): what copying the
+  upload's parts adds.
 - `smoogpt-no-diffusion`: the same without the diffusion head ("w/o DF").
 - `smoogpt-no-compose`: content and style part texts concatenated per part instead of
   composed by the model ("w/o composition").
@@ -92,6 +95,7 @@ METHODS: dict[str, MethodFn] = {name: _named(name, fn) for name, fn in {
     "smoogpt": _stylize(GenerationConfig()), "smoogpt-no-diffusion": _stylize(GenerationConfig(use_diffusion=False)),
     "smoogpt-lm": _stylize(GenerationConfig(generator="lm")),
     "smoogpt-no-style-prior": _stylize(GenerationConfig(style_prior=False)),
+    "smoogpt-no-upload-windows": _stylize(GenerationConfig(upload_candidates=False)),
     "smoogpt-no-compose": _no_compose, "global-text": _global_text,
     "retrieval": retrieval_method}.items()}
 

@@ -44,6 +44,9 @@ STRIDE_SECONDS = 1.0
 MIN_WINDOW_SECONDS = 1.6
 GROUPS = ("root", "backbone", "arm", "leg")
 ARRAYS_FILE = "memory.npz"
+# The take id and style label of a request's uploaded style motion among the candidates.
+UPLOAD_TAKE = "uploaded style motion"
+UPLOAD_STYLE = "upload"
 META_FILE = "memory.json"
 
 
@@ -119,8 +122,9 @@ class PartMemory:
 
     # -- building --------------------------------------------------------------------------
     @classmethod
-    def build(cls, takes, tokenizer, encoder, progress: bool = True) -> "PartMemory":
-        """From `smoogpt.data.Take`s of the train split (any other split is refused)."""
+    def build(cls, takes, tokenizer, encoder, progress: bool = True, train_only: bool = True) -> "PartMemory":
+        """From `smoogpt.data.Take`s of the train split (any other split is refused; a request's
+        own uploaded motion comes through `from_motion`, which is never saved)."""
         from smoogpt.motion.representation import joints_from_features
         from smoogpt.text.composition import split_clauses
         from smoogpt.text.describer import describe
@@ -130,7 +134,7 @@ class PartMemory:
         if not takes:
             raise InputError("no takes to build the memory from")
         wrong = sorted({t.split for t in takes if t.split != "train"})
-        if wrong:
+        if wrong and train_only:
             raise InputError(f"the memory holds train takes only; got takes of {wrong}")
         r = tokenizer.downsample
         window_tokens = int(round(WINDOW_SECONDS * sk.FPS / r))
@@ -184,6 +188,54 @@ class PartMemory:
                    {p: np.concatenate(c) for p, c in codes.items()}, np.concatenate(contacts).astype(bool),
                    w[:, 0], w[:, 1], w[:, 2], clauses, {g: np.array(slots[g], dtype=str) for g in GROUPS},
                    embeddings, window_clauses, tokenizer.fingerprint(), encoder.fingerprint, r)
+
+    @classmethod
+    def from_motion(cls, features: np.ndarray, tokenizer, encoder, take_id: str = UPLOAD_TAKE,
+                    style: str = UPLOAD_STYLE) -> "PartMemory | None":
+        """The windows of one motion of a request (an uploaded style motion, retargeted to
+        (T, 263) features), described and tokenised as `build` does the train takes: candidates
+        for that request only, never saved. None when it is shorter than one window."""
+        from types import SimpleNamespace
+
+        take = SimpleNamespace(take_id=take_id, content=style, style=style, split="request",
+                               features=np.asarray(features, dtype=np.float32))
+        if len(take.features) // tokenizer.downsample < int(round(MIN_WINDOW_SECONDS * sk.FPS / tokenizer.downsample)):
+            return None
+        return cls.build([take], tokenizer, encoder, progress=False, train_only=False)
+
+    def merged(self, other: "PartMemory") -> "PartMemory":
+        """This memory with `other`'s takes and windows after its own (clause tables united);
+        both must come from one tokenizer and sentence encoder."""
+        if (other.tokenizer_fingerprint, other.encoder_fingerprint, other.frames_per_token) != \
+                (self.tokenizer_fingerprint, self.encoder_fingerprint, self.frames_per_token):
+            raise MemoryRefused("the two memories come from different tokenizers or sentence encoders")
+        clauses, slots, embeddings, remap = {}, {}, {}, {}
+        for g in GROUPS:
+            index = {str(c): i for i, c in enumerate(self.clauses[g])}
+            new = [i for i, c in enumerate(other.clauses[g]) if str(c) not in index]
+            remap[g] = np.array([index.get(str(c), -1) for c in other.clauses[g]], dtype=np.int32)
+            remap[g][new] = len(self.clauses[g]) + np.arange(len(new), dtype=np.int32)
+            clauses[g] = np.concatenate([self.clauses[g], other.clauses[g][new]]).astype(str)
+            slots[g] = np.concatenate([self.clause_slots[g], other.clause_slots[g][new]]).astype(str)
+            embeddings[g] = np.concatenate([self.clause_embeddings[g], other.clause_embeddings[g][new]])
+        window_clauses = {}
+        for p in sk.PART_NAMES:
+            offs_a, ids_a = self.window_clauses[p]
+            offs_b, ids_b = other.window_clauses[p]
+            window_clauses[p] = (np.concatenate([offs_a, offs_b[1:] + offs_a[-1]]).astype(np.int32),
+                                 np.concatenate([ids_a, remap[part_group(p)][ids_b]]).astype(np.int32))
+        n_takes = len(self.take_ids)
+        return PartMemory(
+            np.concatenate([self.take_ids, other.take_ids]), np.concatenate([self.take_contents, other.take_contents]),
+            np.concatenate([self.take_styles, other.take_styles]),
+            np.concatenate([self.take_offsets, other.take_offsets[1:] + self.take_offsets[-1]]),
+            {p: np.concatenate([self.codes[p], other.codes[p]]) for p in sk.PART_NAMES},
+            np.concatenate([self.contacts, other.contacts]),
+            np.concatenate([self.window_take, other.window_take + n_takes]).astype(np.int32),
+            np.concatenate([self.window_start, other.window_start]).astype(np.int32),
+            np.concatenate([self.window_length, other.window_length]).astype(np.int32),
+            clauses, slots, embeddings, window_clauses, self.tokenizer_fingerprint, self.encoder_fingerprint,
+            self.frames_per_token)
 
     # -- files -------------------------------------------------------------------------------
     def save(self, directory: str | Path) -> Path:

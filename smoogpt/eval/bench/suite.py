@@ -61,8 +61,8 @@ from smoogpt.eval.protocols import PROTOCOLS, Prompt, build_prompts, reference_m
 
 log = logging.getLogger(__name__)
 
-METHODS = ("real", "smoogpt", "smoogpt-no-style-prior", "smoogpt-lm", "global-text", "retrieval",
-           "smoogpt-no-pretrain", "smoogpt-no-diffusion", "smoogpt-no-compose")
+METHODS = ("real", "smoogpt", "smoogpt-no-style-prior", "smoogpt-no-upload-windows", "smoogpt-lm", "global-text",
+           "retrieval", "smoogpt-no-pretrain", "smoogpt-no-diffusion", "smoogpt-no-compose")
 TEXT_ONLY_METHODS = ("global-text", "retrieval")
 # metric key → (column title, higher is better)
 METRICS = {
@@ -292,11 +292,14 @@ def _method_plan(pipeline, no_pretrain_pipeline) -> tuple[list[str], list[dict]]
     """The methods to run and the rows that cannot be (with why)."""
     run, missing = ["smoogpt"], []
     if getattr(pipeline, "retriever", None) is not None:
-        run += ["smoogpt-no-style-prior", "smoogpt-lm"]
+        run += ["smoogpt-no-style-prior", "smoogpt-no-upload-windows", "smoogpt-lm"]
+        missing.append({"method": "smoogpt-no-upload-windows", "protocols": [p for p in PROTOCOLS if p.startswith("text")],
+                        "reason": "a text protocol has no style motion: the row would repeat smoogpt"})
     else:
         missing += [{"method": m, "protocols": list(PROTOCOLS),
                      "reason": "no part-motion memory is loaded (assets/memory): the smoogpt row already "
-                               "runs the language model"} for m in ("smoogpt-no-style-prior", "smoogpt-lm")]
+                               "runs the language model"}
+                    for m in ("smoogpt-no-style-prior", "smoogpt-no-upload-windows", "smoogpt-lm")]
     if getattr(pipeline, "diffusion", None) is not None:
         run.append("smoogpt-no-diffusion")
     else:
@@ -531,7 +534,8 @@ def run_benchmark(pipeline, retrieval, classifier, takes: Sequence, config: Benc
             position = positions.get(prompt.seed, 0)
             positions[prompt.seed] = position + 1
             for method in ["real", *planned]:
-                if prompt.guidance == "motion" and method in TEXT_ONLY_METHODS:
+                if (prompt.guidance == "motion" and method in TEXT_ONLY_METHODS) or \
+                        (prompt.guidance == "text" and method == "smoogpt-no-upload-windows"):
                     continue
                 jobs.append((method, prompt, position))
     clips: dict[tuple[str, str], list[Clip]] = {}
