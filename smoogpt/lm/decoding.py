@@ -63,10 +63,17 @@ class _Session:
         if not prompts:
             raise InputError("no prompts to decode")
         self.lm = lm
-        enc = lm.encode_inputs(prompts)
+        # Each distinct prompt is encoded once: a reranked reasoning call decodes the same six
+        # prompts several times (sampled candidates), and the encoder was a third of its time.
+        unique = list(dict.fromkeys(prompts))
+        enc = lm.encode_inputs(unique)
+        outputs = lm.t5.get_encoder()(input_ids=enc["input_ids"], attention_mask=enc["attention_mask"])
+        if len(unique) < len(prompts):
+            rows = torch.tensor([unique.index(p) for p in prompts], device=enc["input_ids"].device)
+            outputs.last_hidden_state = outputs.last_hidden_state.index_select(0, rows)
+            enc["attention_mask"] = enc["attention_mask"].index_select(0, rows)
         self.attention_mask = enc["attention_mask"]
-        self.encoder_outputs = lm.t5.get_encoder()(input_ids=enc["input_ids"],
-                                                   attention_mask=self.attention_mask)
+        self.encoder_outputs = outputs
         self.cache = None
         self.cache_kw = _cache_keyword(lm.t5)
         self.forwards = 0
