@@ -25,6 +25,7 @@ import numpy as np
 
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
+from smoogpt.memory.store import UPLOAD_TAKE
 from smoogpt.motion.io import LoadedMotion, load_motion_file
 from smoogpt.timing import Timer
 from smoogpt.pipeline import (DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE, LEXICON_ANSWER_SCORE, GenerationConfig,
@@ -494,8 +495,12 @@ class AppHandlers:
             sources = first.retrieval["sources"]
             takes = sorted({src["take"] for src in sources.values()})
             replaced = [sk.PART_LABELS[q] for q, src in sources.items() if src["why"].startswith("replaced")]
-            head += (f" Motion retrieved from the memory of real takes: {', '.join(takes)}"
-                     + (f" (replaced to match their texts: {', '.join(replaced)})" if replaced else "") + ".")
+            from_upload = [sk.PART_LABELS[q] for q, src in sources.items() if src["take"] == UPLOAD_TAKE]
+            memory_takes = [t for t in takes if t != UPLOAD_TAKE]
+            head += ((f" Motion retrieved from the memory of real takes: {', '.join(memory_takes)}" if memory_takes else "")
+                     + (f" (replaced to match their texts: {', '.join(replaced)})" if replaced else "")
+                     + (f"{';' if memory_takes else ''} taken from your uploaded style motion: {', '.join(from_upload)}"
+                        if from_upload else "") + ".")
         enforced = [c for c in (first.constraints or {}).get("claims", []) if c.get("enforced")]
         if enforced:
             cells = "; ".join(f"{sk.PART_LABELS[c['part']]} “{c['clause']}” {100 * c['before']:.0f}% → "

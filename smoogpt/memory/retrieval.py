@@ -73,14 +73,18 @@ _PACE_WORDS = re.compile(r"\s*\b(at an? (?:steady|even|moderate|slow|fast|quick|
 _TRAVEL = re.compile(r"\b(?:moves|travels|goes)\s+(?:diagonally\s+)?(forward and to the (?:left|right)|backward and to the "
                      r"(?:left|right)|forward to the (?:left|right)|backward to the (?:left|right)|sideways to the "
                      r"(?:left|right)|to the (?:left|right)|forwards?|backwards?|ahead)")
+_STAY = re.compile(r"\b(?:stays in (?:place|one spot)|remains in place|does not leave the spot|stays still)\b")
 _TURN_SIDE = re.compile(r"\bturns (?:around )?(?:to the )?(left|right)\b(?: by about (\d+) degrees)?|"
                         r"\bturns about (\d+) degrees to the (left|right)")
 
 
 def travel_signature(clause: str) -> frozenset:
-    """What a root clause says about where the body goes: {("travel", direction)} or
-    {("turn", side, angle band)} (empty for anything else)."""
+    """What a root clause says about where the body goes: {("travel", direction)},
+    {("stay",)} (it does not leave its spot) and/or {("turn", side, angle band)} (empty for
+    anything else)."""
     out = set()
+    if _STAY.search(clause) is not None:
+        out.add(("stay",))
     if (m := _TRAVEL.search(clause)) is not None:
         direction = m.group(1).replace("ahead", "forward").replace("forwards", "forward")
         direction = direction.replace("backwards", "backward").replace("sideways ", "")
@@ -252,10 +256,11 @@ class Retriever:
 
     def _must_travel(self, parts: dict[str, str], body: np.ndarray) -> np.ndarray:
         """Body scores with every window removed whose root does not travel the way the root
-        text says (direction and turns, read by `travel_signature`; the pace is a quality
-        that pace control edits) while some window does: a style's posture must not pull a
-        backward walk forward, or a turn straight. Among those, the roots that do least else
-        (fewest other travels and turns) are kept."""
+        text says (direction, staying on the spot and turns, read by `travel_signature`; the
+        pace is a quality that pace control edits) while some window does: a style's posture
+        must not pull a backward walk forward, or a turn straight, and a root edited to
+        "stays in place" must not walk off with legs that still say "walks". Among those, the
+        roots that do least else (fewest other travels and turns) are kept."""
         from smoogpt.text.composition import split_clauses
 
         want = set()
