@@ -51,10 +51,9 @@ from torch.nn import functional as F
 
 from smoogpt.paths import ASSETS_DIR
 from smoogpt.checkpoint import config_from_dict, load_state, read_pretrained
-from smoogpt.evaluators.encoders import MotionEncoder, pad_batch, window_starts, write_pretrained
+from smoogpt.evaluators.encoders import MotionEncoder, windowed_outputs, write_pretrained
 from smoogpt.errors import InputError
 from smoogpt.eval import metrics
-from smoogpt.motion.representation import validate_features
 from smoogpt.skeleton import FEATURE_DIM, FPS, PART_LABELS, PART_NAMES
 
 log = logging.getLogger(__name__)
@@ -185,25 +184,10 @@ class TextMotionRetrieval(nn.Module):
     def encode_motion(self, motions: Sequence[np.ndarray], batch_size: int = 64) -> np.ndarray:
         """Unnormalised features, a list of N arrays (T_i, 263) → float32 (N, latent_dim),
         unit rows. Clips longer than `config.max_frames` are windowed (see module doc)."""
-        was_training = self.training
-        self.eval()
-        size = self.config.max_frames
-        pieces, owner = [], []
-        for i, motion in enumerate(motions):
-            motion = self.normalize(validate_features(motion)).astype(np.float32)
-            for start in window_starts(len(motion), size):
-                pieces.append(motion[start:start + size])
-                owner.append(i)
-        out = []
-        for start in range(0, len(pieces), batch_size):
-            x, mask = pad_batch(pieces[start:start + batch_size], self.frame_multiple)
-            out.append(self.embed_motion(torch.from_numpy(x).to(self.device),
-                                         torch.from_numpy(mask).to(self.device)).cpu())
-        self.train(was_training)
-        if not pieces:
-            return np.zeros((0, self.config.latent_dim), dtype=np.float32)
-        window_emb = torch.cat(out).numpy()
-        owner = np.asarray(owner)
+        window_emb, owner = windowed_outputs(self, motions, self.config.max_frames, batch_size, self.embed_motion,
+                                             self.config.latent_dim)
+        if not len(owner):
+            return window_emb
         emb = np.stack([window_emb[owner == i].mean(0) for i in range(len(motions))])
         return (emb / np.linalg.norm(emb, axis=1, keepdims=True)).astype(np.float32)
 

@@ -49,6 +49,33 @@ def window_starts(length: int, size: int) -> list[int]:
     return starts
 
 
+@torch.no_grad()
+def windowed_outputs(model: nn.Module, motions: Sequence[np.ndarray], size: int, batch_size: int, head,
+                     width: int) -> tuple[np.ndarray, np.ndarray]:
+    """An evaluator's outputs over windows of `size` frames (every half window, `window_starts`)
+    of unnormalised (T_i, 263) motions: head(x, mask) → (B, width) per batch of windows.
+    → (outputs (M, width) float32, owner (M,): the motion each window came from). The model
+    is put in eval mode for the call and restored after."""
+    from smoogpt.motion.representation import validate_features
+
+    was_training = model.training
+    model.eval()
+    pieces, owner = [], []
+    for i, motion in enumerate(motions):
+        motion = model.normalize(validate_features(motion)).astype(np.float32)
+        for start in window_starts(len(motion), size):
+            pieces.append(motion[start:start + size])
+            owner.append(i)
+    out = []
+    for start in range(0, len(pieces), batch_size):
+        x, mask = pad_batch(pieces[start:start + batch_size], model.frame_multiple)
+        out.append(head(torch.from_numpy(x).to(model.device), torch.from_numpy(mask).to(model.device)).float().cpu())
+    model.train(was_training)
+    if not pieces:
+        return np.zeros((0, width), dtype=np.float32), np.zeros(0, dtype=np.int64)
+    return torch.cat(out).numpy().astype(np.float32), np.asarray(owner)
+
+
 def sinusoidal_positions(length: int, dim: int, device=None) -> torch.Tensor:
     """Transformer sinusoidal position codes (length, dim): sin on even, cos on odd channels."""
     position = torch.arange(length, device=device, dtype=torch.float32)[:, None]

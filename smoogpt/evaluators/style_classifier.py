@@ -43,8 +43,7 @@ from torch import nn
 from smoogpt.data import HELDOUT_STYLES
 from smoogpt.checkpoint import config_from_dict, load_state, read_pretrained
 from smoogpt.errors import InputError
-from smoogpt.evaluators.encoders import MotionEncoder, pad_batch, window_starts, write_pretrained
-from smoogpt.motion.representation import validate_features
+from smoogpt.evaluators.encoders import MotionEncoder, windowed_outputs, write_pretrained
 from smoogpt.skeleton import FEATURE_DIM, FPS
 
 FORMAT_NAME = "smoogpt-style-classifier"
@@ -157,25 +156,11 @@ class StyleClassifier(nn.Module):
     def predict_proba(self, motions: Sequence[np.ndarray], batch_size: int = 64) -> np.ndarray:
         """Unnormalised features, N arrays (T_i, 263) → class probabilities (N, num_labels),
         the mean over crops of `crop_frames` every half crop."""
-        was_training = self.training
-        self.eval()
-        size = self.config.crop_frames
-        pieces, owner = [], []
-        for i, motion in enumerate(motions):
-            motion = self.normalize(validate_features(motion)).astype(np.float32)
-            for start in window_starts(len(motion), size):
-                pieces.append(motion[start:start + size])
-                owner.append(i)
-        out = []
-        for start in range(0, len(pieces), batch_size):
-            x, mask = pad_batch(pieces[start:start + batch_size], self.frame_multiple)
-            logits = self(torch.from_numpy(x).to(self.device), torch.from_numpy(mask).to(self.device))
-            out.append(torch.softmax(logits.float(), dim=-1).cpu())
-        self.train(was_training)
-        if not pieces:
-            return np.zeros((0, len(self.labels)), dtype=np.float32)
-        crop_probs = torch.cat(out).numpy()
-        owner = np.asarray(owner)
+        crop_probs, owner = windowed_outputs(
+            self, motions, self.config.crop_frames, batch_size,
+            lambda x, mask: torch.softmax(self(x, mask).float(), dim=-1), len(self.labels))
+        if not len(owner):
+            return crop_probs
         return np.stack([crop_probs[owner == i].mean(0) for i in range(len(motions))]
                         ).astype(np.float32)
 

@@ -33,6 +33,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from smoogpt.render.figures import save_figure
 from smoogpt.study.definition import Study
 
 ANSWER_COLUMNS = ("participant", "sequence", "group", "position", "kind", "prompt_id", "left_method",
@@ -252,10 +253,7 @@ def preference_chart(report: Report, study: Study, path: str | Path) -> Path:
                            Patch(color=colours[1], label=study.label(second))],
                   loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
     fig.suptitle(chart_title(report), fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path, dpi=120)
 
 
 def chart_title(report: Report) -> str:

@@ -50,6 +50,7 @@ from tqdm import tqdm
 
 from smoogpt.checkpoint import config_from_dict, read_recipe
 from smoogpt.errors import InputError
+from smoogpt.render.figures import save_figure
 from smoogpt.eval.retrieval import (LabelTexts, RetrievalConfig, TextMotionRetrieval,
                                     cached_sentence_embeddings, evaluation_texts, info_nce,
                                     join_part_texts, retrieval_validity)
@@ -180,6 +181,18 @@ def _optimise(run: loop.TrainingRun, ctx, cfg: EvaluatorTrainConfig, max_steps: 
     run.run("train", stop, step_fn, validate)
     run.finish({"train": validate} if run.step_times else {})
     return run.steps["train"]
+
+
+def _finish(run: loop.TrainingRun, begin: float, validity: dict, model, export_dir, what: str) -> Path | None:
+    """Record the test measurements in the run's log, save, and export (rank 0, schedule done)."""
+    run.extra["validity"] = validity
+    run.extra["train_seconds_last_call"] = round(time.perf_counter() - begin, 1)
+    run.save()
+    if export_dir is None:
+        return None
+    exported = model.save_pretrained(export_dir)
+    log.info("exported the %s to %s", what, exported)
+    return exported
 
 
 def _validated(ctx, measure: Callable[[], dict]) -> dict | None:
@@ -383,12 +396,7 @@ def _train_retrieval(ctx, config, train_cfg, out_dir, resume, export_dir, cache_
                 log.info("retrieval on real %s: R-Precision top-1 %.3f, top-3 %.3f, MM-Dist %.3f",
                          split, validity[split]["r_precision_top1"],
                          validity[split]["r_precision_top3"], validity[split]["mm_dist"])
-        run.extra["validity"] = validity
-        run.extra["train_seconds_last_call"] = round(time.perf_counter() - begin, 1)
-        run.save()
-        if export_dir is not None:
-            exported = model.save_pretrained(export_dir)
-            log.info("exported the retrieval model to %s", exported)
+        exported = _finish(run, begin, validity, model, export_dir, "retrieval model")
     return EvaluatorTrainResult(out_dir, exported, step, validity, run.mean_step_time,
                                 time.perf_counter() - begin)
 
@@ -515,12 +523,7 @@ def _train_style_classifier(ctx, model_fields, train_cfg, out_dir, resume, expor
                      validity.get("accuracy_dataset_1"), validity.get("accuracy_dataset_2"))
             plot_confusion(np.array(validity["confusion"]), config.labels,
                            out_dir / CONFUSION_FILE)
-        run.extra["validity"] = validity
-        run.extra["train_seconds_last_call"] = round(time.perf_counter() - begin, 1)
-        run.save()
-        if export_dir is not None:
-            exported = model.save_pretrained(export_dir)
-            log.info("exported the style classifier to %s", exported)
+        exported = _finish(run, begin, validity, model, export_dir, "style classifier")
     return EvaluatorTrainResult(out_dir, exported, step, validity, run.mean_step_time,
                                 time.perf_counter() - begin)
 
@@ -547,12 +550,7 @@ def plot_confusion(matrix: np.ndarray, labels: Sequence[str], path: str | Path,
     ax.set_xlabel("predicted style")
     ax.set_ylabel("true style")
     ax.set_title(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 # --- validity of the trained evaluators -------------------------------------------------

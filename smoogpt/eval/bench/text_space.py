@@ -48,6 +48,7 @@ import numpy as np
 from tqdm import tqdm
 
 from smoogpt import skeleton as sk
+from smoogpt.render.figures import save_figure
 from smoogpt.text.describer import agreement_table, describe_stats
 from smoogpt.motion.kinematics import THRESHOLDS, Thresholds, measure
 from smoogpt.text.claims import (CLAIM_RULES, DATASET_MARGINS, STATISTIC, STATISTICS, TABLE_KEYS,
@@ -503,9 +504,4 @@ def plot_style_heatmap(rows: Sequence[dict], path: Path, keys: Sequence[str] = H
                  fontsize=10)
     bar = fig.colorbar(image, ax=ax, fraction=0.025, pad=0.01)
     bar.set_ticks([-1, 0, 1], labels=["less\n(½× or −)", "as normal", "more\n(2× or +)"], fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
