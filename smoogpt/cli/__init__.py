@@ -51,6 +51,24 @@ def positive_int(text: str) -> int:
     return value
 
 
+def add_train_options(p, config: str, out: str, export: str, sections: str = "'model' and 'train'",
+                      run_files: str = "checkpoint.pt, log.json, loss_curve.png",
+                      max_steps: str = "stop after this step without changing the LR schedule (resume later)") -> None:
+    """The options every `train` command shares: recipe, run folder, export, a step limit,
+    the dataset folder and --no-resume."""
+    from pathlib import Path
+
+    p.add_argument("--config", type=Path, default=Path(config), help=f"recipe JSON with {sections} sections")
+    p.add_argument("--out", type=Path, default=Path(out), help=f"run folder: {run_files}")
+    p.add_argument("--export", type=Path, default=Path(export),
+                   help="where the model is saved when the run stops (save_pretrained, fp16)")
+    p.add_argument("--max-steps", type=positive_int, default=None, help=max_steps)
+    p.add_argument("--cache", type=Path, default=None,
+                   help="built dataset folder (default: $SMOOGPT_DATA_CACHE or .cache/smoogpt-data)")
+    p.add_argument("--no-resume", action="store_true",
+                   help="start from scratch even if the run folder has a checkpoint")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m smoogpt",

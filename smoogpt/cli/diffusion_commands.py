@@ -12,7 +12,7 @@ import json
 import logging
 from pathlib import Path
 
-from smoogpt.cli import positive_int
+from smoogpt.cli import add_train_options, positive_int
 
 log = logging.getLogger(__name__)
 
@@ -26,18 +26,12 @@ def register(commands, train, bench) -> None:
                          "train takes; stage 2 freezes it and trains the style encoder and adapter on "
                          "Bandai (content, style) triples (held-out styles never used). Resumes from the "
                          "run folder's checkpoint; exports fp16 weights with training.json.")
-    p.add_argument("--config", type=Path, default=Path("configs/diffusion.json"),
-                   help="recipe JSON with 'model', 'train' and 'corruption' sections")
+    add_train_options(p, "configs/diffusion.json", "runs/diffusion", "assets/diffusion",
+                      sections="'model', 'train' and 'corruption'",
+                      run_files="checkpoint.pt, latents.pt, log.json, loss_curve.png",
+                      max_steps="stop each stage after this many of its steps (resume later)")
     p.add_argument("--tokenizer", type=Path, default=Path("assets/tokenizer"),
                    help="the part tokenizer whose latents the head refines")
-    p.add_argument("--out", type=Path, default=Path("runs/diffusion"),
-                   help="run folder: checkpoint.pt, latents.pt, log.json, loss_curve.png")
-    p.add_argument("--export", type=Path, default=Path("assets/diffusion"),
-                   help="where the head is saved when the run stops (fp16)")
-    p.add_argument("--max-steps", type=positive_int, default=None,
-                   help="stop each stage after this many of its steps (resume later)")
-    p.add_argument("--cache", type=Path, default=None, help="built dataset folder")
-    p.add_argument("--no-resume", action="store_true", help="start from scratch")
     p.add_argument("--synthetic", type=positive_int, default=None, metavar="N",
                    help="train on N synthetic takes instead of the dataset (tests, smoke runs)")
     p.set_defaults(func=run_train)

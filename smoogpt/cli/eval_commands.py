@@ -14,26 +14,11 @@ import json
 import logging
 from pathlib import Path
 
-from smoogpt.cli import positive_int
+from smoogpt.cli import add_train_options
 
 log = logging.getLogger(__name__)
 
 
-
-
-def _train_options(p, config: str, out: str, export: str) -> None:
-    p.add_argument("--config", type=Path, default=Path(config),
-                   help="recipe JSON with 'model' and 'train' sections")
-    p.add_argument("--out", type=Path, default=Path(out),
-                   help="run folder: checkpoint.pt, log.json, loss_curve.png")
-    p.add_argument("--export", type=Path, default=Path(export),
-                   help="where the finished model is saved (save_pretrained, fp16)")
-    p.add_argument("--max-steps", type=positive_int, default=None,
-                   help="stop after this step without changing the LR schedule (resume later)")
-    p.add_argument("--cache", type=Path, default=None,
-                   help="built dataset folder (default: $SMOOGPT_DATA_CACHE or .cache/smoogpt-data)")
-    p.add_argument("--no-resume", action="store_true",
-                   help="start from scratch even if the run folder has a checkpoint")
 
 
 def register(commands, train, bench) -> None:
@@ -42,14 +27,14 @@ def register(commands, train, bench) -> None:
                          description="Train the TMR-style retrieval model on real train takes "
                          "and their label paraphrases; resumes from the run folder; exports "
                          "fp16 weights when the schedule ends.")
-    _train_options(p, "configs/retrieval.json", "runs/retrieval", "assets/evaluators/retrieval")
+    add_train_options(p, "configs/retrieval.json", "runs/retrieval", "assets/evaluators/retrieval")
     p.set_defaults(func=run_train_retrieval)
 
     p = train.add_parser("style-classifier", help="train the style classifier used for SRA",
                          description="Train the style classifier on real takes of every style "
                          "(held-out styles split 80/20 by take id); resumes from the run "
                          "folder; exports fp16 weights when the schedule ends.")
-    _train_options(p, "configs/style_classifier.json", "runs/style_classifier",
+    add_train_options(p, "configs/style_classifier.json", "runs/style_classifier",
                    "assets/evaluators/style_classifier")
     p.set_defaults(func=run_train_style)
 

@@ -12,7 +12,7 @@ import json
 import logging
 from pathlib import Path
 
-from smoogpt.cli import positive_int
+from smoogpt.cli import add_train_options, positive_int
 
 log = logging.getLogger(__name__)
 
@@ -25,18 +25,7 @@ def register(commands, train, bench) -> None:
                          description="Train the six part VQ-VAEs; resumes from the run "
                          "folder's checkpoint; exports fp16 weights (with training.json) when it "
                          "stops. Runs under torchrun unchanged.")
-    p.add_argument("--config", type=Path, default=Path("configs/tokenizer.json"),
-                   help="recipe JSON with 'model' and 'train' sections")
-    p.add_argument("--out", type=Path, default=Path("runs/tokenizer"),
-                   help="run folder: checkpoint.pt, log.json, loss_curve.png")
-    p.add_argument("--export", type=Path, default=Path("assets/tokenizer"),
-                   help="where the tokenizer is saved when the run stops (save_pretrained, fp16)")
-    p.add_argument("--max-steps", type=positive_int, default=None,
-                   help="stop after this step without changing the LR schedule (resume later)")
-    p.add_argument("--cache", type=Path, default=None,
-                   help="built dataset folder (default: $SMOOGPT_DATA_CACHE or .cache/smoogpt-data)")
-    p.add_argument("--no-resume", action="store_true",
-                   help="start from scratch even if the run folder has a checkpoint")
+    add_train_options(p, "configs/tokenizer.json", "runs/tokenizer", "assets/tokenizer")
     p.add_argument("--synthetic", type=positive_int, default=None, metavar="N",
                    help="train on N synthetic takes instead of the dataset (tests, smoke runs)")
     p.set_defaults(func=run_train)
