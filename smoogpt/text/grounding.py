@@ -133,7 +133,7 @@ class SentenceEncoder:
 
     The model loads on the first `encode` call (or `load()`), once, under a lock, so that a
     process whose lexicon embeddings are cached never pays for it unless it needs it.
-    `texts_encoded` counts every text embedded, for tests and logs.
+    `texts_encoded` counts every distinct text embedded per call, for tests and logs.
     """
 
     def __init__(self, config: EncoderConfig = EncoderConfig()):
@@ -198,12 +198,14 @@ class SentenceEncoder:
             raise InputError("encode expects a list of strings")
         if not texts:
             return np.zeros((0, self.dim), dtype=np.float32)
+        # each distinct text once: reranked candidates and clause lists repeat themselves
+        unique = list(dict.fromkeys(texts))
         out = []
         with self._lock:
             self._load_locked()
             with torch.no_grad():
-                for start in range(0, len(texts), self.config.batch_size):
-                    batch = self._tokenizer(texts[start:start + self.config.batch_size],
+                for start in range(0, len(unique), self.config.batch_size):
+                    batch = self._tokenizer(unique[start:start + self.config.batch_size],
                                             padding=True, truncation=True,
                                             max_length=self.config.max_length, return_tensors="pt")
                     batch = {k: v.to(self.config.device) for k, v in batch.items()}
@@ -212,8 +214,12 @@ class SentenceEncoder:
                     pooled = (hidden * mask).sum(1) / mask.sum(1).clamp(min=1e-9)  # (B, dim)
                     pooled = torch.nn.functional.normalize(pooled, p=2, dim=1)
                     out.append(pooled.float().cpu().numpy())
-            self.texts_encoded += len(texts)
-        return np.concatenate(out, axis=0)
+            self.texts_encoded += len(unique)
+        vectors = np.concatenate(out, axis=0)
+        if len(unique) == len(texts):
+            return vectors
+        row = {t: i for i, t in enumerate(unique)}
+        return vectors[[row[t] for t in texts]]
 
 
 @dataclass(frozen=True)
