@@ -478,7 +478,9 @@ def test_real_takes_are_mirror_symmetric(real_takes):
 
 
 def test_agreement_table(real_takes):
-    rows = d.agreement_table(real_takes)
+    from smoogpt.eval.bench.describer import agreement_table
+
+    rows = agreement_table(real_takes)
     by_name = {r["property"]: r for r in rows}
     assert {"raised arm", "other arm not raised", "waving arm", "backward", "turning left",
             "moving forward", "faster than walk (same dataset and style)"} <= set(by_name)

@@ -13,6 +13,7 @@ import logging
 from pathlib import Path
 
 from smoogpt.cli import add_train_options, positive_int
+from smoogpt.eval.bench.report import write_report
 
 log = logging.getLogger(__name__)
 
@@ -108,11 +109,6 @@ def run_bench(args) -> int:
 
         results["strip"] = write_strip(head, tokenizer, args.strip, cache_dir=args.cache)
     table = to_markdown(results)
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=2) + "\n")
-    if args.markdown:
-        args.markdown.parent.mkdir(parents=True, exist_ok=True)
-        args.markdown.write_text(table)
+    write_report(results, args.json, table, args.markdown, indent=2)
     print(table)
     return 0

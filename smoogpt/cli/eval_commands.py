@@ -10,11 +10,11 @@
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
 from smoogpt.cli import add_train_options
+from smoogpt.eval.bench.report import write_report
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +87,7 @@ def run_bench(args) -> int:
 
     from smoogpt.eval.retrieval import TextMotionRetrieval
     from smoogpt.evaluators.style_classifier import StyleClassifier
-    from smoogpt.train.evaluators import measure_evaluators, plot_confusion, validity_markdown
+    from smoogpt.eval.bench.evaluators import measure_evaluators, plot_confusion, validity_markdown
 
     retrieval = TextMotionRetrieval.from_pretrained(args.retrieval)
     classifier = StyleClassifier.from_pretrained(args.classifier)
@@ -95,12 +95,7 @@ def run_bench(args) -> int:
     results["retrieval_checkpoint"] = str(args.retrieval)
     results["classifier_checkpoint"] = str(args.classifier)
     table = validity_markdown(results)
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=2) + "\n")
-    if args.markdown:
-        args.markdown.parent.mkdir(parents=True, exist_ok=True)
-        args.markdown.write_text(table)
+    write_report(results, args.json, table, args.markdown, indent=2)
     if args.confusion:
         found = results["style_classifier_test"]
         plot_confusion(np.array(found["confusion"]), found["labels"], args.confusion)

@@ -12,7 +12,6 @@ used by scripts too; `benchmark_render` returns the benchmark's numbers.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import platform
@@ -23,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from smoogpt import skeleton as sk
-from smoogpt.errors import InputError, MotionFileError
+from smoogpt.errors import InputError
+from smoogpt.eval.bench.report import write_report
 
 DEFAULT_SIZE = (640, 480)
 
@@ -147,8 +147,7 @@ def _bench(args) -> int:
         raise InputError("--seconds must be positive and --repeats at least 1")
     _quiet_opengl()
     result = benchmark_render(size=args.size, seconds=args.seconds, repeats=args.repeats)
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=2) + "\n")
+    write_report(result, args.json, indent=2)
     print(f"render {result['render_fps']:.1f} fps, render+encode {result['render_encode_fps']:.1f} fps "
           f"at {result['size'][0]}x{result['size'][1]} ({result['platform']}); wrote {args.json}")
     return 0

@@ -5,8 +5,8 @@ describer from the command line.
     describe joints.npy                         # (T, 22, 3) joints or (T, 263) features
     bench describer [--split test] [--json out.json] [--markdown out.md]
 
-`load_motion_file` (BVH or .npy → joints) and `agreement_markdown` (the agreement table as
-a markdown table) are what the commands use; scripts can call them too.
+`load_motion_file` (BVH or .npy → joints) is what `describe` reads with; the agreement
+table and its markdown are smoogpt.eval.bench.describer's.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import numpy as np
 
 from smoogpt import skeleton as sk
 from smoogpt.data import SPLITS
+from smoogpt.eval.bench.report import write_report
 
 
 def register(commands, train, bench) -> None:
@@ -53,14 +54,6 @@ def load_motion_file(path: Path) -> np.ndarray:
     return read_motion(path, max_seconds=CLI_MAX_SECONDS).joints
 
 
-def agreement_markdown(rows: list[dict]) -> str:
-    """The rows of `agreement_table` as a markdown table."""
-    lines = ["| property | contents | takes | agree | share |", "|---|---|---:|---:|---:|"]
-    lines += [f"| {r['property']} | {r['contents']} | {r['takes']} | {r['agree']} | {100 * r['share']:.1f}% |"
-              for r in rows]
-    return "\n".join(lines)
-
-
 def _describe(args) -> int:
     from smoogpt.text.describer import describe_stats
     from smoogpt.motion.kinematics import measure
@@ -75,7 +68,7 @@ def _describe(args) -> int:
 
 def _bench_describer(args) -> int:
     from smoogpt import data
-    from smoogpt.text.describer import agreement_table
+    from smoogpt.eval.bench.describer import agreement_markdown, agreement_table
 
     from smoogpt.cli import CommandError
 
@@ -87,10 +80,5 @@ def _bench_describer(args) -> int:
     rows = agreement_table(takes, seed=args.seed)
     table = agreement_markdown(rows)
     print(f"describer agreement on {len(takes)} takes ({args.split} split)\n\n{table}")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"split": args.split, "takes": len(takes), "rows": rows}, indent=1))
-    if args.markdown:
-        args.markdown.parent.mkdir(parents=True, exist_ok=True)
-        args.markdown.write_text(table + "\n")
+    write_report({"split": args.split, "takes": len(takes), "rows": rows}, args.json, table, args.markdown)
     return 0

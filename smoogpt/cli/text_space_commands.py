@@ -17,6 +17,8 @@ import math
 import os
 from pathlib import Path
 
+from smoogpt.eval.bench.report import write_report
+
 DEFAULT_JSON = Path("docs/text_space.json")
 DEFAULT_MARKDOWN = Path("docs/text_space.md")
 DEFAULT_IMAGE = Path("docs/text_space_styles.png")
@@ -57,7 +59,7 @@ def _finite(value):
 def _bench_text_space(args) -> int:
     from smoogpt import data
     from smoogpt.cli import CommandError
-    from smoogpt.cli.text_commands import agreement_markdown
+    from smoogpt.eval.bench.describer import agreement_markdown
     from smoogpt.eval.bench.text_space import plot_style_heatmap, run_text_space_bench
     from smoogpt.eval.bench.text_space_report import text_space_markdown
 
@@ -83,9 +85,6 @@ def _bench_text_space(args) -> int:
     plot_style_heatmap(result["styles"]["walk"], args.image)
     image = os.path.relpath(args.image, args.markdown.parent)
     report = text_space_markdown(result, agreement_markdown, image)
-    args.markdown.parent.mkdir(parents=True, exist_ok=True)
-    args.markdown.write_text(report)
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(_finite(result), indent=1) + "\n")
+    write_report(_finite(result), args.json, report, args.markdown)
     print(f"wrote {args.markdown}, {args.json} and {args.image} ({result['takes']} takes)")
     return 0

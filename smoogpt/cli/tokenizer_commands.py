@@ -8,11 +8,11 @@
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
 from smoogpt.cli import add_train_options, positive_int
+from smoogpt.eval.bench.report import write_report
 
 log = logging.getLogger(__name__)
 
@@ -72,12 +72,7 @@ def run_bench(args) -> int:
     if args.strip:
         results["strip"] = reconstruction_strip(tokenizer, args.strip, args.cache)
     table = to_markdown(results)
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=2) + "\n")
-    if args.markdown:
-        args.markdown.parent.mkdir(parents=True, exist_ok=True)
-        args.markdown.write_text(table)
+    write_report(results, args.json, table, args.markdown, indent=2)
     print(table)
     return 0
 

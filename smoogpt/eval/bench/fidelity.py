@@ -54,6 +54,7 @@ from tqdm import tqdm
 from smoogpt import skeleton as sk
 from smoogpt.motion.representation import forward_directions
 from smoogpt.paths import ASSETS_DIR
+from smoogpt.eval.bench.report import write_report
 from smoogpt.text.composition import split_clauses
 from smoogpt.motion.kinematics import THRESHOLDS, measure
 
@@ -847,18 +848,8 @@ def fidelity_markdown(results: dict) -> str:
 
 
 def write_fidelity_report(results: dict, json_path: Path | None, markdown_path: Path | None) -> list[Path]:
-    written = []
-    if json_path:
-        json_path = Path(json_path)
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(results, indent=1, ensure_ascii=False) + "\n")
-        written.append(json_path)
-    if markdown_path:
-        markdown_path = Path(markdown_path)
-        markdown_path.parent.mkdir(parents=True, exist_ok=True)
-        markdown_path.write_text(fidelity_markdown(results))
-        written.append(markdown_path)
-    return written
+    return write_report(results, json_path or None, fidelity_markdown(results) if markdown_path else None,
+                        markdown_path or None)
 
 
 __all__ = ["PREDICATES", "Predicate", "evaluate", "load_prompts", "validate_prompts", "normalise_clause",

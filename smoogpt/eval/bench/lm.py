@@ -122,7 +122,7 @@ def _answer(pipeline, record: dict, source, options: dict | None = None) -> dict
 def part_text_quality(pipeline, records: list[dict], source, progress: bool = True, desc: str = "",
                       options: dict | None = None) -> dict:
     """Generated vs target part texts for reason/compose records (one task)."""
-    from smoogpt.text.describer import text_agreement_rows
+    from smoogpt.eval.bench.describer import text_agreement_rows
 
     predictions = []
     start = time.perf_counter()
@@ -156,7 +156,7 @@ def content_reasoning(pipeline, aliases_per_content: int = 3, candidates=(1, "co
     without a style phrase) → part texts, read by the describer's content checks and by a
     gait check (a locomotion content's legs say "runs" exactly for run and dash), once per
     reasoning mode: greedy (candidates=1) and reason_content's reranking ("content")."""
-    from smoogpt.text.describer import text_agreement_rows
+    from smoogpt.eval.bench.describer import text_agreement_rows
     from smoogpt.text.lexicon import load_content_lexicon
 
     items = [(entry.name, alias, entry.locomotion) for entry in load_content_lexicon()
@@ -188,7 +188,8 @@ def generation_quality(pipeline, records: list[dict], source, takes: dict, progr
                        desc: str = "") -> dict:
     """Tokens generated from a real take's part texts vs that take's tokens and motion."""
     from smoogpt.lm.prompts import window_tokens
-    from smoogpt.text.describer import describe, text_agreement_rows
+    from smoogpt.eval.bench.describer import text_agreement_rows
+    from smoogpt.text.describer import describe
 
     lm = pipeline.lm
     accuracy = {p: [] for p in sk.PART_NAMES}
@@ -248,7 +249,8 @@ def text_sensitivity(pipeline, records: list[dict], texts_per_part: int = 12, le
 def combination_probe(pipeline, takes: list, seconds: float = 4.0, per_combination: int = 3,
                       progress: bool = True) -> list[dict]:
     """Part texts of a locomotion take and an arm take spliced; does the generated motion show both?"""
-    from smoogpt.text.describer import PROPERTY_CHECKS, describe
+    from smoogpt.eval.bench.describer import PROPERTY_CHECKS
+    from smoogpt.text.describer import describe
 
     checks = {name: (contents, fn) for name, contents, fn in PROPERTY_CHECKS}
     frames = int(seconds * sk.FPS)

@@ -36,8 +36,9 @@ import numpy as np
 from tqdm import tqdm
 
 from smoogpt.paths import ASSETS_DIR
-from smoogpt.text.describer import (says_direction, says_raised, says_turning, says_waving,
-                                    text_agreement_rows)
+from smoogpt.eval.bench.describer import text_agreement_rows
+from smoogpt.eval.bench.report import write_report
+from smoogpt.text.describer import says_direction, says_raised, says_turning, says_waving
 
 DEFAULT_SENTENCES = ASSETS_DIR / "bench" / "reason_sentences.json"
 SPLITS = ("tune", "heldback")
@@ -262,16 +263,7 @@ def reason_markdown(results: dict) -> str:
 
 
 def write_reason_report(results: dict, json_path: Path | None, markdown_path: Path | None) -> list[Path]:
-    written = []
-    if json_path:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(results, indent=1, ensure_ascii=False) + "\n")
-        written.append(json_path)
-    if markdown_path:
-        markdown_path.parent.mkdir(parents=True, exist_ok=True)
-        markdown_path.write_text(reason_markdown(results))
-        written.append(markdown_path)
-    return written
+    return write_report(results, json_path, reason_markdown(results) if markdown_path else None, markdown_path)
 
 
 __all__ = ["load_sentences", "sentence_checks", "score_sentences", "motion_reading",

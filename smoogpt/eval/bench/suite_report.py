@@ -3,15 +3,14 @@ charts and the JSON (docs/results.md, docs/results.json, docs/results_*.png)."""
 
 from __future__ import annotations
 
-import json
 import logging
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
 
 from smoogpt.eval.bench.suite import METHODS, METRICS, TABLE_METRICS, TABLES, Table
 from smoogpt.eval.bench.suite_latency import latency_markdown
+from smoogpt.eval.bench.report import write_report
 from smoogpt.eval.protocols import PROTOCOLS
 
 log = logging.getLogger(__name__)
@@ -278,22 +277,10 @@ def write_outputs(results: dict, json_path: str | Path | None = None, markdown_p
                              if markdown_dir is not None and Path(path).resolve().is_relative_to(markdown_dir.resolve())
                              else str(path))
     if json_path is not None:
-        json_path = Path(json_path)
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(results, indent=1, default=_json_default) + "\n")
-        written["json"] = json_path
+        written["json"], = write_report(results, json_path)
     if markdown_path is not None:
-        markdown_path = Path(markdown_path)
-        markdown_path.parent.mkdir(parents=True, exist_ok=True)
-        markdown_path.write_text(results_markdown(results, figures))
-        written["markdown"] = markdown_path
+        written["markdown"], = write_report(markdown=results_markdown(results, figures), markdown_path=markdown_path)
     return written
-
-
-def _json_default(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
 
 
 __all__ = ["results_markdown", "table_markdown", "plot_tables", "write_outputs"]

@@ -49,7 +49,8 @@ from tqdm import tqdm
 
 from smoogpt import skeleton as sk
 from smoogpt.render.figures import save_figure
-from smoogpt.text.describer import agreement_table, describe_stats
+from smoogpt.eval.bench.describer import agreement_table
+from smoogpt.text.describer import describe_stats
 from smoogpt.motion.kinematics import THRESHOLDS, Thresholds, measure
 from smoogpt.text.claims import (CLAIM_RULES, DATASET_MARGINS, STATISTIC, STATISTICS, TABLE_KEYS,
                                  TEXT_EVIDENCE_SHARE, UNCLAIMED, VOCABULARY, ClaimRule, Statistic)
