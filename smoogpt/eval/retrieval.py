@@ -51,7 +51,7 @@ from torch.nn import functional as F
 
 from smoogpt.paths import ASSETS_DIR
 from smoogpt.checkpoint import config_from_dict, load_state, read_pretrained
-from smoogpt.evaluators.encoders import MotionEncoder, windowed_outputs, write_pretrained
+from smoogpt.evaluators.encoders import MotionEncoder, register_normaliser, windowed_outputs, write_pretrained
 from smoogpt.errors import InputError
 from smoogpt.eval import metrics
 from smoogpt.skeleton import FEATURE_DIM, FPS, PART_LABELS, PART_NAMES
@@ -137,10 +137,7 @@ class TextMotionRetrieval(nn.Module):
                  std: np.ndarray | None = None):
         super().__init__()
         self.config = config
-        self.register_buffer("mean", torch.as_tensor(
-            np.zeros(FEATURE_DIM) if mean is None else mean, dtype=torch.float32).clone())
-        self.register_buffer("std", torch.as_tensor(
-            np.ones(FEATURE_DIM) if std is None else std, dtype=torch.float32).clone())
+        register_normaliser(self, mean, std, FEATURE_DIM)
         self.motion_encoder = MotionEncoder(FEATURE_DIM, config.d_model, config.layers,
                                             config.heads, config.ff_dim, config.dropout,
                                             config.num_down, config.latent_dim)

@@ -49,6 +49,13 @@ def window_starts(length: int, size: int) -> list[int]:
     return starts
 
 
+def register_normaliser(module: nn.Module, mean: np.ndarray | None, std: np.ndarray | None, dim: int) -> None:
+    """The dataset normaliser as float32 buffers `mean` and `std` of (dim,) (0 and 1 when not
+    given), so a saved evaluator carries it."""
+    module.register_buffer("mean", torch.as_tensor(np.zeros(dim) if mean is None else mean, dtype=torch.float32).clone())
+    module.register_buffer("std", torch.as_tensor(np.ones(dim) if std is None else std, dtype=torch.float32).clone())
+
+
 @torch.no_grad()
 def windowed_outputs(model: nn.Module, motions: Sequence[np.ndarray], size: int, batch_size: int, head,
                      width: int) -> tuple[np.ndarray, np.ndarray]:

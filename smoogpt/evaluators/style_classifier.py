@@ -43,7 +43,7 @@ from torch import nn
 from smoogpt.data import HELDOUT_STYLES
 from smoogpt.checkpoint import config_from_dict, load_state, read_pretrained
 from smoogpt.errors import InputError
-from smoogpt.evaluators.encoders import MotionEncoder, windowed_outputs, write_pretrained
+from smoogpt.evaluators.encoders import MotionEncoder, register_normaliser, windowed_outputs, write_pretrained
 from smoogpt.skeleton import FEATURE_DIM, FPS
 
 FORMAT_NAME = "smoogpt-style-classifier"
@@ -125,10 +125,7 @@ class StyleClassifier(nn.Module):
                  std: np.ndarray | None = None):
         super().__init__()
         self.config = config
-        self.register_buffer("mean", torch.as_tensor(
-            np.zeros(FEATURE_DIM) if mean is None else mean, dtype=torch.float32).clone())
-        self.register_buffer("std", torch.as_tensor(
-            np.ones(FEATURE_DIM) if std is None else std, dtype=torch.float32).clone())
+        register_normaliser(self, mean, std, FEATURE_DIM)
         self.encoder = MotionEncoder(FEATURE_DIM, config.d_model, config.layers, config.heads,
                                      config.ff_dim, config.dropout, config.num_down,
                                      len(config.labels))
