@@ -106,3 +106,21 @@ def test_an_uploaded_style_motion_gives_its_own_parts(model, bandai_files):
     assert UPLOAD_TAKE not in {s["take"] for s in without.retrieval["sources"].values()}
     assert model.upload_retriever(features) is model.upload_retriever(features)   # built once per upload
     assert model.retriever.memory.num_windows < model.upload_retriever(features).memory.num_windows
+
+
+def test_a_bow_comes_with_a_bowing_body_and_a_named_gesture_is_done(model):
+    """A content action a part text names (the backbone's bow, an arm's wave) must be done:
+    the body comes from a window that bows, and an arm replaced for its text comes from a
+    window that does its gesture, not from one that only matches its posture words."""
+    from smoogpt.eval.bench.fidelity import bow_count, waves
+
+    still = "stands still, leg straight, narrow stance"
+    bow = {"root": "stays in place", "backbone": "bows forward then straightens, torso rocks slightly, head slightly down",
+           "left_arm": "hand at hip height, elbow bent, arm held close",
+           "right_arm": "hand at hip height, elbow bent, arm held close", "left_leg": still, "right_leg": still}
+    g = model.generate(bow, seconds=6.0, seed=0, generator="retrieval")
+    assert "_bow_" in g.retrieval["sources"]["backbone"]["take"] and bow_count(g.joints) >= 1
+    wave = {**bow, "backbone": "upright, chest lifted, head slightly down", "right_arm": "hand on the hip, elbow bent",
+            "left_arm": "raises the left hand above the head, waves it side to side quickly, elbow bent"}
+    g = model.generate(wave, seconds=6.0, seed=0, generator="retrieval")
+    assert waves(g.joints, "left") > 0

@@ -209,6 +209,19 @@ class Retriever:
             row += n
         return totals, recalls
 
+    def action_windows(self, part: str, text: str) -> np.ndarray | None:
+        """(W,) bool: the windows whose `part` matches every content-action clause of `text` (a
+        bow of the backbone, a gesture of an arm, a kick of a leg), or None when the text names
+        no action or no window does it (then nothing is required)."""
+        from smoogpt.text.composition import split_clauses
+
+        actions = [c.text for c in split_clauses(part, text or "") if c.slot in CONTENT_ACTIONS[part_group(part)]]
+        if not actions:
+            return None
+        _, recall = self.part_scores(part, ", ".join(actions))
+        matched = recall >= 1.0 - 1e-6
+        return matched if matched.any() else None
+
     # -- choosing ---------------------------------------------------------------------------------
     def _pick(self, scores: np.ndarray, rng: np.random.Generator, style: str | None) -> int:
         best = float(scores.max())
@@ -236,17 +249,25 @@ class Retriever:
         if only is not None:
             tokens, sources = {}, {}
             for p in only:
-                w = self._pick(self._best_for(p, totals, recalls, locomotion), rng, style)
+                w = self._pick(self._best_for(p, totals, recalls, locomotion, self.action_windows(p, parts[p])), rng, style)
                 tokens[p] = self._read_streams(w, length, body=body)[p]
                 sources[p] = self._source(w, totals[p][w], recalls[p][w], "best window for this part")
             return Retrieved(tokens, sources, float(np.mean([totals[p].max() for p in only])))
-        w = self._pick(self._must_match(parts, recalls, self._must_travel(parts, body)), rng, style)
+        actions = {p: self.action_windows(p, parts[p]) for p in sk.PART_NAMES}
+        scores = self._must_match(parts, recalls, self._must_travel(parts, body))
+        if actions["backbone"] is not None:
+            # a bow is done by the whole body (hips back, knees): the body comes from a bowing window
+            kept = np.where(actions["backbone"], scores, -np.inf)
+            scores = kept if np.isfinite(kept).any() else scores
+        w = self._pick(scores, rng, style)
         tokens = self._read_streams(w, length, body=body)
         sources = {p: self._source(w, totals[p][w], recalls[p][w], "whole-body window") for p in sk.PART_NAMES}
         for p in REPLACEABLE:
-            if float(recalls[p].max()) - float(recalls[p][w]) < REPLACE_GAIN:
+            missing_action = actions[p] is not None and not actions[p][w]
+            if float(recalls[p].max()) - float(recalls[p][w]) < REPLACE_GAIN and not missing_action:
                 continue
-            other = self._pick(self._best_for(p, totals, recalls, locomotion), rng, style)
+            candidates = self._best_for(p, totals, recalls, locomotion, actions[p])
+            other = self._pick(candidates, rng, style)
             shift = self._phase_shift(w, other, length) if p.endswith("_arm") else 0
             tokens[p] = self._read_streams(other, length, shift, body=body)[p]
             sources[p] = self._source(other, totals[p][other], recalls[p][other],
@@ -313,11 +334,14 @@ class Retriever:
         return weights
 
     @staticmethod
-    def _best_for(part: str, totals: dict, recalls: dict, locomotion: np.ndarray) -> np.ndarray:
+    def _best_for(part: str, totals: dict, recalls: dict, locomotion: np.ndarray,
+                  action: np.ndarray | None = None) -> np.ndarray:
         """Scores for taking `part` alone: windows that match it best, ranked by how well their
-        root and legs match the request too (a replaced arm comes from a similar gait)."""
-        best = float(recalls[part].max())
-        return np.where(recalls[part] >= best - 1e-6, locomotion + totals[part], -np.inf)
+        root and legs match the request too (a replaced arm comes from a similar gait). With
+        `action` (the windows doing the part's content action, `action_windows`), only those."""
+        recall = recalls[part] if action is None else np.where(action, recalls[part], -1.0)
+        best = float(recall.max())
+        return np.where(recall >= best - 1e-6, locomotion + totals[part], -np.inf)
 
     def _source(self, window: int, total: float, recall: float, why: str) -> dict:
         m = self.memory
