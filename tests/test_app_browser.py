@@ -153,7 +153,7 @@ def server(tmp_path_factory):
 
     pipeline = tiny_pipeline(tmp_path_factory.mktemp("tiny_text_tokenizer"))
     examples = tmp_path_factory.mktemp("examples")   # one gallery motion, made by the tiny model
-    build_examples(pipeline, examples, seconds=1.0, specs=EXAMPLE_MOTIONS[:1], model={"lm": "tiny"})
+    build_examples(pipeline, examples, seconds=1.0, specs=EXAMPLE_MOTIONS[:1], model={"lm": "tiny"}, candidates=1)
     with serve(pipeline, examples) as url:
         yield url
 
