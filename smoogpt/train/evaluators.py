@@ -183,6 +183,15 @@ def _optimise(run: loop.TrainingRun, ctx, cfg: EvaluatorTrainConfig, max_steps: 
     return run.steps["train"]
 
 
+def _on_rank_zero_first(ctx, compute):
+    """compute() on rank 0 first (it writes the run folder's cache), then on the other ranks,
+    which read that cache: two processes writing one cache file raced, and a rank that failed
+    left the other waiting at its next collective."""
+    result = compute() if ctx.is_main else None
+    ddp.barrier(ctx)
+    return result if ctx.is_main else compute()
+
+
 def _finish(run: loop.TrainingRun, begin: float, validity: dict, model, export_dir, what: str) -> Path | None:
     """Record the test measurements in the run's log, save, and export (rank 0, schedule done)."""
     run.extra["validity"] = validity
@@ -339,7 +348,9 @@ def _train_retrieval(ctx, config, train_cfg, out_dir, resume, export_dir, cache_
     label_index = {name: i for i, name in enumerate(label_names)}
     label_lists = [label_texts.texts(c, s) for c, s in label_names]
     val_texts = evaluation_texts(val_takes, label_texts, train_cfg.seed)
-    part_texts = (_part_texts(train_takes, out_dir / PART_TEXT_CACHE_FILE)
+    if ctx.is_main:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    part_texts = (_on_rank_zero_first(ctx, lambda: _part_texts(train_takes, out_dir / PART_TEXT_CACHE_FILE))
                   if train_cfg.part_text_share > 0 else [])
     all_texts = sorted({t for texts in label_lists for t in texts} | set(val_texts)
                        | set(part_texts))
@@ -347,7 +358,8 @@ def _train_retrieval(ctx, config, train_cfg, out_dir, resume, export_dir, cache_
         from smoogpt.text.grounding import SentenceEncoder
 
         sentence_encoder = SentenceEncoder()
-    embeddings = cached_sentence_embeddings(all_texts, sentence_encoder, out_dir / TEXT_CACHE_FILE)
+    embeddings = _on_rank_zero_first(
+        ctx, lambda: cached_sentence_embeddings(all_texts, sentence_encoder, out_dir / TEXT_CACHE_FILE))
     row = {t: i for i, t in enumerate(all_texts)}
     label_rows = [np.array([row[t] for t in texts]) for texts in label_lists]
     val_text_emb = embeddings[[row[t] for t in val_texts]] if val_takes else None
