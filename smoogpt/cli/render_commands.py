@@ -6,17 +6,13 @@
 
 FILE is a .npy of (T, 263) HumanML3D features, a .npy of (T, 22, 3) joint positions, or a
 .bvh file (retargeted to our skeleton). `load_joints_file` does that dispatch and can be
-used by scripts too; `benchmark_render` returns the benchmark's numbers.
+used by scripts too; the benchmark is smoogpt.eval.bench.render.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
-import os
-import platform
-import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -91,61 +87,12 @@ def _render(args) -> int:
     return 0
 
 
-def benchmark_render(size: tuple[int, int] = DEFAULT_SIZE, seconds: float = 6.0, repeats: int = 2) -> dict:
-    """Frames per second for rendering a synthetic walk, alone and with H.264 encoding.
-
-    Each timed call includes making its renderer (about half a second: context, shader
-    compilation, floor tables), as every real call does.
-
-    Returns:
-        a JSON-ready dict (see the keys below); fps values are the best of `repeats`.
-    """
-    from smoogpt.render import ensure_platform, render_frames, render_video, synthetic_walk
-
-    frames = max(1, int(round(seconds * sk.FPS)))
-    joints = synthetic_walk(frames)
-    gl_platform = ensure_platform()
-    start = time.perf_counter()
-    render_frames(joints[:1], size=size)   # pays for the pyrender import and shader compilation
-    first_call = time.perf_counter() - start
-    render_times, video_times, render_cpu = [], [], []
-    with tempfile.TemporaryDirectory() as folder:
-        video = Path(folder) / "bench.mp4"
-        for _ in range(max(1, repeats)):
-            start, cpu = time.perf_counter(), time.process_time()
-            render_frames(joints, size=size)
-            render_times.append(time.perf_counter() - start)
-            render_cpu.append(time.process_time() - cpu)
-            start = time.perf_counter()
-            render_video(joints, video, size=size)
-            video_times.append(time.perf_counter() - start)
-        video_bytes = video.stat().st_size
-    return {
-        "benchmark": "render",
-        "platform": gl_platform,
-        "size": list(size),
-        "frames": frames,
-        "clip_seconds": frames / sk.FPS,
-        "render_fps": frames / min(render_times),
-        "render_encode_fps": frames / min(video_times),
-        "render_seconds": render_times,
-        "render_encode_seconds": video_times,
-        # CPU seconds of this process (all its threads, llvmpipe's included) per rendered
-        # frame: less sensitive than fps to other jobs sharing the cores.
-        "render_cpu_ms_per_frame": 1000.0 * min(render_cpu) / frames,
-        "first_call_seconds": first_call,
-        "video_bytes": video_bytes,
-        "cpu_count": os.cpu_count(),
-        "load_average_1min": os.getloadavg()[0],
-        "machine": platform.machine(),
-        "python": platform.python_version(),
-    }
-
-
 def _bench(args) -> int:
     if args.seconds <= 0 or args.repeats < 1:
         raise InputError("--seconds must be positive and --repeats at least 1")
     _quiet_opengl()
+    from smoogpt.eval.bench.render import benchmark_render
+
     result = benchmark_render(size=args.size, seconds=args.seconds, repeats=args.repeats)
     write_report(result, args.json, indent=2)
     print(f"render {result['render_fps']:.1f} fps, render+encode {result['render_encode_fps']:.1f} fps "
