@@ -57,6 +57,7 @@ from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.memory.store import UPLOAD_STYLE
 from smoogpt.motion.io import LoadedMotion, load_motion_array, load_motion_file
+from smoogpt.motion.bvh import rigid_motion
 from smoogpt.motion.representation import features_from_joints, joints_from_features
 
 log = logging.getLogger(__name__)
@@ -90,8 +91,10 @@ UPLOAD_RETRIEVERS_KEPT = 4      # uploads whose windows stay ready (a few MB eac
 # the motion) or the model's motion reasoner (bench reason compares them on real takes).
 MOTION_REASONERS = ("describer", "model")
 DEFAULT_MOTION_REASONER = "describer"
-# The nearest known style of an uploaded motion is named by the evaluators' style classifier.
-STYLE_CLASSIFIER_DIR = Path("evaluators") / "style_classifier"
+# The nearest known style of an uploaded motion is named by the pipeline's own style recogniser
+# (configs/style_recognizer.json: seen styles only, another seed), never by bench all's judge
+# in assets/evaluators: a hint from the judge would steer retrieval to what the judge scores.
+STYLE_CLASSIFIER_DIR = Path("style_recognizer")
 _GAIT_WORD = re.compile(r"\b(walks|runs|jogs|hops|skips|marches|stands|kicks|steps)\b")
 
 
@@ -281,17 +284,6 @@ class Stylization:
                 "composed": dict(self.composed), "seconds": self.generation.seconds, "seed": self.generation.seed}
 
 
-def rigid_motion(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(features (T, 263), joints (T, 22, 3)) of a motion fitted to one rigid skeleton
-    (smoogpt.motion.bvh.rigid_joints), so that the video, joints.npy, the features and the
-    BVH are one motion: decoded joints do not keep their bone lengths."""
-    from smoogpt.motion.bvh import rigid_joints
-
-    fitted = features_from_joints(rigid_joints(joints))     # one frame fewer: repeat the last one
-    features = np.concatenate([fitted, fitted[-1:]]).astype(np.float32)
-    return features, joints_from_features(features)
-
-
 def _upload_words(details: dict) -> str:
     """", a bandai rig at 30 fps resampled to 20 fps, in centimetres" for a BVH's details."""
     if "rig" not in details:
@@ -319,8 +311,8 @@ class SMooGPT:
         # smoogpt.text.reasoning.ContentReasoner: content sentences from real takes' texts
         # (None: the language model reasons every sentence).
         self.content_reasoner = content_reasoner
-        # A style classifier (smoogpt.evaluators.style_classifier) that names the nearest known
-        # style of an uploaded motion; None: not reported.
+        # A style classifier (smoogpt.evaluators.style_classifier; shipped: assets/style_recognizer)
+        # that names the nearest known style of an uploaded motion; None: not reported.
         self.style_classifier = style_classifier
         # The part-motion memory's retriever (smoogpt.memory): None without a memory or encoder.
         self.retriever = None
@@ -470,7 +462,7 @@ class SMooGPT:
         return PartTexts(described["global"], parts, source, understanding=understanding)
 
     def nearest_style(self, motion, top_k: int = 3) -> list[list] | None:
-        """The style classifier's top styles of a motion: [[label, probability], ...]."""
+        """The style recogniser's top styles of a motion: [[label, probability], ...]."""
         if self.style_classifier is None:
             return None
         loaded = self.load_motion(motion)
@@ -697,7 +689,9 @@ class SMooGPT:
                 if style_features is not None and config.upload_candidates:
                     with_upload = self.upload_retriever(style_features)
                     if with_upload is not None:   # the upload's windows win ties: it is the style asked for
-                        retriever, style_hint = with_upload, UPLOAD_STYLE
+                        # then the memory style it is nearest to, for the parts the upload does not give
+                        retriever = with_upload
+                        style_hint = (UPLOAD_STYLE,) + ((style_hint,) if isinstance(style_hint, str) else ())
                 found = retriever.retrieve(parts, length, seed=seed or 0, style=style_hint,
                                            only=None if fixed is None else todo)
                 tokens = {p: (fixed[p].cpu().numpy().astype(np.int64) if fixed is not None and p in fixed

@@ -16,6 +16,7 @@ from smoogpt.eval.retrieval import (LabelTexts, RetrievalConfig, TextMotionRetri
                                     cached_sentence_embeddings, info_nce, join_part_texts)
 from smoogpt.evaluators.encoders import pad_batch, window_starts
 from smoogpt.evaluators.style_classifier import StyleClassifier, StyleClassifierConfig, classifier_split
+from smoogpt.tokenizer import PartTokenizer
 from tests.conftest import convert_bandai1_takes
 from smoogpt.train.loop import CHECKPOINT_FILE, CURVE_FILE
 from smoogpt.train.evaluators import (EvaluatorTrainConfig, RetrievalBatches, RetrievalTrainConfig, StyleTrainConfig,
@@ -268,6 +269,53 @@ def test_style_classifier_training_lowers_the_loss(real_takes, tmp_path):
     clf = StyleClassifier.from_pretrained(tmp_path / "export")
     assert clf.labels == ("happy", "tired")
     assert result.validity["accuracy"] in (0.0, 1.0)
+
+
+def test_generated_form_is_one_rigid_motion_of_the_take_length(real_takes):
+    """What the classifier is also trained and checked on: a real take through a tokenizer as
+    a generator ships it — same length, finite, every bone one length in every frame."""
+    from smoogpt.motion.representation import joints_from_features
+    from tests.tiny import tiny_tokenizer
+
+    take = real_takes[0]
+    generated = tiny_tokenizer().reconstruct_as_generated(take.features)
+    assert generated.shape == take.features.shape and np.isfinite(generated).all()
+    joints = joints_from_features(generated)
+    bones = np.linalg.norm(joints[:, 1:] - joints[:, list(sk.PARENTS[1:])], axis=-1)
+    assert float((bones.max(0) - bones.min(0)).max()) < 1e-4
+    assert not np.allclose(generated, take.features, atol=1e-3)   # an untrained tokenizer changes it
+
+
+def test_style_classifier_trains_on_generated_forms_and_reports_them(real_takes, tmp_path):
+    """With generated_form_tokenizer, the test measurement is repeated on the test takes as that
+    tokenizer ships them, with its fingerprint; a folder that is not a tokenizer is refused."""
+    from smoogpt.data import LOCOMOTION_CONTENTS
+    from smoogpt.errors import InputError
+    from tests.tiny import tiny_tokenizer
+
+    tokenizer = tiny_tokenizer()
+    tokenizer.save_pretrained(tmp_path / "tokenizer")
+    takes = [replace(t, style="tired" if t.content in LOCOMOTION_CONTENTS else "happy",
+                     split="test" if i == 0 else "train") for i, t in enumerate(real_takes)]
+    common = dict(steps=4, batch_size=8, lr=3e-3, warmup_steps=0, val_every=1000, checkpoint_every=4)
+    cfg = StyleTrainConfig(**common, generated_form_tokenizer=str(tmp_path / "tokenizer"))
+    result = train_style_classifier(TINY_CLASSIFIER, cfg, tmp_path / "run", takes=takes)
+    generated = result.validity["generated_form"]
+    assert generated["takes"] == 1 and generated["accuracy"] in (0.0, 1.0)
+    assert generated["tokenizer"] == PartTokenizer.from_pretrained(tmp_path / "tokenizer").fingerprint()
+    with pytest.raises(InputError, match="not a part-tokenizer folder"):
+        train_style_classifier(TINY_CLASSIFIER, StyleTrainConfig(**common, generated_form_tokenizer=str(tmp_path / "nope")),
+                               tmp_path / "run2", takes=takes)
+
+
+def test_a_seen_styles_only_classifier_never_learns_a_heldout_style(real_takes, tmp_path):
+    """The pipeline's own recogniser (seen_styles_only) drops the held-out styles' takes."""
+    takes = [replace(t, style=("old", "sad", "happy")[i % 3], split="test" if i == 0 else "train")
+             for i, t in enumerate(real_takes)]
+    cfg = StyleTrainConfig(steps=2, batch_size=4, warmup_steps=0, val_every=1000, checkpoint_every=2,
+                           mirror=False, seen_styles_only=True)
+    train_style_classifier(TINY_CLASSIFIER, cfg, tmp_path / "run", takes=takes, export_dir=tmp_path / "export")
+    assert StyleClassifier.from_pretrained(tmp_path / "export").labels == ("happy", "sad")
 
 
 def test_train_config_rejects_bad_values():

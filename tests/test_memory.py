@@ -1,6 +1,7 @@
 """The part-motion memory and retrieval on real Bandai takes with the shipped tokenizer:
 build / save / load, refusal of another tokenizer, one coherent body, replaced and
-phase-aligned parts, looping, and the retrieval generator's partial regeneration."""
+phase-aligned parts, the style prior and the gait it keeps, looping, and the retrieval
+generator's partial regeneration."""
 
 from __future__ import annotations
 
@@ -128,6 +129,63 @@ def test_a_contradicted_arm_comes_from_another_window_and_the_legs_stay(memory, 
     src = result.sources
     assert src["root"]["take"] == src["left_leg"]["take"] == src["right_leg"]["take"] == "dataset-1_walk_normal_001"
     assert src["right_arm"]["take"] == "dataset-1_bye_normal_001" and src["right_arm"]["why"].startswith("replaced")
+
+
+@pytest.fixture(scope="module")
+def style_takes(takes, tmp_path_factory):
+    """A normal walk, a sad walk and a sad run."""
+    sad_walk = convert_bandai1_takes({"walk_sad_001": "train"}, tmp_path_factory.mktemp("style_takes"))
+    return [t for t in takes if t.take_id in ("dataset-1_walk_normal_001", "dataset-1_run_sad_001")] + sad_walk
+
+
+def test_the_named_style_wins_within_the_style_margin(style_takes, tokenizer, encoder, monkeypatch):
+    """Texts both walks fit, the sad one better: asked for "normal", the normal walk answers
+    (it scores within STYLE_MARGIN of the sad one); without a style, or with a margin too
+    narrow for the difference, the best-scoring sad walk does."""
+    import smoogpt.memory.retrieval as retrieval
+
+    memory = PartMemory.build(style_takes, tokenizer, encoder, progress=False)
+    retriever = Retriever(memory, encoder, tokenizer)
+    walk = {**_texts(memory, "walk"), "root": "moves forward", "left_leg": "walks, leg straight",
+            "right_leg": "walks, leg straight"}
+    body = lambda **kw: retriever.retrieve(walk, length=12, seed=0, **kw).sources["root"]["take"]
+    assert body(style="normal") == "dataset-1_walk_normal_001"
+    assert body() == "dataset-1_walk_sad_001"
+    monkeypatch.setattr(retrieval, "STYLE_MARGIN", 0.05)
+    assert body(style="normal") == "dataset-1_walk_sad_001"
+
+
+def test_a_part_the_asked_style_fits_as_well_comes_from_that_style(style_takes, tokenizer, encoder, monkeypatch):
+    """The normal walk's own texts asked in the sad style: the body stays the normal walk (no
+    sad window scores close), but the backbone text "upright, head up", which the sad walk
+    fits as well, takes the sad walk's backbone; with STYLE_PARTS off it stays the body's."""
+    import smoogpt.memory.retrieval as retrieval
+
+    memory = PartMemory.build([t for t in style_takes if t.content == "walk"], tokenizer, encoder, progress=False)
+    retriever = Retriever(memory, encoder, tokenizer)
+    walk = {**_texts(memory, "walk"), "backbone": "upright, head up"}
+    sources = retriever.retrieve(walk, length=12, seed=0, style="sad").sources
+    assert sources["root"]["take"] == sources["left_arm"]["take"] == "dataset-1_walk_normal_001"
+    assert sources["backbone"]["take"] == "dataset-1_walk_sad_001"
+    assert sources["backbone"]["why"].startswith("the asked style's own")
+    monkeypatch.setattr(retrieval, "STYLE_PARTS", False)
+    assert retriever.retrieve(walk, length=12, seed=0, style="sad").sources["backbone"]["take"] == \
+        "dataset-1_walk_normal_001"
+
+
+def test_the_style_prior_keeps_the_gait_the_legs_name(style_takes, tokenizer, encoder, monkeypatch):
+    """With no sad walk in the memory, asking for a sad walk gets the normal walk, however
+    wide the style margin: the sad run does not move as the leg texts say."""
+    import smoogpt.memory.retrieval as retrieval
+
+    memory = PartMemory.build([t for t in style_takes if t.take_id != "dataset-1_walk_sad_001"],
+                              tokenizer, encoder, progress=False)
+    monkeypatch.setattr(retrieval, "STYLE_MARGIN", 100.0)
+    walk = _texts(memory, "walk")
+    assert "walks" in walk["left_leg"]
+    found = Retriever(memory, encoder, tokenizer).retrieve(walk, length=12, seed=0, style="sad")
+    assert {s["take"] for p, s in found.sources.items() if p in ("root", "left_leg", "right_leg")} == \
+        {"dataset-1_walk_normal_001"}
 
 
 def test_a_swinging_arm_is_phase_aligned_to_the_legs(takes, shifted_walk, tokenizer, encoder):

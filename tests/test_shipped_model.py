@@ -9,7 +9,11 @@ import pytest
 import torch
 
 from smoogpt import skeleton as sk
+from pathlib import Path
+
 from smoogpt.pipeline import SMooGPT
+
+REPO = Path(__file__).resolve().parents[1]
 
 WALK = {"root": "moves ahead at an even pace", "backbone": "keeps the back upright",
         "left_arm": "swings back and forth with the steps", "right_arm": "swings back and forth with the steps",
@@ -124,3 +128,15 @@ def test_a_bow_comes_with_a_bowing_body_and_a_named_gesture_is_done(model):
             "left_arm": "raises the left hand above the head, waves it side to side quickly, elbow bent"}
     g = model.generate(wave, seconds=6.0, seed=0, generator="retrieval")
     assert waves(g.joints, "left") > 0
+
+
+def test_the_pipeline_names_upload_styles_with_its_own_recogniser_not_the_judge(model):
+    """The nearest-style hint comes from assets/style_recognizer (seen styles only), never from
+    bench all's judge: a hint from the judge would steer retrieval to what the judge scores."""
+    from smoogpt.data import HELDOUT_STYLES
+    from smoogpt.evaluators.style_classifier import StyleClassifier
+
+    labels = set(model.style_classifier.labels)
+    assert labels and not labels & set(HELDOUT_STYLES)
+    judge = StyleClassifier.from_pretrained(REPO / "assets" / "evaluators" / "style_classifier")
+    assert set(HELDOUT_STYLES) <= set(judge.labels)

@@ -234,7 +234,10 @@ def test_quick_bench_on_a_tiny_pipeline(pipeline, takes, encoder, evaluators, tm
     assert {"smoogpt-no-pretrain", "smoogpt-no-diffusion"} <= set(missing)
     assert not {"smoogpt-no-pretrain", "smoogpt-no-diffusion"} & {m for m, _ in rows}
     assert "--no-pretrain-lm" in missing["smoogpt-no-pretrain"]["reason"]
-    assert set(data["evaluators"]) >= {"retrieval_r_precision_top3_real", "style_accuracy_real"}
+    assert set(data["evaluators"]) >= {"retrieval_r_precision_top3_real", "style_accuracy_real",
+                                       "style_accuracy_generated_form"}
+    generated = data["evaluators"]["style_accuracy_generated_form"]
+    assert 0 <= generated["all"] <= 1 and 0 <= generated["locomotion"] <= 1
     assert {"text style", "motion style", "global-text", "retrieval"} <= set(data["latency"]["stages"])
     # the real row is the real takes themselves: retrieval of real sad/angry/happy takes is
     # scored on the same prompts as the methods, and the retrieval baseline's answers are noted
@@ -243,6 +246,7 @@ def test_quick_bench_on_a_tiny_pipeline(pipeline, takes, encoder, evaluators, tm
     for table in suite.TABLES:
         assert table.title in markdown and (tmp_path / f"results_{table.name}.png").stat().st_size > 0
     assert "smoogpt-no-pretrain" in markdown and "## Discussion" in markdown and "quick run" in markdown
+    assert "as the tokenizer and rigid fit ship them" in markdown
     assert set(written) >= {"json", "markdown", "figure_text", "figure_motion", "figure_ablations"}
 
 

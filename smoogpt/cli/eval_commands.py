@@ -41,11 +41,15 @@ def register(commands, train, bench) -> None:
     b = bench.add_parser("evaluators", help="validity of the retrieval model and style classifier",
                          description="R-Precision of real test motions against their own texts "
                          "(pools of 32 distinct labels) and style accuracy on real "
-                         "classifier-test takes, per dataset.")
+                         "classifier-test takes, per dataset, as recorded and as the part tokenizer "
+                         "and rigid fit ship them.")
     b.add_argument("--retrieval", type=Path, default=Path("assets/evaluators/retrieval"),
                    help="a saved retrieval model folder")
     b.add_argument("--classifier", type=Path, default=Path("assets/evaluators/style_classifier"),
                    help="a saved style classifier folder")
+    b.add_argument("--tokenizer", type=Path, default=Path("assets/tokenizer"),
+                   help="also score the classifier on the test takes as this part tokenizer and the "
+                        "rigid fit ship them ('none': skip)")
     b.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
     b.add_argument("--markdown", type=Path, default=None, help="write a markdown table here")
     b.add_argument("--confusion", type=Path, default=None,
@@ -91,7 +95,14 @@ def run_bench(args) -> int:
 
     retrieval = TextMotionRetrieval.from_pretrained(args.retrieval)
     classifier = StyleClassifier.from_pretrained(args.classifier)
-    results = measure_evaluators(retrieval, classifier, cache_dir=args.cache, seed=args.seed)
+    tokenizer = None
+    if str(args.tokenizer).lower() != "none":
+        from smoogpt.tokenizer import PartTokenizer
+
+        tokenizer = PartTokenizer.from_pretrained(args.tokenizer).eval()
+    results = measure_evaluators(retrieval, classifier, cache_dir=args.cache, seed=args.seed, tokenizer=tokenizer)
+    if tokenizer is not None:
+        results["tokenizer_checkpoint"] = str(args.tokenizer)
     results["retrieval_checkpoint"] = str(args.retrieval)
     results["classifier_checkpoint"] = str(args.classifier)
     table = validity_markdown(results)

@@ -1,11 +1,15 @@
 """The style classifier's validity on real takes (accuracy overall, per dataset, on the
 held-out styles and on locomotion, the confusion matrix): the numbers of `bench
-evaluators` and of docs/evaluators.md. The model is smoogpt.evaluators.style_classifier."""
+evaluators` and of docs/evaluators.md, on the recordings and on the same takes passed through
+a tokenizer as a generator ships them (`generated_form_validity`). The model is
+smoogpt.evaluators.style_classifier."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Sequence
 
+import numpy as np
 from smoogpt.data import HELDOUT_STYLES
 from smoogpt.errors import InputError
 from smoogpt.eval import metrics
@@ -47,3 +51,28 @@ def classifier_validity(model: StyleClassifier, takes: Sequence) -> dict:
     result["labels"] = list(model.labels)
     result["confusion"] = metrics.confusion_matrix(pred, truth, model.labels).tolist()
     return result
+
+
+@dataclass(frozen=True)
+class _Reconstructed:
+    features: np.ndarray
+    style: str
+    dataset: int
+    content: str
+
+
+def as_generated(takes: Sequence, tokenizer) -> list[_Reconstructed]:
+    """The takes as a generator on `tokenizer` would ship them (`reconstruct_as_generated`):
+    what a generated motion can at best be, so the classifier's accuracy on these is the
+    ceiling of SRA for any generator on that tokenizer."""
+    return [_Reconstructed(tokenizer.reconstruct_as_generated(t.features), t.style, t.dataset, t.content)
+            for t in takes]
+
+
+def generated_form_validity(model: StyleClassifier, takes: Sequence, tokenizer) -> dict:
+    """`classifier_validity` on `as_generated(takes, tokenizer)`, without the confusion matrix,
+    plus the tokenizer's fingerprint."""
+    found = classifier_validity(model, as_generated(takes, tokenizer))
+    found.pop("confusion", None)
+    found["tokenizer"] = tokenizer.fingerprint()
+    return found

@@ -19,11 +19,18 @@ texts gave recognisable styles 0.83 of the time, each part from its own best mat
    (a turn, a stop, a gesture, a kick: a bow should not come with a turn), plus a pinch of
    raw similarity as a tie-breaker.
 2. **One body.** The window with the highest summed score over the six parts gives the
-   whole body. Windows within `TIE_MARGIN` of the best are ties: the style the request
-   names is preferred where the memory records it (`style`), then the seed picks.
+   whole body, among those whose root travels and turns as the root text says and whose
+   legs move in the gait the leg texts name (walks / runs / stands...). Windows within
+   `TIE_MARGIN` of the best are ties, and the seed picks; when the request names a style the
+   memory records (`style`), its best windows within `STYLE_MARGIN` of the best win instead:
+   the part texts of a composed "feminine walk" fit many normal walks as well as the
+   feminine ones, and a real feminine walk is what was asked for.
 3. **Parts that contradict it** (recall below 1 where another window does better for that
    part: an edited arm, a style's arm pose) come from the best window for that part alone;
    arms and legs that swing with the steps are phase-aligned to the body's foot contacts.
+   When the body's window is not of the asked style, its backbone and arms also come from
+   the asked style's windows wherever one fits their text as well (`STYLE_PARTS`): an
+   uploaded style motion then lends its arms and posture to a body the memory gave.
 4. **Length.** The streams are read on from the window's start through its take; a take
    that ends too early is looped at the point whose code vectors are closest to its end.
 
@@ -48,6 +55,10 @@ MATCH_SIMILARITY = 0.8
 SLOT_MISMATCH = 0.15            # a clause of another slot counts this much less similar
 RECALL_WEIGHT, PRECISION_WEIGHT, SIMILARITY_WEIGHT = 1.0, 0.3, 0.05
 TIE_MARGIN = 0.05               # of a whole-body score (six parts, at most ~1.35 each)
+# The named style's windows are taken while they score this close to the best (a third of a
+# whole-body score's range): measured on bench all's text-seen prompts, SRA-L 0.27 at 0.05, 0.60
+# at 2, 0.80 at 4, with bench fidelity's prompt suite (0.90) and read-back (0.50 → 0.49) unchanged.
+STYLE_MARGIN = 4.0
 REPLACE_GAIN = 0.34             # a part is replaced when another window's recall beats it by this
 PHASE_SEARCH = 4                # tokens either way when aligning an arm to the legs' steps
 # A window clause that does something the request does not name (a turn, a stop, a gesture,
@@ -59,6 +70,8 @@ ACTION_SLOTS = {"root": ("travel", "turn", "stay", "hop", "stop_start"), "backbo
 PART_WEIGHTS = {"root": 3.0, "backbone": 1.0, "left_arm": 1.0, "right_arm": 1.0, "left_leg": 1.5, "right_leg": 1.5}
 # Root and legs always come from the body's window (one gait, planted feet); these may not.
 REPLACEABLE = ("backbone", "left_arm", "right_arm")
+# ...and come from the asked style's windows when the body's is of another and they fit as well.
+STYLE_PARTS = True
 ACTION_WEIGHT = 3.0
 # The clauses that make a part carry the content's action (a gesture, a kick, a bow).
 CONTENT_ACTIONS = {"root": (), "backbone": ("bow",), "arm": ("gesture",), "leg": ("kick",)}
@@ -95,6 +108,16 @@ def travel_signature(clause: str) -> frozenset:
         angle = m.group(2) or m.group(3)
         out.add(("turn", side, angle_band(int(angle)) if angle else "deg~90"))
     return frozenset(out)
+
+
+_GAIT = re.compile(r"\b(walks|runs|jogs|hops|skips|marches|stands|kicks)\b")
+_SAME_GAIT = {"jogs": "runs"}
+
+
+def gait_signature(clause: str) -> frozenset:
+    """The gait a leg clause names: {"walks"}, {"runs"} ("jogs" too), {"stands"}... (empty
+    when it names none)."""
+    return frozenset(_SAME_GAIT.get(m.group(1), m.group(1)) for m in _GAIT.finditer(clause))
 
 
 def satisfies(have: frozenset[str], want: frozenset[str]) -> bool:
@@ -143,6 +166,7 @@ class Retriever:
         self._take_latents = {}
         self._clause_vectors: dict[str, np.ndarray] = {}
         self._signatures: list[frozenset] | None = None
+        self._gaits: dict[str, list[frozenset]] = {}
 
     def _encode(self, clauses: list[str]) -> np.ndarray:
         """Clause embeddings, each clause encoded once (lexicon and template clauses recur)."""
@@ -223,25 +247,27 @@ class Retriever:
         return matched if matched.any() else None
 
     # -- choosing ---------------------------------------------------------------------------------
-    def _pick(self, scores: np.ndarray, rng: np.random.Generator, style: str | None) -> int:
+    def _pick(self, scores: np.ndarray, rng: np.random.Generator, styles: tuple[str, ...]) -> int:
         best = float(scores.max())
-        ties = np.flatnonzero(scores >= best - TIE_MARGIN)
-        if style is not None:
-            styled = ties[self._take_styles[ties] == style]
-            if len(styled):
-                ties = styled
-        return int(rng.choice(ties))
+        for style in styles:   # in order of preference
+            styled = np.flatnonzero((scores >= best - STYLE_MARGIN) & (self._take_styles == style))
+            if len(styled):    # the style's best windows are the ties
+                ties = styled[scores[styled] >= float(scores[styled].max()) - TIE_MARGIN]
+                return int(rng.choice(ties))
+        return int(rng.choice(np.flatnonzero(scores >= best - TIE_MARGIN)))
 
-    def retrieve(self, parts: dict[str, str], length: int, seed: int = 0, style: str | None = None,
-                 only: tuple[str, ...] | None = None) -> Retrieved:
+    def retrieve(self, parts: dict[str, str], length: int, seed: int = 0,
+                 style: str | tuple[str, ...] | None = None, only: tuple[str, ...] | None = None) -> Retrieved:
         """Six token streams of `length` tokens for six part texts (see the module docstring).
-        style: a memory style label preferred among ties (None: no prior). only: retrieve
-        just these parts, each from its own best window (partial regeneration)."""
+        style: a memory style label preferred within STYLE_MARGIN of the best, or several in
+        order of preference (an upload's own windows, then the style it is nearest to); None:
+        no prior. only: retrieve just these parts, each from its own best window (partial
+        regeneration)."""
         if length < 1:
             raise InputError(f"length must be at least one token, got {length}")
         rng = np.random.default_rng(seed)
-        if style is not None and style not in self.memory.styles:
-            style = None
+        wanted = (style,) if isinstance(style, str) else tuple(style or ())
+        style = tuple(s for s in wanted if s in self.memory.styles)
         totals, recalls = self.score(parts)
         weights = self.part_weights(parts)
         body = sum(weights[p] * totals[p] for p in sk.PART_NAMES)
@@ -254,7 +280,7 @@ class Retriever:
                 sources[p] = self._source(w, totals[p][w], recalls[p][w], "best window for this part")
             return Retrieved(tokens, sources, float(np.mean([totals[p].max() for p in only])))
         actions = {p: self.action_windows(p, parts[p]) for p in sk.PART_NAMES}
-        scores = self._must_match(parts, recalls, self._must_travel(parts, body))
+        scores = self._must_match(parts, recalls, self._must_keep_gait(parts, self._must_travel(parts, body)))
         if actions["backbone"] is not None:
             # a bow is done by the whole body (hips back, knees): the body comes from a bowing window
             kept = np.where(actions["backbone"], scores, -np.inf)
@@ -264,16 +290,37 @@ class Retriever:
         sources = {p: self._source(w, totals[p][w], recalls[p][w], "whole-body window") for p in sk.PART_NAMES}
         for p in REPLACEABLE:
             missing_action = actions[p] is not None and not actions[p][w]
+            candidates = None
             if float(recalls[p].max()) - float(recalls[p][w]) < REPLACE_GAIN and not missing_action:
-                continue
-            candidates = self._best_for(p, totals, recalls, locomotion, actions[p])
+                candidates = self._style_part(p, w, style, totals, recalls, locomotion, actions[p])
+                if candidates is None:
+                    continue
+            why = (f"the asked style's own, fitting the text as well as the body's \"{self.memory.window_text(w, p)}\""
+                   if candidates is not None else f"replaced: the body's window says \"{self.memory.window_text(w, p)}\"")
+            if candidates is None:
+                candidates = self._best_for(p, totals, recalls, locomotion, actions[p])
             other = self._pick(candidates, rng, style)
             shift = self._phase_shift(w, other, length) if p.endswith("_arm") else 0
             tokens[p] = self._read_streams(other, length, shift, body=body)[p]
             sources[p] = self._source(other, totals[p][other], recalls[p][other],
-                                      f"replaced: the body's window says \"{self.memory.window_text(w, p)}\""
-                                      + (f"; phase-aligned by {shift} tokens" if shift else ""))
+                                      why + (f"; phase-aligned by {shift} tokens" if shift else ""))
         return Retrieved(tokens, sources, float(body[w]))
+
+    def _style_part(self, part: str, body_window: int, styles: tuple[str, ...], totals: dict, recalls: dict,
+                    locomotion: np.ndarray, action: np.ndarray | None) -> np.ndarray | None:
+        """Scores for taking `part` from the most preferred style's windows when the body's
+        window is of another style and one of them fits the part's text at least as well
+        (an upload's arms on a body the memory gave), or None: the asked style's own motion
+        for the parts it shapes."""
+        if not STYLE_PARTS or not styles or self._take_styles[body_window] == styles[0]:
+            return None
+        mine = self._take_styles == styles[0]
+        if action is not None:
+            mine &= action
+        fits = mine & (recalls[part] >= float(recalls[part][body_window]) - 1e-6)
+        if not fits.any():
+            return None
+        return np.where(fits, locomotion + totals[part], -np.inf)
 
     def _must_travel(self, parts: dict[str, str], body: np.ndarray) -> np.ndarray:
         """Body scores with every window removed whose root does not travel the way the root
@@ -296,6 +343,30 @@ class Retriever:
         extra = np.fromiter((len(have - want) for have in windows), float, len(windows))
         fewest = extra[fits].min()
         return np.where(fits & (extra <= fewest), body, -np.inf)
+
+    def _must_keep_gait(self, parts: dict[str, str], body: np.ndarray) -> np.ndarray:
+        """Body scores with every window removed whose legs do not move in the gait the leg
+        texts name (walks, runs, stands, hops...) while some window does: the style prior
+        must not answer a sad walk with a sad run."""
+        from smoogpt.text.composition import split_clauses
+
+        scores = body
+        for p in ("left_leg", "right_leg"):
+            want = frozenset().union(*(gait_signature(c.text) for c in split_clauses(p, parts[p] or "")))
+            if not want:
+                continue
+            fits = np.fromiter((want <= have for have in self._leg_gaits(p)), bool, len(scores))
+            if (fits & np.isfinite(scores)).any():
+                scores = np.where(fits, scores, -np.inf)
+        return scores
+
+    def _leg_gaits(self, part: str) -> list[frozenset]:
+        if part not in self._gaits:
+            table = [gait_signature(c) for c in self.memory.clauses[part_group(part)]]
+            offsets, ids = self.memory.window_clauses[part]
+            self._gaits[part] = [frozenset().union(*(table[i] for i in ids[offsets[w]:offsets[w + 1]]))
+                                 for w in range(self.memory.num_windows)]
+        return self._gaits[part]
 
     def _root_signatures(self) -> list[frozenset]:
         if self._signatures is None:

@@ -692,6 +692,17 @@ def rigid_joints(joints: np.ndarray) -> np.ndarray:
     return (world / CM_PER_M).astype(np.float32)
 
 
+def rigid_motion(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(features (T, 263), joints (T, 22, 3)) of a motion fitted to one rigid skeleton
+    (`rigid_joints`), so that the video, joints.npy, the features and the BVH are one
+    motion: decoded joints do not keep their bone lengths."""
+    from smoogpt.motion.representation import features_from_joints, joints_from_features
+
+    fitted = features_from_joints(rigid_joints(joints))     # one frame fewer: repeat the last one
+    features = np.concatenate([fitted, fitted[-1:]]).astype(np.float32)
+    return features, joints_from_features(features)
+
+
 def write_bvh(path: str | os.PathLike, joints: np.ndarray, fps: float = sk.FPS,
               rotation_order: str = "ZXY") -> BVHMotion:
     """Write (T, 22, 3) joint positions (metres, Y up) as a BVH file in centimetres.

@@ -285,6 +285,19 @@ class PartTokenizer(nn.Module):
         out = self.decode(self.encode(x), length=x.shape[1])
         return out if batched else out[0]
 
+    def reconstruct_as_generated(self, features) -> np.ndarray:
+        """A real motion (T, 263) as a generator built on this tokenizer would ship it: encode →
+        decode → one rigid skeleton (`smoogpt.motion.bvh.rigid_motion`) → features (T, 263).
+        The evaluators are trained and checked on these too: the features a generator ships
+        are recomputed from fitted joints, and their rotation channels then differ from the
+        decoder's enough that a classifier trained only on recordings misread the style."""
+        from smoogpt.motion.bvh import rigid_motion
+        from smoogpt.motion.representation import joints_from_features
+
+        with torch.no_grad():
+            decoded = self.reconstruct(features).cpu().numpy().astype(np.float32)
+        return rigid_motion(joints_from_features(decoded))[0]
+
     # --- persistence --------------------------------------------------------------------
     def save_pretrained(self, directory: str | Path, dtype: torch.dtype = torch.float16) -> Path:
         """Write config.json, model.safetensors and the normaliser into `directory`.

@@ -29,9 +29,13 @@ that probability, with its take's six body-part texts from the kinematic describ
 
 Style classifier: takes split by `classifier_split`; each sample draws a (dataset, style)
 group uniformly (Bandai-1's 11-take styles weigh as much as Bandai-2's 300-take styles),
-a take in it, its mirror image with probability 1/2 (`mirror_joints` then
-`features_from_joints`, precomputed), and a random crop of `crop_frames`. Loss:
-cross-entropy with label smoothing.
+a take in it, one of its versions (the recording, its mirror image by `mirror_joints`
+then `features_from_joints`, and with `generated_form_tokenizer` both as that tokenizer
+reconstructs them and a generator ships them, all precomputed), and a random crop of
+`crop_frames`. Loss: cross-entropy with label smoothing. Why the reconstructions: trained on
+recordings alone, the classifier called 56 % of real test walks "normal" once they had
+passed through the shipped tokenizer and the rigid fit (locomotion accuracy 0.96 → 0.44),
+which capped every generator's SRA there, whatever it generated.
 """
 
 from __future__ import annotations
@@ -55,7 +59,7 @@ from smoogpt.eval.retrieval import (LabelTexts, RetrievalConfig, TextMotionRetri
                                     join_part_texts, retrieval_validity)
 from smoogpt.evaluators.encoders import pad_batch
 from smoogpt.eval.bench.evaluators import plot_confusion
-from smoogpt.eval.style_classifier import classifier_validity
+from smoogpt.eval.style_classifier import classifier_validity, generated_form_validity
 from smoogpt.evaluators.style_classifier import StyleClassifier, StyleClassifierConfig, classifier_split, style_labels
 from smoogpt.motion.representation import Normalizer, features_from_joints, mirror_joints
 from smoogpt.skeleton import FPS
@@ -126,6 +130,13 @@ class StyleTrainConfig(EvaluatorTrainConfig):
     mirror: bool = True
     label_smoothing: float = 0.1
     noise_std: float = 0.05       # Gaussian noise on normalised features (augmentation)
+    # A part-tokenizer folder: each train take (and its mirror) also joins as that tokenizer
+    # reconstructs it and a generator ships it (`reconstruct_as_generated`), so the classifier
+    # reads a generated motion's style, not the recompute's rotation channels; None: recordings only.
+    generated_form_tokenizer: str | None = None
+    # Leave the held-out styles out altogether: for the pipeline's own style recogniser, which
+    # must not know what the held-out protocols keep from every generator (and is not the judge).
+    seen_styles_only: bool = False
 
 
 def load_retrieval_recipe(path: str | Path) -> tuple[RetrievalConfig, RetrievalTrainConfig]:
@@ -417,8 +428,8 @@ def _train_retrieval(ctx, config, train_cfg, out_dir, resume, export_dir, cache_
 class StyleBatches:
     """Training batches of (crop, style index) as a pure function of step.
 
-    variants[i]: the versions of take i (normalised features; the original, then its
-    mirror image when mirroring); groups: lists of take indices, drawn uniformly."""
+    variants[i]: the versions of take i (normalised features: the original, its mirror
+    image when mirroring, their generated forms with a tokenizer); groups: lists of take indices, drawn uniformly."""
 
     def __init__(self, variants: list[list[np.ndarray]], targets: np.ndarray,
                  groups: list[np.ndarray], cfg: StyleTrainConfig, crop_frames: int,
@@ -447,6 +458,17 @@ def _mirrored_features(features: np.ndarray, joints: np.ndarray) -> np.ndarray |
     if len(joints) < 3:
         return None
     return features_from_joints(mirror_joints(joints))
+
+
+def _generated_form_tokenizer(train_cfg: StyleTrainConfig):
+    if train_cfg.generated_form_tokenizer is None:
+        return None
+    from smoogpt.tokenizer import PartTokenizer
+
+    folder = Path(train_cfg.generated_form_tokenizer)
+    if not folder.is_dir():
+        raise InputError(f"generated_form_tokenizer {folder} is not a part-tokenizer folder")
+    return PartTokenizer.from_pretrained(folder).eval()
 
 
 def train_style_classifier(model_fields: dict, train_cfg: StyleTrainConfig, out_dir: str | Path,
@@ -481,6 +503,10 @@ def _train_style_classifier(ctx, model_fields, train_cfg, out_dir, resume, expor
     else:
         normalizer = None
     takes = list(takes)
+    if train_cfg.seen_styles_only:
+        from smoogpt.data import HELDOUT_STYLES
+
+        takes = [t for t in takes if t.style not in HELDOUT_STYLES]
     split = classifier_split(takes)
     if not split["train"]:
         raise InputError("no training takes for the style classifier")
@@ -490,13 +516,17 @@ def _train_style_classifier(ctx, model_fields, train_cfg, out_dir, resume, expor
     label_index = {name: i for i, name in enumerate(config.labels)}
 
     model = StyleClassifier(config, normalizer.mean, normalizer.std).to(device)
+    tokenizer = _generated_form_tokenizer(train_cfg)
     variants = []
-    for take in tqdm(split["train"], desc="style classifier data", disable=not train_cfg.mirror):
+    augmented = train_cfg.mirror or tokenizer is not None
+    for take in tqdm(split["train"], desc="style classifier data", disable=not augmented):
         versions = [take.features]
         if train_cfg.mirror:
             mirrored = _mirrored_features(take.features, take.joints)
             if mirrored is not None:
                 versions.append(mirrored)
+        if tokenizer is not None:
+            versions += [tokenizer.reconstruct_as_generated(v) for v in versions if len(v) >= 2]
         variants.append([normalizer.normalize(v).astype(np.float32) for v in versions])
     group_of: dict[tuple[int, str], list[int]] = {}
     for i, take in enumerate(split["train"]):
@@ -529,6 +559,10 @@ def _train_style_classifier(ctx, model_fields, train_cfg, out_dir, resume, expor
     validity, exported = None, None
     if step >= train_cfg.steps and ctx.is_main:
         validity = classifier_validity(model, split["test"]) if split["test"] else {}
+        if validity and tokenizer is not None:
+            validity["generated_form"] = generated_form_validity(model, split["test"], tokenizer)
+            log.info("... on the same takes through the tokenizer as generated: accuracy %.3f (locomotion %s)",
+                     validity["generated_form"]["accuracy"], validity["generated_form"].get("accuracy_locomotion"))
         if validity:
             log.info("style classifier on real classifier-test takes: accuracy %.3f "
                      "(Bandai-1 %s, Bandai-2 %s)", validity["accuracy"],

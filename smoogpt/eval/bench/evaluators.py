@@ -11,7 +11,7 @@ from typing import Sequence
 import numpy as np
 
 from smoogpt.eval.retrieval import LabelTexts, TextMotionRetrieval, retrieval_validity
-from smoogpt.eval.style_classifier import classifier_validity
+from smoogpt.eval.style_classifier import classifier_validity, generated_form_validity
 from smoogpt.evaluators.style_classifier import StyleClassifier, classifier_split
 from smoogpt.render.figures import save_figure
 
@@ -44,13 +44,15 @@ def plot_confusion(matrix: np.ndarray, labels: Sequence[str], path: str | Path,
 # --- validity of the trained evaluators -------------------------------------------------
 def measure_evaluators(retrieval: TextMotionRetrieval | None, classifier: StyleClassifier | None,
                        cache_dir: str | Path | None = None, seed: int = 0,
-                       pool_size: int = 32) -> dict:
+                       pool_size: int = 32, tokenizer=None) -> dict:
     """The validity numbers of the evaluators on real takes of the built dataset.
 
     Retrieval on `test` (and `heldout_test`, styles it never saw): R-Precision top-1/top-3
     with pools of `pool_size` distinct (content, style) labels, MM-Dist, CLIP score. Style
     classifier on its classifier-test takes (`classifier_split`): accuracy overall and per
-    dataset, on held-out styles, on locomotion, per style, and the confusion matrix.
+    dataset, on held-out styles, on locomotion, per style, and the confusion matrix; with a
+    part `tokenizer`, also on the same takes as a generator on it ships them
+    (`generated_form_validity`: `style_classifier_generated_form`).
     → a JSON-able dict; the headline keys are `retrieval_r_precision_top1_real`,
     `retrieval_r_precision_top3_real` and `style_accuracy_real` ({"all", "dataset_1",
     "dataset_2"})."""
@@ -71,6 +73,8 @@ def measure_evaluators(retrieval: TextMotionRetrieval | None, classifier: StyleC
         test = classifier_split(load_takes(cache_dir=cache_dir))["test"]
         found = classifier_validity(classifier, test)
         results["style_classifier_test"] = found
+        if tokenizer is not None:
+            results["style_classifier_generated_form"] = generated_form_validity(classifier, test, tokenizer)
         results["style_classifier_seconds"] = round(time.perf_counter() - start, 1)
         results["style_accuracy_real"] = {
             "all": found["accuracy"],
@@ -102,4 +106,11 @@ def validity_markdown(results: dict) -> str:
                 count = c.get(f"takes_{key.split('_', 1)[1]}", "") if "dataset" in key else ""
                 lines.append(f"| style classifier | classifier-test, {name}"
                              f"{f' ({count} takes)' if count else ''} | accuracy | {c[key]:.3f} |")
+    g = results.get("style_classifier_generated_form")
+    if g:
+        for key, name in (("accuracy", "all"), ("accuracy_heldout_styles", "held-out styles"),
+                          ("accuracy_locomotion", "locomotion")):
+            if key in g:
+                lines.append(f"| style classifier | classifier-test, {name}, as the tokenizer and rigid fit "
+                             f"ship them | accuracy | {g[key]:.3f} |")
     return "\n".join(lines) + "\n"

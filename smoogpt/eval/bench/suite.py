@@ -83,6 +83,8 @@ STYLE_FAMILIES = {"elderly": "old", "exhausted": "tired", "masculine": "masculin
 # Issue targets for the central claim (held-out styles, text-guided).
 SRA_L_RATIO_TARGET = 1.3
 FS_RATIO_TO_REAL_TARGET = 1.2
+# A judge that cannot see the style of a real take once it is tokenized caps every generated row.
+GENERATED_FORM_LOCOMOTION_TARGET = 0.80
 
 
 @dataclass(frozen=True)
@@ -390,12 +392,15 @@ def _row(method: str, protocol: str, clips: Sequence[Clip], scorer: Scorer, seed
     return row
 
 
-def evaluator_validity(retrieval, classifier, takes: Sequence, seed: int = 0, pool_size: int = 32) -> dict:
+def evaluator_validity(retrieval, classifier, takes: Sequence, seed: int = 0, pool_size: int = 32,
+                       tokenizer=None) -> dict:
     """`bench evaluators`' headline numbers on the given takes: retrieval R-Precision of real
     `test` (and `heldout_test`) takes against their own texts, style accuracy on the
-    classifier's test takes (`classifier_split`), overall and per dataset."""
+    classifier's test takes (`classifier_split`), overall and per dataset, and with
+    `tokenizer` on the same takes as a generator on it ships them (the ceiling of a
+    generated row's SRA)."""
     from smoogpt.eval.retrieval import LabelTexts, retrieval_validity
-    from smoogpt.eval.style_classifier import classifier_validity
+    from smoogpt.eval.style_classifier import classifier_validity, generated_form_validity
     from smoogpt.evaluators.style_classifier import classifier_split
 
     label_texts = LabelTexts()
@@ -417,6 +422,11 @@ def evaluator_validity(retrieval, classifier, takes: Sequence, seed: int = 0, po
             f"dataset_{d}": found[f"accuracy_dataset_{d}"] for d in (1, 2) if f"accuracy_dataset_{d}" in found}}
         out["style_accuracy_heldout_styles_real"] = found.get("accuracy_heldout_styles")
         out["style_classifier_test_takes"] = found["takes"]
+        if tokenizer is not None:
+            generated = generated_form_validity(classifier, test, tokenizer)
+            out["style_accuracy_generated_form"] = {
+                "all": generated["accuracy"], "locomotion": generated.get("accuracy_locomotion"),
+                "heldout_styles": generated.get("accuracy_heldout_styles")}
     return out
 
 
@@ -500,6 +510,11 @@ def check_targets(rows: Sequence[dict], evaluators: dict) -> list[dict]:
         v = acc.get(dataset)
         out.append({"name": f"evaluator: style accuracy on real test takes, Bandai-{dataset[-1]}",
                     "value": v, "threshold": f">= {threshold:.2f}", "met": None if v is None else bool(v >= threshold)})
+    v = (evaluators.get("style_accuracy_generated_form") or {}).get("locomotion")
+    out.append({"name": "evaluator: style accuracy on real test walks and runs as the tokenizer and rigid fit ship them "
+                        "(the ceiling of a generated row's SRA-L)",
+                "value": v, "threshold": f">= {GENERATED_FORM_LOCOMOTION_TARGET:.2f}",
+                "met": None if v is None else bool(v >= GENERATED_FORM_LOCOMOTION_TARGET)})
     return out
 
 
@@ -563,7 +578,8 @@ def run_benchmark(pipeline, retrieval, classifier, takes: Sequence, config: Benc
                                 "reason": f"every clip failed (first error: {first})"})
             else:
                 rows.append(row)
-    evaluators = evaluator_validity(retrieval, classifier, takes, seed=0, pool_size=config.pool_size)
+    evaluators = evaluator_validity(retrieval, classifier, takes, seed=0, pool_size=config.pool_size,
+                                    tokenizer=getattr(pipeline, "tokenizer", None))
     return {
         "quick": bool(quick),
         "config": asdict(config),

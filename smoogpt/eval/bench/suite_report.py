@@ -197,6 +197,7 @@ def results_markdown(results: dict, figures: dict[str, str] | None = None) -> st
             out += [f"![{table.title}]({figures[table.name]})", ""]
     ev = results["evaluators"]
     acc = ev.get("style_accuracy_real", {})
+    gen = ev.get("style_accuracy_generated_form") or {}
     out += ["## Evaluator validity", "",
             "| evaluator | measured on | value |", "|---|---|---|",
             f"| retrieval R-P top-3 | real `test` takes against their own texts | {_fmt(ev.get('retrieval_r_precision_top3_real'))} |",
@@ -205,6 +206,9 @@ def results_markdown(results: dict, figures: dict[str, str] | None = None) -> st
             f"| style classifier accuracy | Bandai-1 | {_fmt(acc.get('dataset_1'))} |",
             f"| style classifier accuracy | Bandai-2 | {_fmt(acc.get('dataset_2'))} |",
             f"| style classifier accuracy | held-out styles | {_fmt(ev.get('style_accuracy_heldout_styles_real'))} |",
+            *([f"| style classifier accuracy | the same takes as the tokenizer and rigid fit ship them: all / "
+               f"locomotion / held-out styles | {_fmt(gen.get('all'))} / {_fmt(gen.get('locomotion'))} / "
+               f"{_fmt(gen.get('heldout_styles'))} |"] if gen else []),
             "", "Details and how they were trained: [evaluators.md](evaluators.md).", ""]
     out += ["## Discussion", "", *discussion(results), ""]
     lat = results["latency"]
