@@ -267,7 +267,7 @@ class Retriever:
             raise InputError(f"length must be at least one token, got {length}")
         rng = np.random.default_rng(seed)
         wanted = (style,) if isinstance(style, str) else tuple(style or ())
-        style = tuple(s for s in wanted if s in self.memory.styles)
+        styles = tuple(s for s in wanted if s in self.memory.styles)
         totals, recalls = self.score(parts)
         weights = self.part_weights(parts)
         body = sum(weights[p] * totals[p] for p in sk.PART_NAMES)
@@ -275,7 +275,7 @@ class Retriever:
         if only is not None:
             tokens, sources = {}, {}
             for p in only:
-                w = self._pick(self._best_for(p, totals, recalls, locomotion, self.action_windows(p, parts[p])), rng, style)
+                w = self._pick(self._best_for(p, totals, recalls, locomotion, self.action_windows(p, parts[p])), rng, styles)
                 tokens[p] = self._read_streams(w, length, body=body)[p]
                 sources[p] = self._source(w, totals[p][w], recalls[p][w], "best window for this part")
             return Retrieved(tokens, sources, float(np.mean([totals[p].max() for p in only])))
@@ -285,21 +285,21 @@ class Retriever:
             # a bow is done by the whole body (hips back, knees): the body comes from a bowing window
             kept = np.where(actions["backbone"], scores, -np.inf)
             scores = kept if np.isfinite(kept).any() else scores
-        w = self._pick(scores, rng, style)
+        w = self._pick(scores, rng, styles)
         tokens = self._read_streams(w, length, body=body)
         sources = {p: self._source(w, totals[p][w], recalls[p][w], "whole-body window") for p in sk.PART_NAMES}
         for p in REPLACEABLE:
             missing_action = actions[p] is not None and not actions[p][w]
-            candidates = None
-            if float(recalls[p].max()) - float(recalls[p][w]) < REPLACE_GAIN and not missing_action:
-                candidates = self._style_part(p, w, style, totals, recalls, locomotion, actions[p])
+            body_text = self.memory.window_text(w, p)
+            if float(recalls[p].max()) - float(recalls[p][w]) >= REPLACE_GAIN or missing_action:
+                candidates = self._best_for(p, totals, recalls, locomotion, actions[p])
+                why = f"replaced: the body's window says \"{body_text}\""
+            else:
+                candidates = self._style_part(p, w, styles, totals, recalls, locomotion, actions[p])
                 if candidates is None:
                     continue
-            why = (f"the asked style's own, fitting the text as well as the body's \"{self.memory.window_text(w, p)}\""
-                   if candidates is not None else f"replaced: the body's window says \"{self.memory.window_text(w, p)}\"")
-            if candidates is None:
-                candidates = self._best_for(p, totals, recalls, locomotion, actions[p])
-            other = self._pick(candidates, rng, style)
+                why = f"the asked style's own, fitting the text as well as the body's \"{body_text}\""
+            other = self._pick(candidates, rng, styles)
             shift = self._phase_shift(w, other, length) if p.endswith("_arm") else 0
             tokens[p] = self._read_streams(other, length, shift, body=body)[p]
             sources[p] = self._source(other, totals[p][other], recalls[p][other],
