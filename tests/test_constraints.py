@@ -116,3 +116,50 @@ def test_a_waving_hand_held_at_a_height_keeps_waving(bandai_files):
     assert waves(out, "left") > 0.5
     rows = [r for r in report.claims if r["part"] == "left_arm"]
     assert rows and all(r["after"] >= r["before"] for r in rows) and "left_arm" not in report.enforced
+
+
+@pytest.fixture(scope="module")
+def standing(bandai_files):
+    from smoogpt.motion.retarget import load_motion_joints
+
+    take = load_motion_joints(bandai_files["dataset-2_raise-up-right-hand_normal_001"])   # 1.95 s
+    return np.concatenate([take, take[::-1], take])     # played forth, back and forth: 5.85 s, continuous
+
+
+def test_a_kick_claim_makes_the_leg_kick_as_asked(standing):
+    # The tokenizer cannot carry a kick, so the constraint must make one: the describer then
+    # reads the asked count, direction and height, and only the kicking leg moved.
+    parts = {**describe(standing, canonical=True)["parts"], "right_leg": "kicks forward twice, high"}
+    assert measure(standing).right_leg.kicks == 0
+    out, report = enforce_claims(standing, parts)
+    leg = measure(out).right_leg
+    assert report.enforced == ["right_leg"] and leg.kicks == 2 and leg.kick_direction == "forward"
+    assert leg.kick_height >= 0.7
+    assert "kicks forward twice, high" in describe(out, canonical=True)["parts"]["right_leg"]
+    assert np.abs(_bones(out) - _bones(standing)).max() < 1e-4
+    untouched = [j for j in range(sk.NUM_JOINTS)
+                 if j not in {sk.JOINT_INDEX[f"right_{n}"] for n in ("knee", "ankle", "foot")}]
+    assert np.abs(out[:, untouched] - standing[:, untouched]).max() < 1e-5
+
+
+def test_a_side_kick_goes_out_to_the_side_and_low_stays_low(standing):
+    out, _ = enforce_claims(standing, {"left_leg": "kicks to the side, low"})
+    leg = measure(out).left_leg
+    assert leg.kicks == 1 and leg.kick_direction == "side" and 0.35 <= leg.kick_height < 0.7
+
+
+def test_a_punch_claim_makes_the_arm_punch(standing):
+    parts = {**describe(standing, canonical=True)["parts"], "left_arm": "punches forward three times"}
+    assert measure(standing).left_arm.punches == 0
+    out, report = enforce_claims(standing, parts)
+    assert report.enforced == ["left_arm"] and measure(out).left_arm.punches >= 3
+    assert "punches forward" in describe(out, canonical=True)["parts"]["left_arm"]
+    assert np.abs(_bones(out) - _bones(standing)).max() < 1e-4
+    left = [sk.JOINT_INDEX[f"left_{n}"] for n in ("elbow", "wrist")]
+    others = [j for j in range(sk.NUM_JOINTS) if j not in left]
+    assert np.abs(out[:, others] - standing[:, others]).max() < 1e-5
+
+
+def test_a_later_segments_posture_is_not_a_whole_clip_claim():
+    claims = parse_claims({"backbone": "upright, then leans forward slightly"})
+    assert [c.clause for c in claims] == ["upright"]

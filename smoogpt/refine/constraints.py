@@ -1,6 +1,6 @@
 """Text constraints: what a part text claims, checked on the generated motion and, where
 the motion does not meet it, enforced by a kinematic edit that keeps bone lengths and
-leaves the legs (and so the planted feet) alone.
+leaves the legs (and so the planted feet) alone, except a leg the text says kicks.
 
     claims = parse_claims(parts)                       # [Claim(part, clause, quantity, low, high, share)]
     joints, report = enforce_claims(joints, parts)     # (T, 22, 3) → (T, 22, 3), ConstraintReport
@@ -22,6 +22,8 @@ range in the describer's own terms and thresholds (`smoogpt.motion.kinematics.Th
 | hand at head height (arm) | wrist rise over the shoulder → head rise | ≥ 0.5 (the describer's head level) |
 | hand on the hip (arm) | wrist distance to a point 0.1 m above the hip joint | < 0.16 m |
 | pelvis held low, crouched (root) | pelvis height / standing pelvis height | < 0.88 |
+| kicks forward / to the side [twice, ...], high / low (leg) | the describer's kicks (of that height) | at least the count |
+| punches forward [twice, ...] (arm) | the describer's punches | at least the count |
 
 A claim holds when its quantity lies in range on at least `share` of the frames (0.5 for
 the trunk's median lean, 0.6 for an arm's pose, 0.8 where the text says it is held, 0.2
@@ -68,6 +70,15 @@ ABOVE_HEAD_LEVEL = 1.0     # head_level's share of the shoulder → head rise: 1
 ARM_MOTION_KEPT = 0.6      # share of an arm's own movement kept around a posed (not held) wrist
 CROUCH_TARGET = 0.84       # pelvis height / standing height a "crouched" claim is brought to
 HIP_HAND_OUTWARD = 0.07    # m: a hand on the hip rests this far outside the hip joint
+# Events. The count words are the describer's (`_count_word`); "several" is four.
+COUNTS = {"once": 1, "twice": 2, "three times": 3, "several times": 4}
+KICK_SECONDS, KICK_GAP_SECONDS = 0.8, 0.4          # one kick, up and down; at least this apart
+KICK_PEAK = {"high": 0.85, "low": 0.5}             # m above the floor (the describer: high ≥ 0.7)
+KICK_LEG_REACH = 0.95                              # of the leg's length at the peak: nearly straight
+PUNCH_SECONDS, PUNCH_GAP_SECONDS = 0.6, 0.3
+GUARD_SECONDS = 0.3                                # into and out of the guard around the punches
+GUARD = (0.35, -0.05)                              # (forward, outward) × arm length from the shoulder
+PUNCH_REACH = 0.95                                 # of the arm's length, straight forward
 
 J = sk.JOINT_INDEX
 
@@ -79,14 +90,14 @@ class Claim:
     part: str
     clause: str
     quantity: str        # "lean_deg", "pelvis_ratio", "above_head", "hand_level", "head_level",
-                         # "reach_forward", "reach_side", "on_hip"
+                         # "reach_forward", "reach_side", "on_hip"; events: "kicks", "punches"
     low: float
     high: float
     share: float
 
     @property
     def side(self) -> str | None:
-        return self.part.split("_")[0] if self.part.endswith("_arm") else None
+        return self.part.split("_")[0] if self.part.endswith(("_arm", "_leg")) else None
 
     def to_json(self) -> dict:
         return {"part": self.part, "clause": self.clause, "quantity": self.quantity,
@@ -131,7 +142,8 @@ def parse_claims(parts: dict[str, str]) -> list[Claim]:
             claims.append(Claim("root", clause.text, "pelvis_ratio", 0.0, th.crouch_ratio, DEFAULT_SHARE))
             break
     for clause in split_clauses("backbone", parts.get("backbone") or ""):
-        lean = _lean_claim(clause.text)
+        # "then leans forward" is a later segment's posture, not the whole clip's: unchecked.
+        lean = None if clause.text.startswith("then ") else _lean_claim(clause.text)
         if lean is not None:
             claims.append(Claim("backbone", clause.text, "lean_deg", lean[0], lean[1], 0.5))
     for part in ("left_arm", "right_arm"):
@@ -157,7 +169,31 @@ def parse_claims(parts: dict[str, str]) -> list[Claim]:
                 claims.append(Claim(part, t, "reach_forward", th.reach_forward, np.inf, share))
             elif re.search(r"\b(?:extended|stretched(?: out)?|arm stretched) to the side\b", t):
                 claims.append(Claim(part, t, "reach_side", th.reach_side, np.inf, share))
+            punch = _PUNCH.search(t)
+            if punch:
+                claims.append(Claim(part, t, "punches", COUNTS.get(punch.group(1), 1), np.inf, 1.0))
+    for part in ("left_leg", "right_leg"):
+        clauses = [c.text for c in split_clauses(part, parts.get(part) or "")]
+        # The height is a clause of its own ("kicks forward twice, high"): the claim keeps both.
+        height = next((c for c in clauses if c in ("high", "low", "high kick", "low kick")), None)
+        for text in clauses:
+            kick = _KICK.search(text)
+            if kick:
+                clause = f"{text}, {height}" if height and not re.search(r"\b(high|low)\b", text) else text
+                claims.append(Claim(part, clause, "kicks", COUNTS.get(kick.group(2), 1), np.inf, 1.0))
     return claims
+
+
+_COUNT_WORDS = "|".join(COUNTS)
+_PUNCH = re.compile(rf"\b(?:punches forward|throws a punch forward)(?: ({_COUNT_WORDS}))?\b")
+_KICK = re.compile(rf"\bkicks (forward|to the side)(?: ({_COUNT_WORDS}))?\b")
+
+
+def _kick_wish(text: str) -> tuple[str, str]:
+    """(direction "forward" | "side", height "high" | "low") a leg text asks of its kicks."""
+    kick = _KICK.search(text)
+    direction = "side" if kick and kick.group(1) == "to the side" else "forward"
+    return direction, "low" if re.search(r"\blow\b", text) and not re.search(r"\bhigh\b", text) else "high"
 
 
 # --- measuring ---------------------------------------------------------------------------
@@ -202,6 +238,10 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
         return np.degrees(np.arctan2((trunk * frame.forward).sum(-1), trunk[:, 1].clip(1e-6)))
     if claim.quantity == "pelvis_ratio":
         return _pelvis_ratio(joints)
+    if claim.quantity in ("kicks", "punches"):
+        # An event count holds for the whole clip or not at all: the describer's own count,
+        # every frame (so "share of frames in range" is 1 or 0).
+        return np.full(len(joints), float(_event_count(joints, claim)))
     side = claim.side
     wrist, shoulder = joints[:, J[f"{side}_wrist"]], joints[:, J[f"{side}_shoulder"]]
     arm = max(_arm_length(joints, side), 1e-3)
@@ -219,6 +259,18 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
         return (reach * frame.forward).sum(-1) / arm
     outward = frame.left if side == "left" else -frame.left
     return (reach * outward).sum(-1) / arm
+
+
+def _event_count(joints: np.ndarray, claim: Claim) -> int:
+    """The describer's kicks (those reaching the asked height) or punches of the claim's limb."""
+    from smoogpt.motion.kinematics import measure
+
+    stats = measure(np.asarray(joints, dtype=np.float32)).part(claim.part)
+    if claim.quantity == "punches":
+        return int(stats.punches)
+    _, height = _kick_wish(claim.clause)
+    reached = stats.kick_height >= THRESHOLDS.kick_high if height == "high" else True
+    return int(stats.kicks) if reached else 0
 
 
 def _floor(joints: np.ndarray) -> float:
@@ -343,6 +395,107 @@ def _pose_arm(joints: np.ndarray, claims: list[Claim], frame: _Frame, held: bool
     return out
 
 
+def _event_starts(frames: int, count: int, seconds: float, gap_seconds: float) -> list[int]:
+    """First frames of `count` events of `seconds` each, evenly over the clip (as many as fit
+    with `gap_seconds` between them)."""
+    length, gap = round(seconds * sk.FPS), round(gap_seconds * sk.FPS)
+    if frames < length:
+        return []
+    count = max(1, min(count, (frames + gap) // (length + gap)))
+    return [int(np.clip(round((k + 0.5) * frames / count - length / 2), 0, frames - length)) for k in range(count)]
+
+
+def _shin_turn(before: np.ndarray, after: np.ndarray) -> Rotation:
+    """Per frame, the rotation taking each `before` direction (T, 3) to `after`."""
+    a, b = _unit(before), _unit(after)
+    axis = np.cross(a, b)
+    sin = np.linalg.norm(axis, axis=-1)
+    angle = np.arctan2(sin, (a * b).sum(-1))
+    return Rotation.from_rotvec(axis / sin.clip(1e-9)[:, None] * angle[:, None])
+
+
+def _kick(joints: np.ndarray, claim: Claim, frame: _Frame) -> np.ndarray:
+    from smoogpt.motion.gait import two_bone_ik
+
+    side = claim.side
+    hip, knee, ankle, toe = (J[f"{side}_{n}"] for n in ("hip", "knee", "ankle", "foot"))
+    direction, height = _kick_wish(claim.clause)
+    starts = _event_starts(len(joints), int(claim.low), KICK_SECONDS, KICK_GAP_SECONDS)
+    if not starts:
+        return joints
+    length = round(KICK_SECONDS * sk.FPS)
+    weight = np.zeros(len(joints))
+    bump = np.sin(np.pi * np.arange(length) / (length - 1)) ** 2     # 0 → 1 at the peak → 0
+    for start in starts:
+        weight[start:start + length] = np.maximum(weight[start:start + length], bump)
+    thigh = np.linalg.norm(joints[:, knee] - joints[:, hip], axis=-1)
+    shin = np.linalg.norm(joints[:, ankle] - joints[:, knee], axis=-1)
+    leg = float(np.median(thigh + shin))
+    outward = frame.left if side == "left" else -frame.left
+    along = frame.forward if direction == "forward" else outward
+    rise = _floor(joints) + KICK_PEAK[height] - joints[:, hip, 1]                  # (T,) target − hip height
+    ahead = np.sqrt(np.clip((KICK_LEG_REACH * leg) ** 2 - rise ** 2, 0.0, None))
+    target = joints[:, hip] + ahead[:, None] * along + rise[:, None] * frame.up
+    out = joints.copy()
+    out[:, ankle] = joints[:, ankle] + weight[:, None] * (target - joints[:, ankle])
+    # The knee bends up and forward in a kick (it points at the floor in a step).
+    knee_ref = joints[:, knee] + weight[:, None] * 0.3 * (frame.up + along)
+    out[:, knee] = two_bone_ik(joints[:, hip], out[:, ankle], knee_ref, thigh, shin, along)
+    out[:, ankle] = out[:, knee] + _unit(out[:, ankle] - out[:, knee]) * shin[:, None]
+    turn = _shin_turn(joints[:, ankle] - joints[:, knee], out[:, ankle] - out[:, knee])
+    out[:, toe] = out[:, ankle] + turn.apply(joints[:, toe] - joints[:, ankle])
+    return out
+
+
+def _punch_profile(length: int) -> np.ndarray:
+    """0 → 1 (straight) → 0 over one punch: a fast shot (a quarter), a short hold, a slower return."""
+    u = np.arange(length) / max(1, length - 1)
+    shot, hold = 0.25, 0.4
+    rising = np.clip(u / shot, 0, 1)
+    falling = np.clip((1 - u) / (1 - hold), 0, 1)
+    smooth = lambda x: x * x * (3 - 2 * x)
+    return np.where(u <= shot, smooth(rising), np.where(u <= hold, 1.0, smooth(falling)))
+
+
+def _punch(joints: np.ndarray, claim: Claim, claims: list[Claim], frame: _Frame) -> np.ndarray:
+    from smoogpt.motion.gait import two_bone_ik
+
+    side = claim.side
+    s, e, w = (J[f"{side}_{n}"] for n in ("shoulder", "elbow", "wrist"))
+    starts = _event_starts(len(joints), int(claim.low), PUNCH_SECONDS, PUNCH_GAP_SECONDS)
+    if not starts:
+        return joints
+    length, ramp = round(PUNCH_SECONDS * sk.FPS), round(GUARD_SECONDS * sk.FPS)
+    shot = np.zeros(len(joints))
+    for start in starts:
+        shot[start:start + length] = np.maximum(shot[start:start + length], _punch_profile(length))
+    # In the guard from a little before the first punch to a little after the last.
+    guard = np.zeros(len(joints))
+    first, last = starts[0], starts[-1] + length
+    guard[first:last] = 1.0
+    ease = np.sin(0.5 * np.pi * np.arange(1, ramp + 1) / ramp) ** 2
+    before = np.arange(first - ramp, first)
+    guard[before[before >= 0]] = ease[before >= 0]
+    after = np.arange(last, last + ramp)
+    guard[after[after < len(joints)]] = ease[::-1][after < len(joints)]
+    upper = np.linalg.norm(joints[:, e] - joints[:, s], axis=-1)
+    fore = np.linalg.norm(joints[:, w] - joints[:, e], axis=-1)
+    arm = float(np.median(upper + fore))
+    outward = frame.left if side == "left" else -frame.left
+    level = next((c for c in claims if c.part == claim.part and c.quantity == "hand_level"), None)
+    up = 0.5 * (level.low + min(level.high, 0.35)) if level is not None else 0.0
+    ready = GUARD[0] * frame.forward + GUARD[1] * outward + up * frame.up
+    straight = _unit(np.sqrt(max(0.0, 1.0 - up ** 2)) * frame.forward + up * frame.up)
+    posed = arm * (ready + shot[:, None] * (PUNCH_REACH * straight - ready))
+    own = joints[:, w] - joints[:, s]
+    target = joints[:, s] + guard[:, None] * posed + (1 - guard[:, None]) * own
+    bend = -frame.up + 0.5 * outward                       # the elbow drops and points out in a guard
+    out = joints.copy()
+    out[:, e] = two_bone_ik(joints[:, s], target, joints[:, e], upper, fore, bend)
+    out[:, w] = out[:, e] + _unit(target - out[:, e]) * fore[:, None]
+    return out
+
+
 @dataclass
 class ConstraintReport:
     claims: list[dict]
@@ -369,16 +522,17 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
     rows = [{**c.to_json(), "before": round(s, 3)} for c, s in zip(claims, before)]
     failing = [c for c, share in zip(claims, before) if share < c.share]
     out = joints
-    kept: set[str] = set()      # parts whose edit was dropped: it made their claims hold less
+    enforced: list[Claim] = []     # the failing claims whose edit was kept
     if failing:
         out = np.asarray(joints, dtype=np.float64).copy()
         # The trunk and the pelvis first: the arms' poses are set relative to where the
         # shoulders end up.
         for claim in (c for c in failing if c.part in ("root", "backbone")):
             out = _crouch(out, claim) if claim.quantity == "pelvis_ratio" else _lean(out, claim, _frame(out))
+            enforced.append(claim)
         for part in ("left_arm", "right_arm"):
-            if any(c.part == part for c in failing):
-                arm_claims = [c for c in claims if c.part == part]
+            arm_claims = [c for c in claims if c.part == part and c.quantity != "punches"]
+            if any(c in failing for c in arm_claims):
                 text = parts.get(part) or ""
                 # A hand held up that also waves or punches keeps moving: posing it still
                 # would erase the action the text names.
@@ -392,12 +546,17 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
                 if better and (not re.search(r"\bwaves\b", text)
                                or _wave_share(posed, part) >= 0.5 * _wave_share(out, part)):
                     out = posed
-                else:
-                    kept.add(part)
+                    enforced += [c for c in arm_claims if c in failing]
+        # Events last, over the poses they start from; each kept only where it adds events.
+        for claim in (c for c in failing if c.quantity in ("kicks", "punches")):
+            frame = _frame(out)
+            acted = _kick(out, claim, frame) if claim.quantity == "kicks" else _punch(out, claim, claims, frame)
+            if _event_count(acted, claim) > _event_count(out, claim):
+                out = acted
+                enforced.append(claim)
         out = out.astype(np.float32)
     after = claim_shares(claims, out)
-    edited = {c.part for c in failing} - kept
-    failing_ids = {id(c) for c in failing if c.part in edited}
     for row, claim, share in zip(rows, claims, after):
-        row.update(after=round(share, 3), enforced=id(claim) in failing_ids)
+        row.update(after=round(share, 3), enforced=any(claim is c for c in enforced))
+    edited = {c.part for c in enforced}
     return out, ConstraintReport(rows, sorted(edited, key=sk.PART_NAMES.index))

@@ -74,7 +74,7 @@ _LEG_SLOTS = (
     ("drag", r"\bdrags\b"),
     ("pace", r"^(steps|walks) (quickly|slowly)$|^(quick|slow) steps$"),
     ("length", r"^(taking|takes|with) (short|normal|long|small|big) (steps|strides)$"),
-    ("kick", r"\bkicks?\b|^high$|\bhops\b|\bjumps\b"),
+    ("kick", r"\bkicks?\b|^(?:high|low)$|\bhops\b|\bjumps\b"),
     ("stand", r"\bstands\b|stays planted|stays still"),
     ("locomotion", r"\b(walks|runs|takes|taking|steps|marches|skips)\b"),
 )
