@@ -32,8 +32,8 @@ def test_claims_are_read_from_the_describer_vocabulary():
                            "right_arm": "extended forward, hand at chest height", "left_leg": "walks",
                            "right_leg": "walks"})
     kinds = {(c.part, c.quantity) for c in claims}
-    assert kinds == {("backbone", "lean_deg"), ("left_arm", "above_head"), ("right_arm", "reach_forward"),
-                     ("right_arm", "hand_level")}
+    assert kinds == {("backbone", "lean_deg"), ("backbone", "grade:head_pitch_deg"), ("left_arm", "above_head"),
+                     ("right_arm", "reach_forward"), ("right_arm", "hand_level")}
     lean = next(c for c in claims if c.quantity == "lean_deg")
     assert (lean.low, lean.high) == (25.0, 37.0)
     assert next(c for c in claims if c.part == "left_arm").share == 0.8       # "held still"
@@ -43,7 +43,9 @@ def test_a_walks_lean_is_moved_into_the_asked_range(walk):
     parts = {**describe(walk)["parts"], "backbone": "leans forward strongly (about 30 degrees)"}
     assert measure(walk).backbone.lean_deg < 10
     out, report = enforce_claims(walk, parts)
-    assert report.enforced == ["backbone"] and report.claims[0]["before"] < 0.5 <= report.claims[0]["after"]
+    assert "backbone" in report.enforced and report.claims[0]["before"] < 0.5 <= report.claims[0]["after"]
+    # Turning the upper body changes how the arms swing; their graded claims are met again.
+    assert all(row["after"] >= row["share"] for row in report.claims)
     assert 25 <= measure(out).backbone.lean_deg <= 37
     assert "leans forward strongly" in describe(out)["parts"]["backbone"]
     assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
@@ -103,8 +105,8 @@ def test_hands_on_the_hips(walk):
 
 def test_a_waving_hand_held_at_a_height_keeps_waving(bandai_files):
     # "holds the left hand raised to head height, waves it ..." on a take whose hand waves
-    # above the head: the height claim fails, but an edit that would erase the wave the
-    # text names is dropped (as is one that would make the arm's claims hold less).
+    # above the head: the height claim fails, and an edit is kept only if the wave the text
+    # names survives it and the arm's claims hold no less.
     from smoogpt.eval.bench.fidelity import waves
     from smoogpt.motion.retarget import load_motion_joints
 
@@ -115,7 +117,7 @@ def test_a_waving_hand_held_at_a_height_keeps_waving(bandai_files):
     out, report = enforce_claims(take, parts)
     assert waves(out, "left") > 0.5
     rows = [r for r in report.claims if r["part"] == "left_arm"]
-    assert rows and all(r["after"] >= r["before"] for r in rows) and "left_arm" not in report.enforced
+    assert rows and all(r["after"] >= r["before"] for r in rows)
 
 
 @pytest.fixture(scope="module")

@@ -55,7 +55,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from smoogpt import skeleton as sk
-from smoogpt.motion.kinematics import THRESHOLDS
+from smoogpt.motion.kinematics import THRESHOLDS, measure
 
 HELD_SHARE, DEFAULT_SHARE, RAISE_SHARE = 0.8, 0.6, 0.2
 ABOVE_HEAD_MARGIN = 0.02
@@ -63,6 +63,7 @@ LEAN_SMOOTHING_FRAMES = 3.0
 # Poses an arm claim puts the wrist in: direction from the shoulder in the body frame
 # (forward, up, outward), at this share of the arm's length (nearly straight).
 REACH = 0.96
+REACH_MAX = 0.999          # a straight arm's wrist, short of the singular fully straight pose
 ABOVE_HEAD_DIRECTION = (0.15, 1.0, 0.1)
 # (wrist − shoulder) height / arm length an arm is put at for each height it is asked for.
 HEIGHTS = {"chest": -0.28, "shoulder": 0.05, "head": 0.5}
@@ -181,7 +182,9 @@ def parse_claims(parts: dict[str, str]) -> list[Claim]:
             if kick:
                 clause = f"{text}, {height}" if height and not re.search(r"\b(high|low)\b", text) else text
                 claims.append(Claim(part, clause, "kicks", COUNTS.get(kick.group(2), 1), np.inf, 1.0))
-    return claims
+    from smoogpt.refine.graded import graded_claims
+
+    return claims + graded_claims(parts)
 
 
 _COUNT_WORDS = "|".join(COUNTS)
@@ -238,6 +241,10 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
         return np.degrees(np.arctan2((trunk * frame.forward).sum(-1), trunk[:, 1].clip(1e-6)))
     if claim.quantity == "pelvis_ratio":
         return _pelvis_ratio(joints)
+    if _graded(claim):
+        from smoogpt.refine.graded import _statistic
+
+        return np.full(len(joints), _statistic(claim, measure(np.asarray(joints, dtype=np.float32))))
     if claim.quantity in ("kicks", "punches"):
         # An event count holds for the whole clip or not at all: the describer's own count,
         # every frame (so "share of frames in range" is 1 or 0).
@@ -263,8 +270,6 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
 
 def _event_count(joints: np.ndarray, claim: Claim) -> int:
     """The describer's kicks (those reaching the asked height) or punches of the claim's limb."""
-    from smoogpt.motion.kinematics import measure
-
     stats = measure(np.asarray(joints, dtype=np.float32)).part(claim.part)
     if claim.quantity == "punches":
         return int(stats.punches)
@@ -298,12 +303,23 @@ def _hip_point(joints: np.ndarray, side: str) -> np.ndarray:
 
 def claim_shares(claims: list[Claim], joints: np.ndarray) -> list[float]:
     """Per claim, the share of frames whose quantity lies in its range."""
+    from smoogpt.refine.graded import holds
+
     frame = _frame(joints)
+    stats = None
     out = []
     for c in claims:
+        if _graded(c):      # the describer's grade of the whole clip: holds or not
+            stats = stats or measure(np.asarray(joints, dtype=np.float32))
+            out.append(float(holds(c, joints, stats)))
+            continue
         values = quantity(c, joints, frame)
         out.append(float(np.mean((values >= c.low) & (values <= c.high))))
     return out
+
+
+def _graded(claim: Claim) -> bool:
+    return claim.quantity.startswith(("grade:", "stat:"))
 
 
 # --- enforcing ----------------------------------------------------------------------------
@@ -364,7 +380,10 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=-1, keepdims=True).clip(1e-9)
 
 
-def _pose_arm(joints: np.ndarray, claims: list[Claim], frame: _Frame, held: bool) -> np.ndarray:
+def _pose_arm(joints: np.ndarray, claims: list[Claim], frame: _Frame, held: bool,
+              elbow_deg: float | None = None) -> np.ndarray:
+    """The arm's wrist put where its claims say, the elbow by two-bone IK; `elbow_deg` (an
+    elbow claim's target) sets how far from the shoulder, so the elbow bends as asked."""
     from smoogpt.motion.gait import two_bone_ik
 
     side = claims[0].side
@@ -372,6 +391,10 @@ def _pose_arm(joints: np.ndarray, claims: list[Claim], frame: _Frame, held: bool
     upper = np.linalg.norm(joints[:, e] - joints[:, s], axis=-1)
     fore = np.linalg.norm(joints[:, w] - joints[:, e], axis=-1)
     arm = float(np.median(upper + fore))
+    reach_share = REACH
+    if elbow_deg is not None:     # the shoulder–wrist distance of that elbow angle
+        u, f = float(np.median(upper)), float(np.median(fore))
+        reach_share = min(REACH_MAX, float(np.sqrt(u * u + f * f - 2 * u * f * np.cos(np.radians(elbow_deg)))) / arm)
     outward = frame.left if side == "left" else -frame.left
     if any(c.quantity == "on_hip" for c in claims):
         # Resting on the hip: one place relative to the shoulder in the body frame (the hand
@@ -381,14 +404,14 @@ def _pose_arm(joints: np.ndarray, claims: list[Claim], frame: _Frame, held: bool
         target = joints[:, s] + local[0] * frame.forward + local[1] * frame.up + local[2] * frame.left
         bend = outward - 0.5 * frame.forward          # the elbow points out and back
     else:
-        target = joints[:, s] + REACH * arm * _arm_direction(claims, joints, frame, side)
+        target = joints[:, s] + reach_share * arm * _arm_direction(claims, joints, frame, side)
         bend = -frame.up + 0.3 * frame.forward
     if not held:   # keep part of the arm's own movement (a wave, a swing) around the new place
         relative = joints[:, w] - joints[:, s]
         target = target + ARM_MOTION_KEPT * (relative - np.median(relative, axis=0))
     reach = target - joints[:, s]
     distance = np.linalg.norm(reach, axis=-1, keepdims=True)
-    target = joints[:, s] + reach * np.minimum(1.0, REACH * arm / distance.clip(1e-9))
+    target = joints[:, s] + reach * np.minimum(1.0, reach_share * arm / distance.clip(1e-9))
     out = joints.copy()
     out[:, e] = two_bone_ik(joints[:, s], target, joints[:, e], upper, fore, bend)
     out[:, w] = out[:, e] + _unit(target - out[:, e]) * fore[:, None]
@@ -496,6 +519,34 @@ def _punch(joints: np.ndarray, claim: Claim, claims: list[Claim], frame: _Frame)
     return out
 
 
+def _arm_levels(joints: np.ndarray, part: str) -> tuple[str, str]:
+    """The describer's reading of where an arm's hand is: its usual and its peak level."""
+    arm = measure(np.asarray(joints, dtype=np.float32)).part(part)
+    return arm.level, arm.peak_level
+
+
+def _graded_edit(joints: np.ndarray, claim: Claim, claims: list[Claim], enforced: list[Claim],
+                 text: str) -> np.ndarray:
+    """`joints` with the graded claim's statistic moved into its grade (`smoogpt.refine.graded`),
+    kept only when the claim then holds, no other claim of the part holds less and a wave the
+    part's text names still waves."""
+    from smoogpt.refine.graded import move_to_grade
+
+    edited = move_to_grade(joints, claim)
+    mine = [c for c in claims if c.part == claim.part and c is not claim]
+    if claim_shares([claim], edited)[0] < claim.share:
+        return joints
+    if any(after < before - 1e-9 for before, after in zip(claim_shares(mine, joints), claim_shares(mine, edited))):
+        return joints
+    if re.search(r"\bwaves\b", text) and _wave_share(edited, claim.part) < 0.5 * _wave_share(joints, claim.part):
+        return joints
+    if claim.part.endswith("_arm") and _arm_levels(edited, claim.part) != _arm_levels(joints, claim.part):
+        return joints       # bending an elbow must not lift a hanging hand into a gesture
+    if claim not in enforced:
+        enforced.append(claim)
+    return edited
+
+
 @dataclass
 class ConstraintReport:
     claims: list[dict]
@@ -507,8 +558,6 @@ class ConstraintReport:
 
 def _wave_share(joints: np.ndarray, part: str) -> float:
     """Share of frames the describer's wave detector finds this arm waving in."""
-    from smoogpt.motion.kinematics import measure
-
     phases = measure(np.asarray(joints, dtype=np.float32)).part(part).wave_phases
     return sum(p.frames for p in phases if p.label == "wave") / max(1, len(joints))
 
@@ -517,6 +566,8 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
     """Joints (T, 22, 3) that meet the texts' claims, and a report of every claim with its
     share of frames in range before and after. The input comes back unchanged (the same
     array) when every claim already holds."""
+    from smoogpt.refine.graded import target_value
+
     claims = parse_claims(parts)
     before = claim_shares(claims, joints)
     rows = [{**c.to_json(), "before": round(s, 3)} for c, s in zip(claims, before)]
@@ -527,11 +578,18 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
         out = np.asarray(joints, dtype=np.float64).copy()
         # The trunk and the pelvis first: the arms' poses are set relative to where the
         # shoulders end up.
-        for claim in (c for c in failing if c.part in ("root", "backbone")):
+        # (The chest before the lean, which turns the whole upper body and keeps the chest's
+        # bend; the head last, as its pitch is measured from vertical.)
+        trunk = [c for c in failing if c.part in ("root", "backbone")]
+        order = ("stat:hunch_deg", "grade:hunch_deg", "pelvis_ratio", "lean_deg", "grade:head_pitch_deg")
+        for claim in sorted(trunk, key=lambda c: order.index(c.quantity)):
+            if _graded(claim):
+                out = _graded_edit(out, claim, claims, enforced, parts.get(claim.part) or "")
+                continue
             out = _crouch(out, claim) if claim.quantity == "pelvis_ratio" else _lean(out, claim, _frame(out))
             enforced.append(claim)
         for part in ("left_arm", "right_arm"):
-            arm_claims = [c for c in claims if c.part == part and c.quantity != "punches"]
+            arm_claims = [c for c in claims if c.part == part and c.quantity != "punches" and not _graded(c)]
             if any(c in failing for c in arm_claims):
                 text = parts.get(part) or ""
                 # A hand held up that also waves or punches keeps moving: posing it still
@@ -539,7 +597,10 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
                 held = ((bool(re.search(r"\b(held still|holds|keeps|does not move)\b", text))
                          and not re.search(r"\b(waves|punches|flaps)\b", text))
                         or any(c.quantity == "on_hip" for c in arm_claims))     # a hand on the hip rests
-                posed = _pose_arm(out, arm_claims, _frame(out), held)
+                elbow = next((c for c in claims if c.part == part
+                              and c.quantity in ("grade:elbow_deg", "grade:peak_elbow_deg")), None)
+                aim = None if elbow is None else target_value(elbow, out)
+                posed = _pose_arm(out, arm_claims, _frame(out), held, aim)
                 # Keep the edit only when it brings the arm's claims closer to holding and
                 # leaves a wave the text names still waving.
                 better = np.mean(claim_shares(arm_claims, posed)) > np.mean(claim_shares(arm_claims, out))
@@ -547,7 +608,11 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
                                or _wave_share(posed, part) >= 0.5 * _wave_share(out, part)):
                     out = posed
                     enforced += [c for c in arm_claims if c in failing]
-        # Events last, over the poses they start from; each kept only where it adds events.
+        # The elbow and the swing over the arm's place; then events, over the poses they start
+        # from, each kept only where it adds events.
+        for claim in (c for c in claims if _graded(c) and c.part.endswith("_arm")):
+            if claim_shares([claim], out)[0] < claim.share:    # (posing the arm may have met or broken it)
+                out = _graded_edit(out, claim, claims, enforced, parts.get(claim.part) or "")
         for claim in (c for c in failing if c.quantity in ("kicks", "punches")):
             frame = _frame(out)
             acted = _kick(out, claim, frame) if claim.quantity == "kicks" else _punch(out, claim, claims, frame)

@@ -1,0 +1,251 @@
+"""Graded claims: the qualities the describer writes as grades of a statistic calibrated on
+the train split (`smoogpt.text.calibration`), claimed and enforced on the whole clip.
+
+    claims = graded_claims(parts)          # [Claim(part, clause, "grade:elbow_deg", 3, 3, 1.0), ...]
+    holds(claim, joints)                   # would the describer write the claim's words back?
+    joints = move_to_grade(joints, claim)  # the statistic moved into the asked grade's band
+
+| clause (part) | statistic | edit |
+|---|---|---|
+| chest lifted / slightly rounded back / rounded back / hunched (backbone) | `hunch_deg`: upper-spine pitch − lower-trunk pitch | everything above the upper spine turns about it, forward or back |
+| head up / head slightly down / head down (backbone) | `head_pitch_deg`: neck → head pitch | the head turns about the neck |
+| elbow bent / slightly bent / straight (arm) | `elbow_deg`: the median elbow angle (a gesturing arm: `peak_elbow_deg`, at its peak, against the fixed thresholds) | the forearm turns about the elbow in the arm's plane |
+| very small … very wide swing (arm) | `arm_swing`: forward wrist peak-to-peak while walking | the arm's forward-back swing about the shoulder is scaled |
+
+The grade is read the way the describer reads it: the calibration's boundaries for the
+motion's own family (walk, run, in place), so a claim holds exactly when the describer would
+write its words back. Each edit is a rotation of a subtree about a joint, so every bone keeps
+its length, and no edit touches the legs. The target is the middle of the grade's band (past
+the edge, by a quarter of the boundaries' spread, for the open first and last grades).
+
+Written by hand: the describer's grades are this project's own vocabulary.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from smoogpt import skeleton as sk
+from smoogpt.motion.kinematics import THRESHOLDS, MotionStats, measure
+
+J = sk.JOINT_INDEX
+HUNCHED = "hunched"
+# Clause → (statistic, grade), in the describer's words (smoogpt.text.describer's _CHEST,
+# _HEAD, _ELBOW, _SWING). The longer wording first: "slightly rounded back" before "rounded back".
+_WORDS: dict[str, tuple[tuple[str, str, int | str], ...]] = {
+    "backbone": ((r"^chest lifted$", "hunch_deg", 0), (r"^slightly rounded back$", "hunch_deg", 2),
+                 (r"^rounded back$", "hunch_deg", 3), (r"^hunched(?: over)?$", "hunch_deg", HUNCHED),
+                 (r"^head (?:held )?up$", "head_pitch_deg", 0), (r"^head slightly down$", "head_pitch_deg", 2),
+                 (r"^head (?:tilted )?down$", "head_pitch_deg", 3)),
+    "arm": ((r"^(?:elbow bent|bent at the elbow)$", "elbow_deg", 0), (r"^elbow slightly bent$", "elbow_deg", 1),
+            (r"^(?:elbow straight|arm straight)$", "elbow_deg", 3),
+            (r"^very small swing$", "arm_swing", 0), (r"^small swing$", "arm_swing", 1),
+            (r"^moderate swing$", "arm_swing", 2), (r"^wide swing$", "arm_swing", 3),
+            (r"^very wide swing$", "arm_swing", 4)),
+}
+# A gesturing arm's elbow is read at its peak against fixed thresholds: bent, (nothing), straight.
+GESTURE_ELBOW_GRADES = (0, 2, 3)
+ELBOW_LIMITS = (25.0, 177.0)         # degrees an edited elbow stays within
+SWING_FACTOR_LIMITS = (0.3, 3.0)
+OPEN_BAND_MARGIN = 0.25              # of the boundaries' spread, past an open band's edge
+ROUNDS = 3                           # re-measure and correct the residual this many times
+
+
+def gesturing(text: str) -> bool:
+    """Whether an arm text names a gesture, the describer's words for an arm that raises, is
+    held up, waves or punches (it then reads the elbow at the gesture's peak)."""
+    return bool(_GESTURE.search(text or ""))
+
+
+_GESTURE = re.compile(r"\b(?:raises|lifts|holds the \w+ (?:hand|arm)|keeps the \w+ (?:hand|arm)|waves|punches|"
+                      r"throws a punch|flaps)\b")
+
+
+def graded_claims(parts: dict[str, str]) -> list:
+    """The graded claims of six part texts (clauses of the module docstring's table)."""
+    from smoogpt.refine.constraints import Claim
+    from smoogpt.text.composition import split_clauses
+
+    claims = []
+    for part in ("backbone", "left_arm", "right_arm"):
+        text = parts.get(part) or ""
+        group = "arm" if part.endswith("_arm") else part
+        gesture = group == "arm" and gesturing(text)
+        for clause in split_clauses(part, text):
+            for pattern, statistic, grade in _WORDS[group]:
+                if not re.search(pattern, clause.text):
+                    continue
+                if statistic == "arm_swing" and gesture:
+                    break           # a gesturing arm does not swing with the steps
+                if statistic == "elbow_deg" and gesture:
+                    if grade not in GESTURE_ELBOW_GRADES:
+                        break       # the describer has no "slightly bent" for a gesture
+                    statistic = "peak_elbow_deg"
+                if grade == HUNCHED:
+                    claims.append(Claim(part, clause.text, "stat:hunch_deg", THRESHOLDS.hunch_deg, np.inf, 1.0))
+                else:
+                    claims.append(Claim(part, clause.text, f"grade:{statistic}", grade, grade, 1.0))
+                break
+    return claims
+
+
+def _family(stats: MotionStats) -> str:
+    from smoogpt.text.calibration import family_of
+
+    return family_of(stats, THRESHOLDS)
+
+
+def _statistic(claim, stats: MotionStats) -> float:
+    statistic = claim.quantity.split(":", 1)[1]
+    if statistic in ("hunch_deg", "head_pitch_deg"):
+        return float(getattr(stats.backbone, statistic))
+    arm = stats.part(claim.part)
+    return float(arm.swing if statistic == "arm_swing" else getattr(arm, statistic))
+
+
+def _band(claim, stats: MotionStats) -> tuple[float, float]:
+    """[low, high) of the claim's statistic for its grade, in this motion's family."""
+    statistic = claim.quantity.split(":", 1)[1]
+    if claim.quantity.startswith("stat:"):
+        return claim.low, claim.high
+    if statistic == "peak_elbow_deg":
+        edges = (THRESHOLDS.elbow_bent_deg, THRESHOLDS.elbow_straight_deg)
+        grade = GESTURE_ELBOW_GRADES.index(int(claim.low))
+    else:
+        from smoogpt.text.calibration import load_calibration
+
+        edges = tuple(load_calibration().edges[_family(stats)][statistic])
+        grade = int(claim.low)
+    low = edges[grade - 1] if grade > 0 else -np.inf
+    high = edges[grade] if grade < len(edges) else np.inf
+    if statistic == "hunch_deg" and grade == len(edges):
+        high = THRESHOLDS.hunch_deg          # at or beyond it the describer says "hunched"
+    return low, high
+
+
+def holds(claim, joints: np.ndarray, stats: MotionStats | None = None) -> bool:
+    """Whether the describer would write the claim's words for this motion."""
+    stats = stats or measure(np.asarray(joints, dtype=np.float32))
+    low, high = _band(claim, stats)
+    return bool(low <= _statistic(claim, stats) < high)
+
+
+def _target(low: float, high: float, spread: float, statistic: str) -> float:
+    if np.isfinite(low) and np.isfinite(high):
+        return 0.5 * (low + high)
+    target = high - OPEN_BAND_MARGIN * spread if np.isfinite(high) else low + OPEN_BAND_MARGIN * spread
+    if statistic in ("elbow_deg", "peak_elbow_deg") and target > ELBOW_LIMITS[1]:
+        target = 0.5 * (low + ELBOW_LIMITS[1])       # "straight": between the edge and fully straight
+    return target
+
+
+def target_value(claim, joints: np.ndarray, stats: MotionStats | None = None) -> float:
+    """The value an edit aims the claim's statistic at, for this motion's family."""
+    stats = stats or measure(np.asarray(joints, dtype=np.float32))
+    low, high = _band(claim, stats)
+    return _target(low, high, _spread(claim, stats), claim.quantity.split(":", 1)[1])
+
+
+def _spread(claim, stats: MotionStats) -> float:
+    statistic = claim.quantity.split(":", 1)[1]
+    if statistic == "peak_elbow_deg":
+        return THRESHOLDS.elbow_straight_deg - THRESHOLDS.elbow_bent_deg
+    from smoogpt.text.calibration import load_calibration
+
+    edges = load_calibration().edges[_family(stats)][statistic]
+    return float(edges[-1] - edges[0]) if len(edges) > 1 else 10.0
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True).clip(1e-9)
+
+
+def _body_axes(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(forward (T, 3), left (T, 3), up (3,)): the body's horizontal facing frame."""
+    from smoogpt.motion.representation import forward_directions
+
+    forward = forward_directions(joints).astype(np.float64)
+    forward[:, 1] = 0.0
+    forward = _unit(forward)
+    up = np.array([0.0, 1.0, 0.0])
+    return forward, np.cross(up, forward), up
+
+
+def _subtree(root: str, include_root: bool) -> list[int]:
+    out = [J[root]]
+    for j in range(sk.NUM_JOINTS):
+        if sk.PARENTS[j] in out and j not in out:
+            out.append(j)
+    return out if include_root else out[1:]
+
+
+def _pitch_subtree(joints: np.ndarray, pivot: str, delta_deg: float) -> np.ndarray:
+    """The joints below `pivot` turned about it by `delta_deg` of forward pitch (+ = forward)."""
+    _, left, _ = _body_axes(joints)
+    turn = Rotation.from_rotvec(left * np.radians(delta_deg))      # about the left axis: up tips forward
+    out = joints.copy()
+    centre = joints[:, J[pivot]]
+    for j in _subtree(pivot, include_root=False):
+        out[:, j] = centre + turn.apply(joints[:, j] - centre)
+    return out
+
+
+def _turn_elbow(joints: np.ndarray, side: str, delta_deg: float) -> np.ndarray:
+    """The forearm turned about the elbow, in the arm's plane, opening the angle by `delta_deg`."""
+    s, e, w = (J[f"{side}_{n}"] for n in ("shoulder", "elbow", "wrist"))
+    forward, _, _ = _body_axes(joints)
+    to_shoulder = _unit(joints[:, s] - joints[:, e])
+    forearm = joints[:, w] - joints[:, e]
+    length = np.linalg.norm(forearm, axis=-1, keepdims=True)
+    normal = np.cross(to_shoulder, _unit(forearm))
+    # A straight arm has no plane: it bends forward (the forearm swings to the front).
+    fallback = _unit(np.cross(to_shoulder, forward))
+    normal = np.where(np.linalg.norm(normal, axis=-1, keepdims=True) > 0.05, _unit(normal), fallback)
+    angle = np.arccos(np.clip((to_shoulder * _unit(forearm)).sum(-1), -1.0, 1.0))
+    angle = np.clip(angle + np.radians(delta_deg), *np.radians(ELBOW_LIMITS))
+    direction = to_shoulder * np.cos(angle)[:, None] + np.cross(normal, to_shoulder) * np.sin(angle)[:, None]
+    out = joints.copy()
+    out[:, w] = joints[:, e] + direction * length
+    return out
+
+
+def _scale_swing(joints: np.ndarray, side: str, factor: float) -> np.ndarray:
+    """The arm's forward-back swing about the shoulder scaled by `factor` (its mean pitch kept)."""
+    s = J[f"{side}_shoulder"]
+    forward, left, up = _body_axes(joints)
+    arm = joints[:, J[f"{side}_wrist"]] - joints[:, s]
+    pitch = np.arctan2((arm * forward).sum(-1), -(arm @ up))         # + = hand ahead of the shoulder
+    extra = (factor - 1.0) * (pitch - pitch.mean())
+    turn = Rotation.from_rotvec(-left * extra[:, None])              # about the left axis: down swings forward
+    out = joints.copy()
+    for j in (J[f"{side}_elbow"], J[f"{side}_wrist"]):
+        out[:, j] = joints[:, s] + turn.apply(joints[:, j] - joints[:, s])
+    return out
+
+
+def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
+    """Joints whose statistic lies in the claim's band (as near as the edit gets in ROUNDS)."""
+    out = np.asarray(joints, dtype=np.float64)
+    statistic = claim.quantity.split(":", 1)[1]
+    side = claim.part.split("_")[0]
+    for _ in range(ROUNDS):
+        stats = measure(out.astype(np.float32))
+        low, high = _band(claim, stats)
+        value = _statistic(claim, stats)
+        if low <= value < high:
+            break
+        target = _target(low, high, _spread(claim, stats), statistic)
+        if statistic == "hunch_deg":
+            out = _pitch_subtree(out, "spine3", target - value)
+        elif statistic == "head_pitch_deg":
+            out = _pitch_subtree(out, "neck", target - value)
+        elif statistic in ("elbow_deg", "peak_elbow_deg"):
+            out = _turn_elbow(out, side, target - value)
+        elif value > 1e-3:
+            out = _scale_swing(out, side, float(np.clip(target / value, *SWING_FACTOR_LIMITS)))
+        else:
+            break                   # nothing swings: there is no swing to scale
+    return out
