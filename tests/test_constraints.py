@@ -165,3 +165,31 @@ def test_a_punch_claim_makes_the_arm_punch(standing):
 def test_a_later_segments_posture_is_not_a_whole_clip_claim():
     claims = parse_claims({"backbone": "upright, then leans forward slightly"})
     assert [c.clause for c in claims] == ["upright"]
+
+
+@pytest.mark.parametrize("clause, statistic, grade", [
+    ("stiff", "twist_range_deg", 0), ("shoulders rotate", "twist_range_deg", 2),
+    ("torso rocks side to side", "roll_range_deg", 2), ("head down", "head_pitch_deg", 3),
+    ("rounded back", "hunch_deg", 3)])
+def test_a_graded_backbone_claim_is_read_back_in_its_grade(walk, clause, statistic, grade):
+    # The describer's grade of the edited walk is the asked one; the legs do not move.
+    from smoogpt.text.calibration import load_calibration
+
+    parts = {**describe(walk, canonical=True)["parts"], "backbone": f"upright, {clause}"}
+    out, report = enforce_claims(walk, parts)
+    value = getattr(measure(out).backbone, statistic)
+    assert load_calibration().grade("walk", statistic, value) == grade
+    assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+    assert np.abs(out[:, LEGS] - walk[:, LEGS]).max() < 1e-5
+
+
+@pytest.mark.parametrize("arm_text", ["very small swing, elbow bent", "very wide swing, elbow straight"])
+def test_swing_size_and_elbow_are_moved_into_their_grades(walk, arm_text):
+    from smoogpt.text.calibration import load_calibration
+
+    out, report = enforce_claims(walk, {**describe(walk, canonical=True)["parts"], "left_arm": arm_text})
+    arm = measure(out).left_arm
+    swing, elbow = (load_calibration().grade("walk", s, v) for s, v in (("arm_swing", arm.swing),
+                                                                         ("elbow_deg", arm.elbow_deg)))
+    assert (swing, elbow) == ((0, 0) if "small" in arm_text else (4, 3))
+    assert "left_arm" in report.enforced and np.abs(_bones(out) - _bones(walk)).max() < 1e-4

@@ -519,10 +519,12 @@ def _punch(joints: np.ndarray, claim: Claim, claims: list[Claim], frame: _Frame)
     return out
 
 
-def _arm_levels(joints: np.ndarray, part: str) -> tuple[str, str]:
-    """The describer's reading of where an arm's hand is: its usual and its peak level."""
-    arm = measure(np.asarray(joints, dtype=np.float32)).part(part)
-    return arm.level, arm.peak_level
+def _reads_as_gesture(joints: np.ndarray, part: str) -> bool:
+    """Whether the describer reads this arm as gesturing (raised, held up, waving...)."""
+    from smoogpt.refine.graded import gesturing
+    from smoogpt.text.describer import describe
+
+    return gesturing(describe(np.asarray(joints, dtype=np.float32), canonical=True)["parts"][part])
 
 
 def _graded_edit(joints: np.ndarray, claim: Claim, claims: list[Claim], enforced: list[Claim],
@@ -530,17 +532,20 @@ def _graded_edit(joints: np.ndarray, claim: Claim, claims: list[Claim], enforced
     """`joints` with the graded claim's statistic moved into its grade (`smoogpt.refine.graded`),
     kept only when the claim then holds, no other claim of the part holds less and a wave the
     part's text names still waves."""
-    from smoogpt.refine.graded import move_to_grade
+    from smoogpt.refine.graded import gesturing, move_to_grade
 
     edited = move_to_grade(joints, claim)
-    mine = [c for c in claims if c.part == claim.part and c is not claim]
+    # (A chest edit may tip the trunk: the lean is enforced after it, keeping the chest's bend.)
+    later = ("lean_deg",) if claim.quantity.endswith("hunch_deg") else ()
+    mine = [c for c in claims if c.part == claim.part and c is not claim and c.quantity not in later]
     if claim_shares([claim], edited)[0] < claim.share:
         return joints
     if any(after < before - 1e-9 for before, after in zip(claim_shares(mine, joints), claim_shares(mine, edited))):
         return joints
     if re.search(r"\bwaves\b", text) and _wave_share(edited, claim.part) < 0.5 * _wave_share(joints, claim.part):
         return joints
-    if claim.part.endswith("_arm") and _arm_levels(edited, claim.part) != _arm_levels(joints, claim.part):
+    if (claim.part.endswith("_arm") and not gesturing(text) and _reads_as_gesture(edited, claim.part)
+            and not _reads_as_gesture(joints, claim.part)):
         return joints       # bending an elbow must not lift a hanging hand into a gesture
     if claim not in enforced:
         enforced.append(claim)
@@ -580,9 +585,13 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
         # shoulders end up.
         # (The chest before the lean, which turns the whole upper body and keeps the chest's
         # bend; the head last, as its pitch is measured from vertical.)
-        trunk = [c for c in failing if c.part in ("root", "backbone")]
-        order = ("stat:hunch_deg", "grade:hunch_deg", "pelvis_ratio", "lean_deg", "grade:head_pitch_deg")
+        # Each is checked when its turn comes: an earlier edit may have met or broken it.
+        trunk = [c for c in claims if c.part in ("root", "backbone")]
+        order = ("stat:hunch_deg", "grade:hunch_deg", "pelvis_ratio", "lean_deg", "grade:twist_range_deg",
+                 "grade:roll_range_deg", "grade:head_pitch_deg")
         for claim in sorted(trunk, key=lambda c: order.index(c.quantity)):
+            if claim_shares([claim], out)[0] >= claim.share:
+                continue
             if _graded(claim):
                 out = _graded_edit(out, claim, claims, enforced, parts.get(claim.part) or "")
                 continue

@@ -9,6 +9,8 @@ the train split (`smoogpt.text.calibration`), claimed and enforced on the whole 
 |---|---|---|
 | chest lifted / slightly rounded back / rounded back / hunched (backbone) | `hunch_deg`: upper-spine pitch − lower-trunk pitch | everything above the upper spine turns about it, forward or back |
 | head up / head slightly down / head down (backbone) | `head_pitch_deg`: neck → head pitch | the head turns about the neck |
+| stiff / shoulders rotate (backbone) | `twist_range_deg`: the shoulders' turn against the hips, peak to peak | the upper body's turn about the vertical is scaled |
+| torso rocks slightly / side to side (backbone) | `roll_range_deg`: the trunk's side-to-side tilt, peak to peak | the upper body's tilt about the forward axis is scaled |
 | elbow bent / slightly bent / straight (arm) | `elbow_deg`: the median elbow angle (a gesturing arm: `peak_elbow_deg`, at its peak, against the fixed thresholds) | the forearm turns about the elbow in the arm's plane |
 | very small … very wide swing (arm) | `arm_swing`: forward wrist peak-to-peak while walking | the arm's forward-back swing about the shoulder is scaled |
 
@@ -39,7 +41,10 @@ _WORDS: dict[str, tuple[tuple[str, str, int | str], ...]] = {
     "backbone": ((r"^chest lifted$", "hunch_deg", 0), (r"^slightly rounded back$", "hunch_deg", 2),
                  (r"^rounded back$", "hunch_deg", 3), (r"^hunched(?: over)?$", "hunch_deg", HUNCHED),
                  (r"^head (?:held )?up$", "head_pitch_deg", 0), (r"^head slightly down$", "head_pitch_deg", 2),
-                 (r"^head (?:tilted )?down$", "head_pitch_deg", 3)),
+                 (r"^head (?:tilted )?down$", "head_pitch_deg", 3),
+                 (r"^stiff$", "twist_range_deg", 0), (r"^shoulders (?:rotate|turn with the steps)$", "twist_range_deg", 2),
+                 (r"^torso rocks slightly$", "roll_range_deg", 1),
+                 (r"^(?:torso rocks|rocks from) side to side$", "roll_range_deg", 2)),
     "arm": ((r"^(?:elbow bent|bent at the elbow)$", "elbow_deg", 0), (r"^elbow slightly bent$", "elbow_deg", 1),
             (r"^(?:elbow straight|arm straight)$", "elbow_deg", 3),
             (r"^very small swing$", "arm_swing", 0), (r"^small swing$", "arm_swing", 1),
@@ -100,7 +105,7 @@ def _family(stats: MotionStats) -> str:
 
 def _statistic(claim, stats: MotionStats) -> float:
     statistic = claim.quantity.split(":", 1)[1]
-    if statistic in ("hunch_deg", "head_pitch_deg"):
+    if statistic in ("hunch_deg", "head_pitch_deg", "twist_range_deg", "roll_range_deg"):
         return float(getattr(stats.backbone, statistic))
     arm = stats.part(claim.part)
     return float(arm.swing if statistic == "arm_swing" else getattr(arm, statistic))
@@ -226,6 +231,29 @@ def _scale_swing(joints: np.ndarray, side: str, factor: float) -> np.ndarray:
     return out
 
 
+def _scale_upper_body(joints: np.ndarray, axis: str, factor: float) -> np.ndarray:
+    """The upper body's oscillation about the pelvis scaled by `factor`: its turn against the
+    hips about the vertical ("twist"), or its side tilt about the forward axis ("roll")."""
+    forward, left, up = _body_axes(joints)
+    pelvis = joints[:, J["pelvis"]]
+    if axis == "twist":
+        yaw = lambda v: np.arctan2(v[:, 0], v[:, 2])
+        shoulders = joints[:, J["left_shoulder"]] - joints[:, J["right_shoulder"]]
+        hips = joints[:, J["left_hip"]] - joints[:, J["right_hip"]]
+        angle = np.angle(np.exp(1j * (yaw(shoulders) - yaw(hips))))      # wrapped to (-π, π]
+        extra = (factor - 1.0) * (angle - angle.mean())
+        turn = Rotation.from_rotvec(up[None, :] * extra[:, None])          # about +Y: the shoulders turn left
+    else:
+        trunk = joints[:, J["neck"]] - pelvis
+        angle = np.arctan2((trunk * left).sum(-1), trunk @ up)             # + = tilted to the left
+        extra = (factor - 1.0) * (angle - angle.mean())
+        turn = Rotation.from_rotvec(-forward * extra[:, None])             # about −forward: up tips left
+    out = joints.copy()
+    for j in _subtree("spine1", include_root=True):
+        out[:, j] = pelvis + turn.apply(joints[:, j] - pelvis)
+    return out
+
+
 def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
     """Joints whose statistic lies in the claim's band (as near as the edit gets in ROUNDS)."""
     out = np.asarray(joints, dtype=np.float64)
@@ -244,6 +272,9 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
             out = _pitch_subtree(out, "neck", target - value)
         elif statistic in ("elbow_deg", "peak_elbow_deg"):
             out = _turn_elbow(out, side, target - value)
+        elif statistic in ("twist_range_deg", "roll_range_deg") and value > 1e-3:
+            axis = "twist" if statistic == "twist_range_deg" else "roll"
+            out = _scale_upper_body(out, axis, float(np.clip(target / value, *SWING_FACTOR_LIMITS)))
         elif value > 1e-3:
             out = _scale_swing(out, side, float(np.clip(target / value, *SWING_FACTOR_LIMITS)))
         else:
