@@ -87,3 +87,34 @@ def test_variant_takes_are_walks_of_seen_styles_in_train_only(walk):
                for v in variants)
     assert parse_gait_variant_id("dataset-2_walk_normal_001") is None
     assert gait_variant_takes(variants) == []                   # no variant of a variant
+
+
+def _with_wobbling_bones(joints: np.ndarray) -> np.ndarray:
+    """The motion with every bone's length wobbling by ±5 % over time, as decoded joints do."""
+    out = joints.copy()
+    t = np.arange(len(joints))[:, None]
+    for j in range(1, sk.NUM_JOINTS):
+        parent = sk.PARENTS[j]
+        scale = 1.0 + 0.05 * np.sin(2 * np.pi * t / 17.0 + j)
+        out[:, j] = out[:, parent] + (joints[:, j] - joints[:, parent]) * scale
+    return out
+
+
+def test_planted_feet_survive_a_rigid_refit(walk):
+    from smoogpt.motion.bvh import rigid_joints, rigid_motion
+    from smoogpt.motion.gait import plant_feet
+    from smoogpt.motion.kinematics import foot_contacts
+
+    decoded = _with_wobbling_bones(walk)
+    fitted = rigid_joints(decoded)
+    planted = plant_feet(fitted, decoded)
+    down = foot_contacts(decoded)
+    for side in ("left", "right"):
+        a = sk.JOINT_INDEX[f"{side}_ankle"]
+        gap = lambda j: np.median(np.linalg.norm(j[down[side], a] - decoded[down[side], a], axis=-1))
+        assert gap(planted) < 0.002 < gap(fitted)      # the refit moved the planted ankle; planting puts it back
+    bones = lambda j: np.linalg.norm(j - j[:, [max(p, 0) for p in sk.PARENTS]], axis=-1)[:, 1:]
+    assert np.abs(bones(planted) - bones(fitted)).max() < 1e-4      # still one rigid skeleton
+    _, shipped = rigid_motion(decoded)
+    for side in ("left", "right"):
+        assert abs(foot_contacts(shipped)[side].mean() - down[side].mean()) < 0.03

@@ -695,10 +695,12 @@ def rigid_joints(joints: np.ndarray) -> np.ndarray:
 def rigid_motion(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(features (T, 263), joints (T, 22, 3)) of a motion fitted to one rigid skeleton
     (`rigid_joints`), so that the video, joints.npy, the features and the BVH are one
-    motion: decoded joints do not keep their bone lengths."""
+    motion: decoded joints do not keep their bone lengths. The planted feet are put back
+    where `joints` has them (`smoogpt.motion.gait.plant_feet`, bone lengths kept)."""
+    from smoogpt.motion.gait import plant_feet
     from smoogpt.motion.representation import features_from_joints, joints_from_features
 
-    fitted = features_from_joints(rigid_joints(joints))     # one frame fewer: repeat the last one
+    fitted = features_from_joints(plant_feet(rigid_joints(joints), joints))   # one frame fewer: repeat the last
     features = np.concatenate([fitted, fitted[-1:]]).astype(np.float32)
     return features, joints_from_features(features)
 

@@ -104,3 +104,44 @@ def gait_variant(joints: np.ndarray, stride: float = 1.0, tempo: float = 1.0) ->
     """Stride scaled first (on the recorded cadence), then the tempo changed."""
     out = scale_stride(joints, stride)
     return change_tempo(out, tempo) if float(tempo) != 1.0 else out
+
+
+def plant_feet(fitted: np.ndarray, reference: np.ndarray, smoothing_frames: float = 1.5) -> np.ndarray:
+    """`fitted` (T, 22, 3), a motion refitted with other bone lengths, with each foot put back
+    where `reference` has it while `reference` has that foot on the ground (the describer's
+    contacts): the ankle at the reference ankle (as far as the fitted leg reaches), the knee
+    by two-bone IK bending as before, the foot bone along the reference foot. Every bone keeps
+    its fitted length. Why: fitting decoded joints to one rigid skeleton moves the feet by
+    about 2 cm (the errors add up along pelvis → hip → knee → ankle), enough to push a planted
+    foot through the floor or lift it off, so a walk read as a run (shipped pipeline: contact
+    share 0.52 → 0.39 on one walk, flight share 0 → 0.13)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    from smoogpt.motion.kinematics import foot_contacts
+
+    fitted = validate_joints(fitted).astype(np.float64)
+    reference = validate_joints(reference).astype(np.float64)
+    if fitted.shape != reference.shape:
+        raise InputError(f"fitted {fitted.shape} and reference {reference.shape} differ in shape")
+    contacts = foot_contacts(reference)
+    forward = forward_directions(fitted)
+    out = fitted.copy()
+    for side, (hip, knee, ankle, toe) in zip(("left", "right"), _LEGS):
+        h, k, a, t = J[hip], J[knee], J[ankle], J[toe]
+        weight = gaussian_filter1d(contacts[side].astype(np.float64), smoothing_frames, mode="nearest")
+        weight = np.clip(weight * (contacts[side] | (weight > 0.05)), 0.0, 1.0)[:, None]
+        if not weight.any():
+            continue
+        thigh = np.linalg.norm(fitted[:, k] - fitted[:, h], axis=-1)
+        shin = np.linalg.norm(fitted[:, a] - fitted[:, k], axis=-1)
+        foot = np.linalg.norm(fitted[:, t] - fitted[:, a], axis=-1, keepdims=True)
+        target = fitted[:, a] + weight * (reference[:, a] - fitted[:, a])
+        out[:, k] = two_bone_ik(fitted[:, h], target, fitted[:, k], thigh, shin, forward)
+        reach = target - out[:, k]
+        out[:, a] = out[:, k] + reach / np.linalg.norm(reach, axis=-1, keepdims=True).clip(1e-9) * shin[:, None]
+        fitted_dir = fitted[:, t] - fitted[:, a]
+        reference_dir = reference[:, t] - reference[:, a]
+        unit = lambda v: v / np.linalg.norm(v, axis=-1, keepdims=True).clip(1e-9)
+        direction = unit((1.0 - weight) * unit(fitted_dir) + weight * unit(reference_dir))
+        out[:, t] = out[:, a] + direction * foot
+    return out.astype(np.float32)

@@ -22,7 +22,7 @@ the controlled walk back with the asked word; a slowed walk whose cadence is hur
 is also played slower (`change_tempo`, at most down to MIN_TEMPO, cropped back to the
 clip's length), so an old man does not shuffle at 140 steps a minute. Fast / long steps
 lengthen the stride at most by MAX_LENGTHEN (a longer stride than the leg reaches would
-slide the feet). Motions that do not walk
+slide the feet), and never past the slow pace the root asks for. Motions that do not walk
 (standing, running, too few steps) and walks already in the asked category are left as
 they are.
 """
@@ -153,6 +153,8 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
             step_goal = 0.5 * (low + high) / step
             why.append(f"legs ask {request.steps} steps: {step:.2f} m")
         factor = min(MAX_LENGTHEN, max(speed_goal, step_goal))
+        if request.pace == "slow":   # longer steps must not make a slow walk fast
+            factor = min(factor, max(1.0, SLOW_MARGIN * thresholds.slow_speed / speed))
     if factor == 1.0 and tempo == 1.0:
         return joints, report(1.0, 1.0, None, "the generated walk already has the asked pace and steps")
     controlled = scale_stride(joints, factor)
