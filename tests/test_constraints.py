@@ -193,3 +193,18 @@ def test_swing_size_and_elbow_are_moved_into_their_grades(walk, arm_text):
                                                                          ("elbow_deg", arm.elbow_deg)))
     assert (swing, elbow) == ((0, 0) if "small" in arm_text else (4, 3))
     assert "left_arm" in report.enforced and np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+
+
+def test_a_knee_claim_bends_both_knees_with_the_feet_planted(walk):
+    from smoogpt.text.calibration import load_calibration
+
+    parts = {**describe(walk, canonical=True)["parts"], "left_leg": "walks with long steps, knee bent",
+             "right_leg": "walks with long steps, knee bent"}
+    out, report = enforce_claims(walk, parts)
+    stats = measure(out)
+    for leg in (stats.left_leg, stats.right_leg):
+        assert load_calibration().grade("walk", "knee_flexion_deg", leg.knee_flexion_deg) == 3
+    feet = [sk.JOINT_INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("ankle", "foot")]
+    assert np.abs(out[:, feet] - walk[:, feet]).max() < 1e-5
+    assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+    assert out[:, 0, 1].mean() < walk[:, 0, 1].mean() - 0.01       # the body went down to bend them

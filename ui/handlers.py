@@ -30,6 +30,7 @@ from smoogpt.motion.io import LoadedMotion, load_motion_file
 from smoogpt.timing import Timer
 from smoogpt.pipeline import (DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE, LEXICON_ANSWER_SCORE, GenerationConfig,
                               check_parts, check_seconds)
+from smoogpt.refine.constraints import value_label
 from ui.workspace import Workspace
 
 log = logging.getLogger(__name__)
@@ -503,8 +504,9 @@ class AppHandlers:
                         if from_upload else "") + ".")
         enforced = [c for c in (first.constraints or {}).get("claims", []) if c.get("enforced")]
         if enforced:
-            cells = "; ".join(f"{sk.PART_LABELS[c['part']]} “{c['clause']}” {100 * c['before']:.0f}% → "
-                              f"{100 * c['after']:.0f}% of frames" for c in enforced)
+            cells = "; ".join(f"{sk.PART_LABELS[c['part']]} “{c['clause']}” " + (
+                f"{value_label(c['quantity'])} {c['value_before']:g} → {c['value_after']:g}" if "value_before" in c
+                else f"{100 * c['before']:.0f}% → {100 * c['after']:.0f}% of frames") for c in enforced)
             rows.append(f"\n*Text constraints enforced* (claims the motion did not meet): {cells}.")
         pace = first.pace or {}
         if pace.get("stride_factor", 1.0) != 1.0 or pace.get("tempo", 1.0) != 1.0:

@@ -322,6 +322,21 @@ def _graded(claim: Claim) -> bool:
     return claim.quantity.startswith(("grade:", "stat:"))
 
 
+def _whole_clip(claim: Claim) -> bool:
+    """A claim on one value of the whole clip (a grade, a count of events), not on frames."""
+    return _graded(claim) or claim.quantity in ("kicks", "punches")
+
+
+# What a whole-clip claim's value is, for people reading the report.
+VALUE_LABELS = {"knee_flexion_deg": "knee bend (°)", "kicks": "kicks", "punches": "punches", "hunch_deg": "chest bend (°)", "head_pitch_deg": "head pitch (°)",
+                "elbow_deg": "elbow angle (°)", "peak_elbow_deg": "elbow angle (°)", "arm_swing": "swing (m)",
+                "twist_range_deg": "shoulder turn (°)", "roll_range_deg": "trunk rock (°)"}
+
+
+def value_label(quantity_name: str) -> str:
+    return VALUE_LABELS.get(quantity_name.split(":", 1)[-1], quantity_name)
+
+
 # --- enforcing ----------------------------------------------------------------------------
 def _lean(joints: np.ndarray, claim: Claim, frame: _Frame) -> np.ndarray:
     pitch = quantity(claim, joints, frame)
@@ -537,7 +552,9 @@ def _graded_edit(joints: np.ndarray, claim: Claim, claims: list[Claim], enforced
     edited = move_to_grade(joints, claim)
     # (A chest edit may tip the trunk: the lean is enforced after it, keeping the chest's bend.)
     later = ("lean_deg",) if claim.quantity.endswith("hunch_deg") else ()
-    mine = [c for c in claims if c.part == claim.part and c is not claim and c.quantity not in later]
+    # A knee edit moves the whole body above the knees: the other leg and the pelvis are its too.
+    parts = ({"left_leg", "right_leg", "root"} if claim.quantity.endswith("knee_flexion_deg") else {claim.part})
+    mine = [c for c in claims if c.part in parts and c is not claim and c.quantity not in later]
     if claim_shares([claim], edited)[0] < claim.share:
         return joints
     if any(after < before - 1e-9 for before, after in zip(claim_shares(mine, joints), claim_shares(mine, edited))):
@@ -617,8 +634,12 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
                                or _wave_share(posed, part) >= 0.5 * _wave_share(out, part)):
                     out = posed
                     enforced += [c for c in arm_claims if c in failing]
-        # The elbow and the swing over the arm's place; then events, over the poses they start
+        # The knees (everything above them shifts down or up, the arms' poses with it), then
+        # the elbow and the swing over the arm's place; then events, over the poses they start
         # from, each kept only where it adds events.
+        for claim in (c for c in claims if _graded(c) and c.part.endswith("_leg")):
+            if claim_shares([claim], out)[0] < claim.share:
+                out = _graded_edit(out, claim, claims, enforced, parts.get(claim.part) or "")
         for claim in (c for c in claims if _graded(c) and c.part.endswith("_arm")):
             if claim_shares([claim], out)[0] < claim.share:    # (posing the arm may have met or broken it)
                 out = _graded_edit(out, claim, claims, enforced, parts.get(claim.part) or "")
@@ -632,5 +653,9 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
     after = claim_shares(claims, out)
     for row, claim, share in zip(rows, claims, after):
         row.update(after=round(share, 3), enforced=any(claim is c for c in enforced))
+        if _whole_clip(claim) and row["enforced"]:
+            # Held or not over the whole clip: the measured value says more than a share of frames.
+            row.update(value_before=round(float(quantity(claim, joints)[0]), 2),
+                       value_after=round(float(quantity(claim, out)[0]), 2))
     edited = {c.part for c in enforced}
     return out, ConstraintReport(rows, sorted(edited, key=sk.PART_NAMES.index))

@@ -13,11 +13,12 @@ the train split (`smoogpt.text.calibration`), claimed and enforced on the whole 
 | torso rocks slightly / side to side (backbone) | `roll_range_deg`: the trunk's side-to-side tilt, peak to peak | the upper body's tilt about the forward axis is scaled |
 | elbow bent / slightly bent / straight (arm) | `elbow_deg`: the median elbow angle (a gesturing arm: `peak_elbow_deg`, at its peak, against the fixed thresholds) | the forearm turns about the elbow in the arm's plane |
 | very small … very wide swing (arm) | `arm_swing`: forward wrist peak-to-peak while walking | the arm's forward-back swing about the shoulder is scaled |
+| leg straight / knee slightly bent / knee bent (leg) | `knee_flexion_deg`: the median knee bend while the foot is planted | the body above the knees goes down (or up, as far as the legs reach) and the knees are placed by two-bone IK between the hips and the unmoved ankles |
 
 The grade is read the way the describer reads it: the calibration's boundaries for the
 motion's own family (walk, run, in place), so a claim holds exactly when the describer would
 write its words back. Each edit is a rotation of a subtree about a joint, so every bone keeps
-its length, and no edit touches the legs. The target is the middle of the grade's band (past
+its length; only the knee edit moves joints of the legs (the knees), and no edit moves a foot. The target is the middle of the grade's band (past
 the edge, by a quarter of the boundaries' spread, for the open first and last grades).
 
 Written by hand: the describer's grades are this project's own vocabulary.
@@ -50,6 +51,8 @@ _WORDS: dict[str, tuple[tuple[str, str, int | str], ...]] = {
             (r"^very small swing$", "arm_swing", 0), (r"^small swing$", "arm_swing", 1),
             (r"^moderate swing$", "arm_swing", 2), (r"^wide swing$", "arm_swing", 3),
             (r"^very wide swing$", "arm_swing", 4)),
+    "leg": ((r"^leg straight$", "knee_flexion_deg", 0), (r"^knee slightly bent$", "knee_flexion_deg", 2),
+            (r"^knee bent$", "knee_flexion_deg", 3)),
 }
 # A gesturing arm's elbow is read at its peak against fixed thresholds: bent, (nothing), straight.
 GESTURE_ELBOW_GRADES = (0, 2, 3)
@@ -75,9 +78,9 @@ def graded_claims(parts: dict[str, str]) -> list:
     from smoogpt.text.composition import split_clauses
 
     claims = []
-    for part in ("backbone", "left_arm", "right_arm"):
+    for part in ("backbone", "left_arm", "right_arm", "left_leg", "right_leg"):
         text = parts.get(part) or ""
-        group = "arm" if part.endswith("_arm") else part
+        group = part.split("_")[-1] if "_" in part else part
         gesture = group == "arm" and gesturing(text)
         for clause in split_clauses(part, text):
             for pattern, statistic, grade in _WORDS[group]:
@@ -107,8 +110,8 @@ def _statistic(claim, stats: MotionStats) -> float:
     statistic = claim.quantity.split(":", 1)[1]
     if statistic in ("hunch_deg", "head_pitch_deg", "twist_range_deg", "roll_range_deg"):
         return float(getattr(stats.backbone, statistic))
-    arm = stats.part(claim.part)
-    return float(arm.swing if statistic == "arm_swing" else getattr(arm, statistic))
+    limb = stats.part(claim.part)
+    return float(limb.swing if statistic == "arm_swing" else getattr(limb, statistic))
 
 
 def _band(claim, stats: MotionStats) -> tuple[float, float]:
@@ -254,6 +257,53 @@ def _scale_upper_body(joints: np.ndarray, axis: str, factor: float) -> np.ndarra
     return out
 
 
+MAX_DROP, MAX_RAISE = 0.15, 0.05      # m the body above the knees may go down / up
+REACH_SLACK = 0.002                   # m a raised leg stays short of straight
+
+
+def _lower_body(joints: np.ndarray, drop: float) -> np.ndarray:
+    """Everything above the knees `drop` m lower (negative: higher), the knees by two-bone IK
+    between the moved hips and the unmoved ankles (bending the way they bent)."""
+    from smoogpt.motion.gait import two_bone_ik
+
+    forward, _, _ = _body_axes(joints)
+    legs = {J[f"{s}_{n}"] for s in ("left", "right") for n in ("knee", "ankle", "foot")}
+    out = joints.copy()
+    moved = [j for j in range(sk.NUM_JOINTS) if j not in legs]
+    out[:, moved, 1] -= drop
+    for side in ("left", "right"):
+        hip, knee, ankle = J[f"{side}_hip"], J[f"{side}_knee"], J[f"{side}_ankle"]
+        thigh = np.linalg.norm(joints[:, knee] - joints[:, hip], axis=-1)
+        shin = np.linalg.norm(joints[:, ankle] - joints[:, knee], axis=-1)
+        out[:, knee] = two_bone_ik(out[:, hip], joints[:, ankle], joints[:, knee], thigh, shin, forward)
+    return out
+
+
+def _highest_raise(joints: np.ndarray) -> float:
+    """How far (m) the body above the knees can go up before a leg would have to stretch."""
+    room = np.inf
+    for side in ("left", "right"):
+        hip, knee, ankle = (joints[:, J[f"{side}_{n}"]] for n in ("hip", "knee", "ankle"))
+        length = np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1) - REACH_SLACK
+        span = hip - ankle
+        horizontal = np.hypot(span[:, 0], span[:, 2])
+        # the hip may rise while its distance to the ankle stays within the leg's length
+        top = np.sqrt(np.clip(length ** 2 - horizontal ** 2, 0.0, None)) - span[:, 1]
+        room = min(room, float(top.min()))
+    return max(0.0, min(room, MAX_RAISE))
+
+
+def _flexion_drop(joints: np.ndarray, wanted_change_deg: float, side: str) -> float:
+    """The pelvis drop (m) that bends this knee by about `wanted_change_deg` (from the leg's
+    geometry: d(hip–ankle distance) = −thigh·shin·sin(bend)/distance · d(bend))."""
+    hip, knee, ankle = (joints[:, J[f"{side}_{n}"]] for n in ("hip", "knee", "ankle"))
+    thigh, shin = np.linalg.norm(knee - hip, axis=-1), np.linalg.norm(ankle - knee, axis=-1)
+    distance = np.linalg.norm(ankle - hip, axis=-1).clip(1e-3)
+    bend = np.pi - np.arccos(np.clip(((hip - knee) * (ankle - knee)).sum(-1) / (thigh * shin).clip(1e-9), -1, 1))
+    rate = np.median(thigh * shin * np.sin(bend).clip(0.05, None) / distance)      # m per radian
+    return float(rate * np.radians(wanted_change_deg))
+
+
 def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
     """Joints whose statistic lies in the claim's band (as near as the edit gets in ROUNDS)."""
     out = np.asarray(joints, dtype=np.float64)
@@ -272,6 +322,12 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
             out = _pitch_subtree(out, "neck", target - value)
         elif statistic in ("elbow_deg", "peak_elbow_deg"):
             out = _turn_elbow(out, side, target - value)
+        elif statistic == "knee_flexion_deg":
+            drop = _flexion_drop(out, target - value, side)
+            drop = float(np.clip(drop, -_highest_raise(out), MAX_DROP))
+            if abs(drop) < 1e-4:
+                break               # the legs cannot straighten any further
+            out = _lower_body(out, drop)
         elif statistic in ("twist_range_deg", "roll_range_deg") and value > 1e-3:
             axis = "twist" if statistic == "twist_range_deg" else "roll"
             out = _scale_upper_body(out, axis, float(np.clip(target / value, *SWING_FACTOR_LIMITS)))
