@@ -208,3 +208,13 @@ def test_a_knee_claim_bends_both_knees_with_the_feet_planted(walk):
     assert np.abs(out[:, feet] - walk[:, feet]).max() < 1e-5
     assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
     assert out[:, 0, 1].mean() < walk[:, 0, 1].mean() - 0.01       # the body went down to bend them
+
+
+def test_a_wide_stance_claim_sets_the_feet_apart(walk):
+    parts = {**describe(walk, canonical=True)["parts"], "left_leg": "walks with long steps, wide stance",
+             "right_leg": "walks with long steps, wide stance"}
+    assert measure(walk).left_leg.stance_width < 0.1
+    out, report = enforce_claims(walk, parts)
+    assert measure(out).left_leg.stance_width >= 0.2012          # the describer's "wide" for walks
+    assert "wide stance" in describe(out, canonical=True)["parts"]["left_leg"]
+    assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4

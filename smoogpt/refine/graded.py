@@ -13,12 +13,14 @@ the train split (`smoogpt.text.calibration`), claimed and enforced on the whole 
 | torso rocks slightly / side to side (backbone) | `roll_range_deg`: the trunk's side-to-side tilt, peak to peak | the upper body's tilt about the forward axis is scaled |
 | elbow bent / slightly bent / straight (arm) | `elbow_deg`: the median elbow angle (a gesturing arm: `peak_elbow_deg`, at its peak, against the fixed thresholds) | the forearm turns about the elbow in the arm's plane |
 | very small … very wide swing (arm) | `arm_swing`: forward wrist peak-to-peak while walking | the arm's forward-back swing about the shoulder is scaled |
+| narrow / wide stance (leg) | `stance_width`: the feet's median distance across the body | both feet move apart (or together) across the body, the knees by two-bone IK |
 | leg straight / knee slightly bent / knee bent (leg) | `knee_flexion_deg`: the median knee bend while the foot is planted | the body above the knees goes down (or up, as far as the legs reach) and the knees are placed by two-bone IK between the hips and the unmoved ankles |
 
 The grade is read the way the describer reads it: the calibration's boundaries for the
 motion's own family (walk, run, in place), so a claim holds exactly when the describer would
 write its words back. Each edit is a rotation of a subtree about a joint, so every bone keeps
-its length; only the knee edit moves joints of the legs (the knees), and no edit moves a foot. The target is the middle of the grade's band (past
+its length; only the knee and stance edits move joints of the legs, and only the stance edit
+moves the feet (sideways, as much all through the clip, so a planted foot stays planted). The target is the middle of the grade's band (past
 the edge, by a quarter of the boundaries' spread, for the open first and last grades).
 
 Written by hand: the describer's grades are this project's own vocabulary.
@@ -52,7 +54,8 @@ _WORDS: dict[str, tuple[tuple[str, str, int | str], ...]] = {
             (r"^moderate swing$", "arm_swing", 2), (r"^wide swing$", "arm_swing", 3),
             (r"^very wide swing$", "arm_swing", 4)),
     "leg": ((r"^leg straight$", "knee_flexion_deg", 0), (r"^knee slightly bent$", "knee_flexion_deg", 2),
-            (r"^knee bent$", "knee_flexion_deg", 3)),
+            (r"^knee bent$", "knee_flexion_deg", 3),
+            (r"^narrow stance$", "stance_width", 0), (r"^(?:wide stance|feet set wide apart)$", "stance_width", 2)),
 }
 # A gesturing arm's elbow is read at its peak against fixed thresholds: bent, (nothing), straight.
 GESTURE_ELBOW_GRADES = (0, 2, 3)
@@ -304,6 +307,27 @@ def _flexion_drop(joints: np.ndarray, wanted_change_deg: float, side: str) -> fl
     return float(rate * np.radians(wanted_change_deg))
 
 
+def _widen_stance(joints: np.ndarray, change: float) -> np.ndarray:
+    """Both feet `change`/2 m further out to their side (negative: in), the knees by two-bone
+    IK; where a straight leg cannot reach that far the foot comes as close as it reaches (a
+    few millimetres higher at a heel strike)."""
+    from smoogpt.motion.gait import two_bone_ik
+
+    forward, left, _ = _body_axes(joints)
+    out = joints.copy()
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        hip, knee, ankle, toe = (J[f"{side}_{n}"] for n in ("hip", "knee", "ankle", "foot"))
+        thigh = np.linalg.norm(joints[:, knee] - joints[:, hip], axis=-1)
+        shin = np.linalg.norm(joints[:, ankle] - joints[:, knee], axis=-1)
+        span = joints[:, ankle] + sign * 0.5 * change * left - joints[:, hip]
+        distance = np.linalg.norm(span, axis=-1, keepdims=True)
+        target = joints[:, hip] + span * np.minimum(1.0, (thigh + shin - REACH_SLACK)[:, None] / distance.clip(1e-9))
+        out[:, toe] = joints[:, toe] + (target - joints[:, ankle])
+        out[:, ankle] = target
+        out[:, knee] = two_bone_ik(joints[:, hip], target, joints[:, knee], thigh, shin, forward)
+    return out
+
+
 def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
     """Joints whose statistic lies in the claim's band (as near as the edit gets in ROUNDS)."""
     out = np.asarray(joints, dtype=np.float64)
@@ -328,6 +352,11 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
             if abs(drop) < 1e-4:
                 break               # the legs cannot straighten any further
             out = _lower_body(out, drop)
+        elif statistic == "stance_width":
+            widened = _widen_stance(out, target - value)
+            if widened is out:
+                break
+            out = widened
         elif statistic in ("twist_range_deg", "roll_range_deg") and value > 1e-3:
             axis = "twist" if statistic == "twist_range_deg" else "roll"
             out = _scale_upper_body(out, axis, float(np.clip(target / value, *SWING_FACTOR_LIMITS)))
