@@ -314,3 +314,13 @@ def test_runner_with_an_edit_and_no_generator_keyword(tiny, tmp_path):
     written = F.write_fidelity_report(results, tmp_path / "f.json", tmp_path / "f.md")
     assert json.loads(written[0].read_text())["generators"]["lm"]["prompt_suite_pass"] == g["prompt_suite_pass"]
     assert (tmp_path / "fidelity_lm.png").exists()
+
+
+def test_a_qualifier_the_request_leaves_open_still_agrees_but_not_the_other_way():
+    asked_plain = {"right_arm": "holds the right hand raised above the head, waves it side to side"}
+    asked_quick = {"right_arm": "holds the right hand raised above the head, waves it side to side quickly"}
+    quick = {"right_arm": "holds the right hand raised above the head, waves it side to side quickly"}
+    plain = {"right_arm": "holds the right hand raised above the head, waves it side to side"}
+    agreed = lambda asked, got: {r["clause"]: r["agreed"] for r in F.read_back(asked, got)}
+    assert agreed(asked_plain, quick)["waves it side to side"]
+    assert not agreed(asked_quick, plain)["waves it side to side quickly"]

@@ -543,6 +543,8 @@ _CLAUSE_RULES: tuple[tuple[str, str], ...] = (
     (r"^stays on the (toes|heels)$", r"on the \1"),
     (r"^(high|low) kick$", r"\1"),
 )
+# The qualifiers a described clause may add to what a request leaves open.
+_QUALIFIERS = re.compile(r"\b(?:quickly|slowly|in (?:small|large) movements)\b")
 _TEXT = tuple((re.compile(p), r) for p, r in _TEXT_RULES)
 _THEN = tuple((re.compile(p), r) for p, r in _THEN_RULES)
 _CLAUSE = tuple((re.compile(p), r) for p, r in _CLAUSE_RULES)
@@ -594,12 +596,13 @@ def read_back(requested: dict[str, str], described: dict[str, str]) -> list[dict
     """Each requested clause of six part texts against the read-back (described) texts:
     [{"part", "slot" ("<group>.<slot>", e.g. "root.travel"), "clause", "agreed"}]. A clause
     agrees when the described text of its part has a clause of the same slot whose
-    normalised text is equal."""
+    normalised text is equal, or equal once the speed or size the described clause adds is
+    left out (a request to wave "side to side" leaves the speed open: a quick wave does it)."""
     rows = []
     for part in sk.PART_NAMES:
         have: dict[str, set[str]] = defaultdict(set)
         for _, norm, slot in part_clauses(part, described.get(part, "")):
-            have[slot].add(norm)
+            have[slot].update({norm, " ".join(_QUALIFIERS.sub("", norm).split())})
         for text, norm, slot in part_clauses(part, requested.get(part, "")):
             rows.append({"part": part, "slot": f"{_group(part)}.{slot}", "clause": text,
                          "agreed": norm in have[slot]})
@@ -808,7 +811,9 @@ def fidelity_markdown(results: dict) -> str:
              f"Default generator: {results['default_generator'] or '–'}. Prompt suite pass: share of the "
              "requests' predicate checks that hold. Read-back agreement: share of the requested clauses the "
              "kinematic describer writes back, same slot and wording after normalising (a lexicon clause the "
-             "describer has no words for, such as \"toes turned out\", never agrees).", "",
+             "describer has no words for, such as \"toes turned out\", never agrees; a described clause that only "
+             "adds a speed or size the request leaves open, as \"waves it side to side quickly\" for \"waves it "
+             "side to side\", agrees).", "",
              "| generator | prompt suite pass | read-back agreement | s / 6-s clip | checks | clauses | errors |",
              "|---|---:|---:|---:|---:|---:|---:|"]
     for name, r in results["generators"].items():
