@@ -218,3 +218,17 @@ def test_a_wide_stance_claim_sets_the_feet_apart(walk):
     assert measure(out).left_leg.stance_width >= 0.2012          # the describer's "wide" for walks
     assert "wide stance" in describe(out, canonical=True)["parts"]["left_leg"]
     assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+
+
+@pytest.mark.parametrize("clause, statistic, grade", [("sways side to side", "sway", 2), ("clear bounce", "bounce", 2)])
+def test_a_pelvis_oscillation_claim_is_met_with_the_feet_planted(walk, clause, statistic, grade):
+    from smoogpt.text.calibration import load_calibration
+
+    parts = {"root": f"moves forward at a moderate pace, {clause}", "left_leg": "walks", "right_leg": "walks"}
+    assert load_calibration().grade("walk", statistic, getattr(measure(walk).root, statistic)) < grade
+    out, report = enforce_claims(walk, parts)
+    assert load_calibration().grade("walk", statistic, getattr(measure(out).root, statistic)) == grade
+    assert report.enforced == ["root"]
+    feet = [sk.JOINT_INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("ankle", "foot")]
+    assert np.abs(out[:, feet] - walk[:, feet]).max() < 1e-5
+    assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4

@@ -13,7 +13,8 @@ texts gave recognisable styles 0.83 of the time, each part from its own best mat
    when the sentence encoder puts them close (cosine ≥ `MATCH_SIMILARITY`) *and* they carry
    the same graded words (`value_words`: slow / fast, short / long, left / right, forward /
    backward, numbers...): "moves forward slowly" and "moves forward quickly" are close for
-   the encoder, but not a match. A window's part score is the share of requested clauses
+   the encoder, but not a match, and neither are "short steps" and "very short steps" (the
+   grade modifiers `GRADE_MODIFIERS` must agree). A window's part score is the share of requested clauses
    it matches (recall), plus a smaller share for its own clauses the request names
    (precision), minus a penalty for each of its action clauses the request does not name
    (a turn, a stop, a gesture, a kick: a bow should not come with a turn), plus a pinch of
@@ -52,6 +53,9 @@ from smoogpt.memory.store import GROUPS, PartMemory, part_group
 from smoogpt.text.clause_values import angle_band, value_words
 
 MATCH_SIMILARITY = 0.8
+# Words that make another grade of a quality ("very short", "slightly bent"): a clause matches
+# a request only with the same ones.
+GRADE_MODIFIERS = frozenset({"very", "slight", "strong"})
 SLOT_MISMATCH = 0.15            # a clause of another slot counts this much less similar
 RECALL_WEIGHT, PRECISION_WEIGHT, SIMILARITY_WEIGHT = 1.0, 0.3, 0.05
 TIE_MARGIN = 0.05               # of a whole-body score (six parts, at most ~1.35 each)
@@ -152,6 +156,7 @@ class Retriever:
         self._bits: dict[str, int] = {}
         self._values = {g: np.array([self._mask(value_words(c)) for c in memory.clauses[g]], dtype=np.uint64)
                         for g in GROUPS}
+        self._grade_bits = np.uint64(self._mask(GRADE_MODIFIERS))
         self._action = {g: np.isin(memory.clause_slots[g], ACTION_SLOTS[g]) for g in GROUPS}
         self._matrix = {}
         self._counts = {}
@@ -208,7 +213,9 @@ class Retriever:
             sims[slots != clause.slot, q] -= SLOT_MISMATCH
             want = np.uint64(self._mask(value_words(clause.text)))
             says_less = (values & want) != want
-            sims[says_less, q] = np.minimum(sims[says_less, q], MATCH_SIMILARITY - 0.01)
+            # "very short steps" is another grade than "short steps", not more of it
+            other_grade = (values & self._grade_bits) != (want & self._grade_bits)
+            sims[says_less | other_grade, q] = np.minimum(sims[says_less | other_grade, q], MATCH_SIMILARITY - 0.01)
         matches = (sims >= MATCH_SIMILARITY).astype(np.float32)
         matrix = self._matrix[part]
         per_query = np.asarray(matrix @ matches) > 0                                 # (W, Q)

@@ -328,7 +328,7 @@ def _whole_clip(claim: Claim) -> bool:
 
 
 # What a whole-clip claim's value is, for people reading the report.
-VALUE_LABELS = {"knee_flexion_deg": "knee bend (°)", "stance_width": "stance width (m)", "kicks": "kicks", "punches": "punches", "hunch_deg": "chest bend (°)", "head_pitch_deg": "head pitch (°)",
+VALUE_LABELS = {"bounce": "bounce (m)", "sway": "sway (m)", "knee_flexion_deg": "knee bend (°)", "stance_width": "stance width (m)", "kicks": "kicks", "punches": "punches", "hunch_deg": "chest bend (°)", "head_pitch_deg": "head pitch (°)",
                 "elbow_deg": "elbow angle (°)", "peak_elbow_deg": "elbow angle (°)", "arm_swing": "swing (m)",
                 "twist_range_deg": "shoulder turn (°)", "roll_range_deg": "trunk rock (°)"}
 
@@ -553,8 +553,8 @@ def _graded_edit(joints: np.ndarray, claim: Claim, claims: list[Claim], enforced
     # (A chest edit may tip the trunk: the lean is enforced after it, keeping the chest's bend.)
     later = ("lean_deg",) if claim.quantity.endswith("hunch_deg") else ()
     # A knee edit moves the whole body above the knees: the other leg and the pelvis are its too.
-    parts = ({"left_leg", "right_leg", "root"} if claim.quantity.endswith(("knee_flexion_deg", "stance_width"))
-             else {claim.part})
+    whole_body = ("knee_flexion_deg", "stance_width", "bounce", "sway")
+    parts = {"left_leg", "right_leg", "root"} if claim.quantity.endswith(whole_body) else {claim.part}
     mine = [c for c in claims if c.part in parts and c is not claim and c.quantity not in later]
     if claim_shares([claim], edited)[0] < claim.share:
         return joints
@@ -605,8 +605,8 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
         # bend; the head last, as its pitch is measured from vertical.)
         # Each is checked when its turn comes: an earlier edit may have met or broken it.
         trunk = [c for c in claims if c.part in ("root", "backbone")]
-        order = ("stat:hunch_deg", "grade:hunch_deg", "pelvis_ratio", "lean_deg", "grade:twist_range_deg",
-                 "grade:roll_range_deg", "grade:head_pitch_deg")
+        order = ("pelvis_ratio", "grade:bounce", "grade:sway", "stat:hunch_deg", "grade:hunch_deg", "lean_deg",
+                 "grade:twist_range_deg", "grade:roll_range_deg", "grade:head_pitch_deg")
         for claim in sorted(trunk, key=lambda c: order.index(c.quantity)):
             if claim_shares([claim], out)[0] >= claim.share:
                 continue

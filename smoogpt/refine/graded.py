@@ -7,6 +7,8 @@ the train split (`smoogpt.text.calibration`), claimed and enforced on the whole 
 
 | clause (part) | statistic | edit |
 |---|---|---|
+| no / slight / clear / strong bounce (root) | `bounce`: the pelvis's up-and-down with the steps, peak to peak | the pelvis's oscillation about its smoothed height is scaled: everything above the knees moves with it, the knees by two-bone IK (an upward shift only as far as the legs reach) |
+| slight sway / sways side to side (root) | `sway`: the pelvis's side-to-side oscillation | the same, across the body |
 | chest lifted / slightly rounded back / rounded back / hunched (backbone) | `hunch_deg`: upper-spine pitch − lower-trunk pitch | everything above the upper spine turns about it, forward or back |
 | head up / head slightly down / head down (backbone) | `head_pitch_deg`: neck → head pitch | the head turns about the neck |
 | stiff / shoulders rotate (backbone) | `twist_range_deg`: the shoulders' turn against the hips, peak to peak | the upper body's turn about the vertical is scaled |
@@ -41,6 +43,10 @@ HUNCHED = "hunched"
 # Clause → (statistic, grade), in the describer's words (smoogpt.text.describer's _CHEST,
 # _HEAD, _ELBOW, _SWING). The longer wording first: "slightly rounded back" before "rounded back".
 _WORDS: dict[str, tuple[tuple[str, str, int | str], ...]] = {
+    "root": ((r"^no bounce$", "bounce", 0), (r"^(?:slight bounce|bounces slightly)$", "bounce", 1),
+             (r"^(?:clear bounce|bounces clearly with each step)$", "bounce", 2),
+             (r"^(?:strong bounce|bounces strongly with each step)$", "bounce", 3),
+             (r"^(?:slight sway|sways slightly)$", "sway", 1), (r"^sways (?:from )?side to side$", "sway", 2)),
     "backbone": ((r"^chest lifted$", "hunch_deg", 0), (r"^slightly rounded back$", "hunch_deg", 2),
                  (r"^rounded back$", "hunch_deg", 3), (r"^hunched(?: over)?$", "hunch_deg", HUNCHED),
                  (r"^head (?:held )?up$", "head_pitch_deg", 0), (r"^head slightly down$", "head_pitch_deg", 2),
@@ -81,7 +87,7 @@ def graded_claims(parts: dict[str, str]) -> list:
     from smoogpt.text.composition import split_clauses
 
     claims = []
-    for part in ("backbone", "left_arm", "right_arm", "left_leg", "right_leg"):
+    for part in ("root", "backbone", "left_arm", "right_arm", "left_leg", "right_leg"):
         text = parts.get(part) or ""
         group = part.split("_")[-1] if "_" in part else part
         gesture = group == "arm" and gesturing(text)
@@ -111,6 +117,8 @@ def _family(stats: MotionStats) -> str:
 
 def _statistic(claim, stats: MotionStats) -> float:
     statistic = claim.quantity.split(":", 1)[1]
+    if statistic in ("bounce", "sway"):
+        return float(getattr(stats.root, statistic))
     if statistic in ("hunch_deg", "head_pitch_deg", "twist_range_deg", "roll_range_deg"):
         return float(getattr(stats.backbone, statistic))
     limb = stats.part(claim.part)
@@ -267,13 +275,35 @@ REACH_SLACK = 0.002                   # m a raised leg stays short of straight
 def _lower_body(joints: np.ndarray, drop: float) -> np.ndarray:
     """Everything above the knees `drop` m lower (negative: higher), the knees by two-bone IK
     between the moved hips and the unmoved ankles (bending the way they bent)."""
+    return _shift_body(joints, np.array([0.0, -drop, 0.0])[None, :].repeat(len(joints), 0))
+
+
+def _reachable(joints: np.ndarray, shift: np.ndarray) -> np.ndarray:
+    """`shift` (T, 3) scaled down, frame by frame, to the largest share (of 1, ¾, ½, ¼, 0) that
+    keeps both hips within their leg's reach of the unmoved ankles."""
+    limits = []
+    for side in ("left", "right"):
+        hip, knee, ankle = (joints[:, J[f"{side}_{n}"]] for n in ("hip", "knee", "ankle"))
+        length = np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1) - REACH_SLACK
+        limits.append((hip, ankle, np.maximum(length, np.linalg.norm(hip - ankle, axis=-1))))
+    scale = np.zeros(len(joints))
+    for share in (0.25, 0.5, 0.75, 1.0):
+        fits = np.all([np.linalg.norm(hip + share * shift - ankle, axis=-1) <= limit
+                       for hip, ankle, limit in limits], axis=0)
+        scale = np.where(fits, share, scale)
+    return shift * scale[:, None]
+
+
+def _shift_body(joints: np.ndarray, shift: np.ndarray) -> np.ndarray:
+    """Everything above the knees moved by `shift` (T, 3), the knees by two-bone IK between
+    the moved hips and the unmoved ankles (bending the way they bent)."""
     from smoogpt.motion.gait import two_bone_ik
 
     forward, _, _ = _body_axes(joints)
     legs = {J[f"{s}_{n}"] for s in ("left", "right") for n in ("knee", "ankle", "foot")}
     out = joints.copy()
     moved = [j for j in range(sk.NUM_JOINTS) if j not in legs]
-    out[:, moved, 1] -= drop
+    out[:, moved] += shift[:, None, :]
     for side in ("left", "right"):
         hip, knee, ankle = J[f"{side}_hip"], J[f"{side}_knee"], J[f"{side}_ankle"]
         thigh = np.linalg.norm(joints[:, knee] - joints[:, hip], axis=-1)
@@ -328,6 +358,19 @@ def _widen_stance(joints: np.ndarray, change: float) -> np.ndarray:
     return out
 
 
+def _scale_oscillation(joints: np.ndarray, statistic: str, factor: float) -> np.ndarray:
+    """The pelvis's bounce (vertical) or sway (across the body) about its smoothed path scaled
+    by `factor`, everything above the knees moving with it (`_shift_body`)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    _, left, up = _body_axes(joints)
+    pelvis = joints[:, J["pelvis"]]
+    wobble = pelvis - gaussian_filter1d(pelvis, THRESHOLDS.oscillation_detrend_s * sk.FPS, axis=0, mode="nearest")
+    axis = up[None, :] if statistic == "bounce" else left
+    along = (wobble * axis).sum(-1, keepdims=True)
+    return _shift_body(joints, _reachable(joints, (factor - 1.0) * along * axis))
+
+
 def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
     """Joints whose statistic lies in the claim's band (as near as the edit gets in ROUNDS)."""
     out = np.asarray(joints, dtype=np.float64)
@@ -352,6 +395,8 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
             if abs(drop) < 1e-4:
                 break               # the legs cannot straighten any further
             out = _lower_body(out, drop)
+        elif statistic in ("bounce", "sway") and value > 1e-3:
+            out = _scale_oscillation(out, statistic, float(np.clip(target / value, *SWING_FACTOR_LIMITS)))
         elif statistic == "stance_width":
             widened = _widen_stance(out, target - value)
             if widened is out:
