@@ -246,6 +246,25 @@ def test_the_texts_used_say_what_pace_control_did(pipeline, tmp_path):
     assert handlers.texts_json(session, [slowed])["pace_control"]["stride_factor"] == 0.5
 
 
+def test_the_texts_used_say_what_the_constraints_enforced(pipeline, tmp_path):
+    from dataclasses import replace
+
+    handlers = AppHandlers(pipeline, Workspace(tmp_path / "ws"))
+    session = new_session()
+    handlers.reason(session, "text", "a person walks forward", None, "text", "old", None, 0)
+    generation = pipeline.generate(session["style"]["parts"], seconds=1.0, seed=0)
+    claims = [{"part": "right_leg", "clause": "kicks forward twice", "quantity": "kicks", "before": 0.0, "after": 1.0,
+               "enforced": True, "value_before": 0, "value_after": 2},
+              {"part": "backbone", "clause": "leans forward slightly", "quantity": "lean_deg", "before": 0.1,
+               "after": 0.9, "enforced": True},
+              {"part": "left_arm", "clause": "small swing", "quantity": "grade:arm_swing", "before": 1.0,
+               "after": 1.0, "enforced": False}]
+    text = handlers.texts_markdown(session, [replace(generation, constraints={"claims": claims})])
+    assert "“kicks forward twice” kicks 0 → 2" in text           # a count over the clip
+    assert "“leans forward slightly” 10% → 90% of frames" in text
+    assert "“small swing”" not in text                            # held already: nothing enforced
+
+
 def test_bad_upload_changes_nothing(pipeline, tmp_path):
     handlers = AppHandlers(pipeline, Workspace(tmp_path / "ws"))
     session = new_session()

@@ -136,6 +136,8 @@ def test_a_kick_claim_makes_the_leg_kick_as_asked(standing):
     out, report = enforce_claims(standing, parts)
     leg = measure(out).right_leg
     assert report.enforced == ["right_leg"] and leg.kicks == 2 and leg.kick_direction == "forward"
+    row = next(r for r in report.claims if r["quantity"] == "kicks")
+    assert (row["value_before"], row["value_after"]) == (0, 2)      # a count, not a share of frames
     assert leg.kick_height >= 0.7
     assert "kicks forward twice, high" in describe(out, canonical=True)["parts"]["right_leg"]
     assert np.abs(_bones(out) - _bones(standing)).max() < 1e-4
