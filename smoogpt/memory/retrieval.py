@@ -14,7 +14,8 @@ texts gave recognisable styles 0.83 of the time, each part from its own best mat
    the same graded words (`value_words`: slow / fast, short / long, left / right, forward /
    backward, numbers...): "moves forward slowly" and "moves forward quickly" are close for
    the encoder, but not a match, and neither are "short steps" and "very short steps" (the
-   grade modifiers `GRADE_MODIFIERS` must agree). A window's part score is the share of requested clauses
+   grade modifiers `GRADE_MODIFIERS` must agree) or "raises the hand" and "holds the hand
+   raised" (`clause_words`). A window's part score is the share of requested clauses
    it matches (recall), plus a smaller share for its own clauses the request names
    (precision), minus a penalty for each of its action clauses the request does not name
    (a turn, a stop, a gesture, a kick: a bow should not come with a turn), plus a pinch of
@@ -82,6 +83,21 @@ CONTENT_ACTIONS = {"root": (), "backbone": ("bow",), "arm": ("gesture",), "leg":
 CLAUSE_CACHE_SIZE = 20000     # clause embeddings kept (a few MB)
 TRAVEL_MARGIN = 0.25           # of a root score: travels as asked, nearly as cleanly as the best
 CONTINUE_MARGIN = 0.5           # a take is read past its window while its next windows score this close
+
+_RAISES = re.compile(r"^(?:raises|lifts)\b")
+_HOLDS = re.compile(r"^(?:holds|keeps)\b")
+
+
+def clause_words(clause: str) -> frozenset[str]:
+    """`value_words`, and for an arm whether the hand is raised (starts low) or held up: a
+    request to raise the hand is met by a window that starts with it down."""
+    words = value_words(clause)
+    if _RAISES.search(clause):
+        words |= {"raise"}
+    elif _HOLDS.search(clause):
+        words |= {"hold"}
+    return words
+
 
 _PACE_WORDS = re.compile(r"\s*\b(at an? (?:steady|even|moderate|slow|fast|quick|normal) pace|at full speed|"
                          r"very quickly|very fast|very slowly|quickly|slowly|fast)\b")
@@ -154,7 +170,7 @@ class Retriever:
         self._embeddings = {g: memory.clause_embeddings[g].astype(np.float32) for g in GROUPS}
         # Graded words as bit masks: "says at least what was asked" is (have & want) == want.
         self._bits: dict[str, int] = {}
-        self._values = {g: np.array([self._mask(value_words(c)) for c in memory.clauses[g]], dtype=np.uint64)
+        self._values = {g: np.array([self._mask(clause_words(c)) for c in memory.clauses[g]], dtype=np.uint64)
                         for g in GROUPS}
         self._grade_bits = np.uint64(self._mask(GRADE_MODIFIERS))
         self._action = {g: np.isin(memory.clause_slots[g], ACTION_SLOTS[g]) for g in GROUPS}
@@ -211,7 +227,7 @@ class Retriever:
         values = self._values[group]
         for q, clause in enumerate(requested):
             sims[slots != clause.slot, q] -= SLOT_MISMATCH
-            want = np.uint64(self._mask(value_words(clause.text)))
+            want = np.uint64(self._mask(clause_words(clause.text)))
             says_less = (values & want) != want
             # "very short steps" is another grade than "short steps", not more of it
             other_grade = (values & self._grade_bits) != (want & self._grade_bits)
