@@ -107,6 +107,19 @@ def test_value_words_keep_graded_distinctions():
     assert value_words("turns left by about 90 degrees") != value_words("turns right by about 90 degrees")
 
 
+def test_a_grade_modifier_makes_another_grade_and_a_raise_is_not_a_hold(memory, encoder, tokenizer):
+    from smoogpt.memory.retrieval import clause_words
+
+    retriever = Retriever(memory, encoder, tokenizer)
+    back = [w for w in range(memory.num_windows) if memory.take_contents[memory.window_take[w]] == "walk-back"]
+    assert all("very short steps" in memory.window_text(w, "left_leg") for w in back)
+    _, very = retriever.part_scores("left_leg", "walks backward with very short steps")
+    _, plain = retriever.part_scores("left_leg", "walks backward with short steps")
+    assert very[back].min() == 1.0 and plain[back].max() == 0.0      # "very short" is not "short"
+    assert "raise" in clause_words("raises the right hand above the head")
+    assert "raise" not in clause_words("holds the right hand raised above the head")
+
+
 def _texts(memory, content: str) -> dict[str, str]:
     window = next(w for w in range(memory.num_windows) if memory.take_contents[memory.window_take[w]] == content)
     return {p: memory.window_text(window, p) for p in sk.PART_NAMES}
