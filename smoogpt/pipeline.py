@@ -162,7 +162,7 @@ class GenerationConfig:
     top_k: int = GENERATE_TOP_K           # 0: no top-k cut
     style_guidance: float = DEFAULT_STYLE_GUIDANCE   # the style adapter's strength for a style motion
     pace_control: bool = True             # match the walk's stride and cadence to the texts
-    constraints: bool = True              # enforce the texts' posture and arm claims
+    constraints: bool = True              # enforce the texts' poses, graded qualities and events
     composer: str = DEFAULT_COMPOSER      # stylize: "rules" | "model"
     style_prior: bool = True              # stylize: retrieval prefers the named style among ties
     upload_candidates: bool = True        # retrieval: a style motion's own windows join the memory's
@@ -640,8 +640,9 @@ class SMooGPT:
         memory, default when one is loaded) or "lm" (the language model); pace_control
         rescales the decoded walk's stride (and a hurried cadence) to the pace and step length
         the root and leg texts name (smoogpt.refine.pace); constraints enforce the texts'
-        posture and arm claims the motion does not meet (smoogpt.refine.constraints; what was
-        enforced is in Generation.constraints)."""
+        claims the motion does not meet: poses, the describer's graded qualities and kicks or
+        punches (smoogpt.refine.constraints and .graded; what was enforced is in
+        Generation.constraints)."""
         config = (config or DEFAULT_GENERATION).with_settings(**settings)
         use_diffusion, temperature, top_k = config.use_diffusion, config.temperature, config.top_k
         style_guidance, pace_control, constraints = config.style_guidance, config.pace_control, config.constraints
