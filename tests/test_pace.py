@@ -51,10 +51,13 @@ def test_a_brisk_walk_asked_to_be_slow_and_short_stepped_becomes_it(walk):
     assert controlled.shape == walk.shape
     after_joints = joints_from_features(features_from_joints(controlled))
     after = measure(after_joints).summary()
-    assert after["speed"] < THRESHOLDS.slow_speed and after["step_length"] < high
+    # slow, and short steps, not very short ones: the cadence slowed for the rest of the pace
+    assert after["speed"] < THRESHOLDS.slow_speed and low <= after["step_length"] < high
+    assert report.tempo < 1.0
     # The describer reads the controlled walk back with the asked word.
     from smoogpt.text.describer import describe
-    assert "short steps" in describe(after_joints, canonical=True)["parts"]["left_leg"]
+    legs = describe(after_joints, canonical=True)["parts"]["left_leg"]
+    assert "short steps" in legs and "very short" not in legs, legs
     assert report.speed_before == pytest.approx(before["speed"]) and report.stride_factor < 1.0
     assert report.speed_after < SLOW_MARGIN * THRESHOLDS.slow_speed + 0.1
     # Bones keep their lengths (to the interpolation of a slowed tempo).

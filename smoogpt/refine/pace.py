@@ -18,11 +18,14 @@ feet stay planted, knees by two-bone IK) to a value inside the category the text
 with the describer's own thresholds: slow → 0.8 × `Thresholds.slow_speed`; a step length
 ("very short", "short", "normal", "long", "very long" steps) → the middle of that grade of
 the describer's calibration (`smoogpt.text.calibration`, walks), so the describer reads
-the controlled walk back with the asked word; a slowed walk whose cadence is hurried (above CALM_CADENCE)
+the controlled walk back with the asked word; a walk asked to be slow *and* short-stepped
+keeps its step in that grade and is played slower for the rest of the pace (the stride alone
+would make very short steps); a slowed walk whose cadence is hurried (above CALM_CADENCE)
 is also played slower (`change_tempo`, at most down to MIN_TEMPO, cropped back to the
 clip's length), so an old man does not shuffle at 140 steps a minute. Fast / long steps
-lengthen the stride at most by MAX_LENGTHEN (a longer stride than the leg reaches would
-slide the feet), and never past the slow pace the root asks for. Motions that do not walk
+lengthen the stride at most by MAX_LENGTHEN or to LENGTHEN_TO steps (a longer stride than
+the leg reaches would slide the feet), and never past the slow pace the root asks for (a slow walk whose steps are
+lengthened is played slower to stay slow). Motions that do not walk
 (standing, running, too few steps) and walks already in the asked category are left as
 they are.
 """
@@ -34,7 +37,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from smoogpt.motion.gait import change_tempo, scale_stride
+from smoogpt.motion.gait import MAX_FACTOR as MAX_STRIDE, change_tempo, scale_stride
 from smoogpt.text.composition import split_clauses
 from smoogpt.motion.kinematics import THRESHOLDS, Thresholds, measure
 
@@ -44,7 +47,14 @@ SLOW_MARGIN = 0.8        # slow / short targets sit this far inside the describe
 FAST_MARGIN = 1.1        # fast / long targets sit this far above the threshold
 TOLERANCE = 1.1          # a walk within 10 % of its slow / short target is left as it is
 MAX_SHORTEN, MAX_LENGTHEN = 0.35, 1.25
+# ...or further, up to steps of this length (m: a normal walk's, which any leg reaches; the
+# memory's styled walks take 0.3 m steps where their texts say "short")
+LENGTHEN_TO = 0.62
+STEP_INNER = 0.25       # a step target sits in the middle half of its grade
 CALM_CADENCE, MIN_TEMPO = 115.0, 0.7   # steps/min of an unhurried walk (Bandai normal walks: 95–115)
+# A walk asked to be slow with steps of a grade may be played this much slower (a 140 steps/min
+# retrieved walk asked slow and short-stepped: 0.5 gives 70 steps/min with short steps)
+MIN_TEMPO_FOR_STEPS = 0.5
 _SLOW = re.compile(r"\b(slowly|slow pace)\b")
 _FAST = re.compile(r"\b(quickly|fast pace|fast|at full speed)\b")
 _STEPS = re.compile(r"\b(very short|short|small|normal|long|big|very long) (steps|strides)\b")
@@ -131,6 +141,7 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
             or steps_taken < 2 * thresholds.gait_min_steps or step <= 0):
         return joints, report(1.0, 1.0, None, "the generated motion does not walk")
     speed_goal = step_goal = 1.0             # wanted factors on the speed and on the step length
+    max_lengthen = min(MAX_STRIDE, max(MAX_LENGTHEN, LENGTHEN_TO / step))
     why = []
     if request.pace == "slow" and speed > TOLERANCE * SLOW_MARGIN * thresholds.slow_speed:
         speed_goal = SLOW_MARGIN * thresholds.slow_speed / speed
@@ -145,6 +156,17 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
         if stats.left_leg.cadence > CALM_CADENCE:   # a hurried cadence is slowed too, not only the stride
             tempo = max(MIN_TEMPO, CALM_CADENCE / stats.left_leg.cadence, speed_goal)
         factor = max(MAX_SHORTEN, min(step_goal, speed_goal / tempo))
+        if request.steps and request.pace == "slow":
+            # Slow *and* short: shortening the stride alone to the slow speed makes very short
+            # steps. The step stays inside the asked grade (its middle half) and the cadence
+            # slows for the rest, as far as MIN_TEMPO allows; past that, the pace wins.
+            inner_low, inner_high = low + STEP_INNER * (high - low), high - STEP_INNER * (high - low)
+            stride = float(np.clip(speed_goal, inner_low / step, inner_high / step)) if np.isfinite(high) else factor
+            slower = float(np.clip(speed_goal / stride, MIN_TEMPO_FOR_STEPS, 1.0))
+            tempo = min(tempo, slower) if tempo < 1.0 else slower
+            factor = max(MAX_SHORTEN, min(max_lengthen, stride))
+            if factor * tempo > TOLERANCE * speed_goal:
+                factor = max(MAX_SHORTEN, speed_goal / tempo)
     else:
         if request.pace == "fast" and speed < thresholds.fast_speed:
             speed_goal = FAST_MARGIN * thresholds.fast_speed / speed
@@ -152,13 +174,35 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
         if step < low:
             step_goal = 0.5 * (low + high) / step
             why.append(f"legs ask {request.steps} steps: {step:.2f} m")
-        factor = min(MAX_LENGTHEN, max(speed_goal, step_goal))
-        if request.pace == "slow":   # longer steps must not make a slow walk fast
-            factor = min(factor, max(1.0, SLOW_MARGIN * thresholds.slow_speed / speed))
+        factor = min(max_lengthen, max(speed_goal, step_goal))
+        slow_limit = SLOW_MARGIN * thresholds.slow_speed
+        if request.pace == "slow" and factor > 1.0 and speed * factor > slow_limit:
+            # longer steps must not make a slow walk fast: the cadence slows for them (to
+            # MIN_TEMPO), and past that the steps stay shorter
+            tempo = max(MIN_TEMPO_FOR_STEPS if request.steps else MIN_TEMPO, slow_limit / (speed * factor))
+            factor = min(factor, max(1.0, slow_limit / (speed * tempo)))
     if factor == 1.0 and tempo == 1.0:
         return joints, report(1.0, 1.0, None, "the generated walk already has the asked pace and steps")
+    controlled = _apply(joints, factor, tempo)
+    if request.steps and np.isfinite(high):
+        # The measured step does not scale exactly with the stride (the knees, a slower tempo):
+        # a step that left its grade is corrected once, toward the grade's middle.
+        measured = measure(controlled, thresholds)
+        after = float(np.mean([measured.left_leg.step_length, measured.right_leg.step_length]))
+        if after > 0 and not low <= after < high:
+            corrected = float(np.clip(factor * 0.5 * (low + high) / after, MAX_SHORTEN, max_lengthen))
+            # ...unless that undoes the pace the root asks for (then the pace wins)
+            undoes_slow = request.pace == "slow" and measured.root.speed * corrected / factor >= thresholds.slow_speed
+            undoes_fast = request.pace == "fast" and corrected < factor
+            if not (undoes_slow or undoes_fast):
+                factor = corrected
+                controlled = _apply(joints, factor, tempo)
+    done = f"stride × {factor:.2f}" + (f", tempo × {tempo:.2f}" if round(tempo, 2) != 1.0 else "")
+    return controlled, report(float(factor), float(tempo), controlled, "; ".join(why) + f" → {done}")
+
+
+def _apply(joints: np.ndarray, factor: float, tempo: float) -> np.ndarray:
     controlled = scale_stride(joints, factor)
     if tempo != 1.0:   # played slower, cropped back to the asked duration
         controlled = change_tempo(controlled, tempo)[:len(joints)]
-    done = f"stride × {factor:.2f}" + (f", tempo × {tempo:.2f}" if round(tempo, 2) != 1.0 else "")
-    return controlled, report(float(factor), float(tempo), controlled, "; ".join(why) + f" → {done}")
+    return controlled
