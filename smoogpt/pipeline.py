@@ -81,9 +81,12 @@ DEFAULT_COMPOSER = "rules"
 # on sentences that also name a style it lowers the checks, so reason() is greedy by default.
 REASON_CANDIDATES = 6
 REASON_SAMPLE_TEMPERATURE = 0.8
-# Who makes the motion tokens: the language model ("lm") or retrieval from the part-motion
-# memory of real takes ("retrieval", smoogpt.memory). bench fidelity measures both.
-GENERATORS = ("lm", "retrieval")
+# Who makes the motion tokens: the language model ("lm"), retrieval from the part-motion
+# memory of real takes ("retrieval", smoogpt.memory), or the language model editing what
+# retrieval found, each part's text and retrieved stream in its prompt ("rag"). bench
+# fidelity measures all three in one run.
+GENERATORS = ("lm", "retrieval", "rag")
+RETRIEVING = ("retrieval", "rag")
 DEFAULT_GENERATOR = "retrieval"
 MEMORY_DIR = "memory"
 UPLOAD_RETRIEVERS_KEPT = 4      # uploads whose windows stay ready (a few MB each with the memory)
@@ -156,7 +159,7 @@ class GenerationConfig:
 
     Settings given to `generate`/`stylize` as keywords override the config's."""
 
-    generator: str | None = None          # "lm" | "retrieval"; None: the pipeline's default
+    generator: str | None = None          # "lm" | "retrieval" | "rag"; None: the pipeline's default
     use_diffusion: bool = True            # the diffusion head (applied to the LM's tokens only)
     temperature: float = GENERATE_TEMPERATURE
     top_k: int = GENERATE_TOP_K           # 0: no top-k cut
@@ -677,14 +680,14 @@ class SMooGPT:
             style_features = self.load_motion(style_motion).features
 
         generator = self.default_generator if config.generator is None else config.generator
-        if generator == "retrieval" and self.retriever is None:
-            raise InputError("the retrieval generator needs the part-motion memory (assets/memory; "
+        if generator in RETRIEVING and self.retriever is None:
+            raise InputError(f"the {generator} generator needs the part-motion memory (assets/memory; "
                              "`python -m smoogpt memory build`)")
-        if generator == "retrieval" and any(parts[p] is None for p in sk.PART_NAMES):
+        if generator in RETRIEVING and any(parts[p] is None for p in sk.PART_NAMES):
             generator = "lm"    # a global sentence alone has no part texts to retrieve by
         retrieval = None
         with Timer(timings, "generate_tokens"):
-            if generator == "retrieval":
+            if generator in RETRIEVING:
                 todo = tuple(p for p in sk.PART_NAMES if fixed is None or p not in fixed)
                 retriever = self.retriever
                 if style_features is not None and config.upload_candidates:
@@ -698,6 +701,8 @@ class SMooGPT:
                 tokens = {p: (fixed[p].cpu().numpy().astype(np.int64) if fixed is not None and p in fixed
                               else np.asarray(found.tokens[p], dtype=np.int64)) for p in sk.PART_NAMES}
                 retrieval = found.to_json()
+                if generator == "rag":
+                    tokens = self._rag_tokens(parts, tokens, fixed, temperature, top_k, seed)
             else:
                 tokens = self._lm_tokens(parts, global_text, length, fixed, temperature, top_k, seed)
         with torch.no_grad():
@@ -745,6 +750,24 @@ class SMooGPT:
                     joints = joints_from_features(features)
         return Generation(parts, tokens, features, joints, float(seconds), int(seed), applied, regenerated, timings,
                           pace, generator, retrieval, constraint_report)
+
+    def _rag_tokens(self, parts, references, fixed, temperature, top_k, seed) -> dict[str, np.ndarray]:
+        """One "edit the reference <part> motion" prompt per part: its text and the stream
+        retrieval found for it; the model keeps or changes it. Fixed parts are not decoded."""
+        from smoogpt.lm.decoding import generate_part_motion
+        from smoogpt.lm.prompts import edit_part_prompt
+
+        tokens = {}
+        for index, part in enumerate(sk.PART_NAMES):
+            reference = np.asarray(references[part], dtype=np.int64)
+            if fixed is not None and part in fixed:
+                tokens[part] = reference
+                continue
+            prompt = edit_part_prompt(part, parts[part], reference, self.lm.vocab)
+            stream = generate_part_motion(self.lm, [prompt], part, len(reference), temperature=temperature,
+                                          top_k=top_k, seed=None if seed is None else seed + 7919 * index)
+            tokens[part] = stream[0].cpu().numpy().astype(np.int64)
+        return tokens
 
     def _lm_tokens(self, parts, global_text, length, fixed, temperature, top_k, seed) -> dict[str, np.ndarray]:
         """One "generate the <part> motion" prompt per part, from its text (or, for the

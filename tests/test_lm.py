@@ -188,6 +188,31 @@ def test_corpus_loading_rejects_bad_and_heldout_records(tmp_path, corpus):
         train_lm_module._split_records(leaked)
 
 
+def test_edit_records_are_checked_and_make_one_example_per_part():
+    from smoogpt.lm.prompts import InMemoryTokenSource, edit_part_prompt, validate_record
+
+    vocab = MotionVocab()
+    streams = {"take_a": {p: np.arange(10) + i for i, p in enumerate(PART_NAMES)}}
+    record = {"task": "edit", "split": "train", "parts": {p: "moves as it likes" for p in PART_NAMES},
+              "token_sources": {p: "take_a" for p in PART_NAMES}, "window": [8, 24],
+              "references": {p: [5, 6, 7, 8] for p in PART_NAMES}, "meta": {"tokenizer": "f" * 64}}
+    examples = examples_from_record(validate_record(record), InMemoryTokenSource(streams, "f" * 64), vocab)
+    assert [e.task for e in examples] == ["edit_part"] * 6 and [e.part for e in examples] == list(PART_NAMES)
+    root = examples[0]
+    assert root.input == edit_part_prompt("root", "moves as it likes", [5, 6, 7, 8], vocab)
+    assert "Reference: <root> root_5 root_6 root_7 root_8 </root>" in root.input and "4 tokens" in root.input
+    assert vocab.parse_stream(root.target, "root").tolist() == [2, 3, 4, 5]      # window frames 8..24 → tokens 2..5
+    for broken in ({**record, "references": {**record["references"], "root": [1, 2]}},
+                   {**record, "references": {**record["references"], "root": [-1, 2, 3, 4]}},
+                   {**record, "references": {p: [1] for p in PART_NAMES[:5]}}):
+        with pytest.raises(CorpusError, match="references"):
+            validate_record(broken)
+    with pytest.raises(CorpusError, match="rebuild"):
+        examples_from_record(record, InMemoryTokenSource(streams, "0" * 64), vocab)
+    with pytest.raises(InputError, match="empty"):
+        edit_part_prompt("root", "walks", [], vocab)
+
+
 # --- tokenizer ----------------------------------------------------------------------------
 def test_tokenizer_save_load_and_single_id_motion_tokens(tokenizer, tmp_path):
     vocab = MotionVocab()
@@ -469,7 +494,8 @@ def test_shipped_recipe_matches_the_defaults():
     # the shipped instruction mix: the part-wise tasks the pipeline calls, with the
     # pre-training tasks kept (part stream → text reasons about motions, text → stream generates)
     from smoogpt.lm.prompts import PART_INSTRUCT_TASKS
-    assert set(recipe.instruct.mix) == set(PART_INSTRUCT_TASKS) | {"part_to_text", "text_to_part"}
+    first_tasks = set(PART_INSTRUCT_TASKS) - {"edit_part"}     # the edit task came with the memory
+    assert set(recipe.instruct.mix) == first_tasks | {"part_to_text", "text_to_part"}
     assert recipe.instruct.decoder_dropout > 0
     assert set(recipe.pretrain.mix) == {"part_to_text", "text_to_part"}
     with pytest.raises(InputError, match="unknown LM train config keys"):
@@ -480,6 +506,11 @@ def test_shipped_recipe_matches_the_defaults():
     assert style.model == recipe.model and style.instruct.balance_inputs > 0
     assert style.instruct.mix["text_to_part"] == max(style.instruct.mix.values())
     assert style.instruct.mix["compose_part"] > 0
+    # The run that made the retrieval-conditioned model: the edit task weighted most, every
+    # earlier task kept so the reasoner and composer keep what they know.
+    rag = train_lm_module.load_lm_recipe(REPO / "configs" / "lm_rag.json")
+    assert rag.model == recipe.model and rag.instruct.mix["edit_part"] == max(rag.instruct.mix.values())
+    assert set(rag.instruct.mix) == set(PART_INSTRUCT_TASKS) | {"part_to_text", "text_to_part"}
 
 
 def test_cli_registers_train_and_bench_lm():

@@ -274,3 +274,72 @@ def test_a_request_motion_joins_the_memory_as_its_own_take(memory, takes, tokeni
     parts = {p: own.window_text(0, p) for p in sk.PART_NAMES}
     found = retriever.retrieve(parts, length=10, seed=0, style=UPLOAD_STYLE)
     assert all(source["take"] == UPLOAD_TAKE for source in found.sources.values())
+
+
+def test_an_excluded_take_is_never_retrieved(memory, encoder, tokenizer):
+    retriever = Retriever(memory, encoder, tokenizer)
+    parts = _texts(memory, "walk")
+    kept = retriever.retrieve(parts, length=12, seed=0)
+    assert kept.sources["root"]["take"] == "dataset-1_walk_normal_001"
+    without = retriever.retrieve(parts, length=12, seed=0, exclude_take="dataset-1_walk_normal_001")
+    assert "dataset-1_walk_normal_001" not in {src["take"] for src in without.sources.values()}
+    assert all(len(t) == 12 for t in without.tokens.values())
+
+
+def test_edit_pairs_take_references_from_other_takes_and_align_the_answer(takes, shifted_walk, tokenizer, encoder):
+    """Leave-one-take-out references: no record's reference comes from its own take, and the
+    answer is read where its steps line up with the reference's (the shifted walk is 2 tokens
+    ahead, so the walk's answer starts 2 tokens later and then matches the reference)."""
+    from smoogpt.lm.prompts import InMemoryTokenSource, edit_examples, validate_record
+    from smoogpt.lm.motion_tokens import MotionVocab
+    from smoogpt.memory.pairs import edit_records
+
+    memory = PartMemory.build(list(takes) + [shifted_walk], tokenizer, encoder, progress=False)
+    records = edit_records(memory, Retriever(memory, encoder, tokenizer), max_tokens=12, progress=False)
+    assert len(records) >= len(takes)
+    for record in records:
+        validate_record(record)
+        own = record["token_sources"]["root"]
+        assert own not in record["meta"]["reference_takes"].values(), record["meta"]
+    window = next(w for w in range(memory.num_windows) if memory.window_start[w] == 5
+                  and memory.take_ids[memory.window_take[w]] == "dataset-1_walk_normal_001")
+    walk = next(r for r in records if r["meta"]["memory_window"] == window)
+    assert walk["meta"]["reference_takes"]["left_leg"] == "dataset-1_walk_normal_001-shifted"
+    source = InMemoryTokenSource({str(t): memory.take_tokens(i) for i, t in enumerate(memory.take_ids)},
+                                 tokenizer_fingerprint=memory.tokenizer_fingerprint)
+    vocab = MotionVocab.from_tokenizer_config(REPO / "assets" / "tokenizer")
+    examples = edit_examples(walk, source, vocab)
+    answers = {e.part: vocab.parse_stream(e.target, e.part) for e in examples}
+    unshifted = source.tokens("dataset-1_walk_normal_001")
+    length = len(answers["root"])
+
+    def agreement(streams):
+        return np.mean([np.mean(streams[p][:length] == np.asarray(walk["references"][p])) for p in sk.PART_NAMES])
+
+    assert walk["meta"]["phase_shift"] != 0
+    assert agreement(answers) > agreement({p: unshifted[p][5:5 + length] for p in sk.PART_NAMES}) + 0.2
+    legs = next(e for e in examples if e.part == "left_leg")
+    assert "Reference: <left_leg>" in legs.input and legs.length == length
+    foreign = {**walk, "meta": {**walk["meta"], "tokenizer": "0" * 64}}
+    with pytest.raises(Exception, match="other|another|rebuild"):
+        edit_examples(foreign, source, vocab)
+
+
+def test_rag_generator_edits_the_retrieved_streams_and_keeps_fixed_parts(memory, encoder, tokenizer):
+    from smoogpt.lm.model import SMooGPTLanguageModel
+    from smoogpt.pipeline import SMooGPT
+    from smoogpt.text.grounding import ContentGrounder
+    from smoogpt.text.lexicon import load_content_lexicon, load_style_lexicon
+
+    lm = SMooGPTLanguageModel.from_pretrained(REPO / "assets" / "lm").eval()
+    pipeline = SMooGPT(lm, tokenizer, load_style_lexicon(),
+                       content_grounder=ContentGrounder(load_content_lexicon(), encoder), memory=memory)
+    parts = _texts(memory, "walk")
+    first = pipeline.generate(parts, seconds=2.0, seed=0, generator="rag", use_diffusion=False)
+    assert first.generator == "rag" and first.retrieval["sources"]["root"]["take"] == "dataset-1_walk_normal_001"
+    assert {len(t) for t in first.tokens.values()} == {pipeline.num_tokens(2.0)}
+    again = pipeline.generate(parts, seconds=2.0, seed=0, generator="rag", use_diffusion=False)
+    assert all(np.array_equal(first.tokens[p], again.tokens[p]) for p in sk.PART_NAMES)   # seeded
+    second = pipeline.generate(parts, seed=1, keep_tokens=first.tokens, regenerate=["left_arm"],
+                               generator="rag", use_diffusion=False)
+    assert all(np.array_equal(first.tokens[p], second.tokens[p]) for p in sk.PART_NAMES if p != "left_arm")

@@ -321,10 +321,10 @@ class AppHandlers:
 
     @property
     def generators(self) -> tuple[str, ...]:
-        """The generators this pipeline can run (retrieval needs the part-motion memory)."""
-        from smoogpt.pipeline import GENERATORS
+        """The generators this pipeline can run (retrieval and rag need the part-motion memory)."""
+        from smoogpt.pipeline import GENERATORS, RETRIEVING
 
-        return tuple(g for g in GENERATORS if g != "retrieval" or getattr(self.pipeline, "retriever", None) is not None)
+        return tuple(g for g in GENERATORS if g not in RETRIEVING or getattr(self.pipeline, "retriever", None) is not None)
 
     @property
     def default_generator(self) -> str:
@@ -492,13 +492,15 @@ class AppHandlers:
         plural = "s" if len(results) > 1 else ""
         head = (f"**Result {session.get('result_count', 1)}** ({what}) — texts used, {first.seconds:.1f} s, "
                 f"seed{plural} {seeds}, {adapter}.")
-        if first.generator == "retrieval" and first.retrieval:
+        if first.generator in ("retrieval", "rag") and first.retrieval:
             sources = first.retrieval["sources"]
             takes = sorted({src["take"] for src in sources.values()})
             replaced = [sk.PART_LABELS[q] for q, src in sources.items() if src["why"].startswith("replaced")]
             from_upload = [sk.PART_LABELS[q] for q, src in sources.items() if src["take"] == UPLOAD_TAKE]
             memory_takes = [t for t in takes if t != UPLOAD_TAKE]
-            head += ((f" Motion retrieved from the memory of real takes: {', '.join(memory_takes)}" if memory_takes else "")
+            lead = (" Motion retrieved from the memory of real takes" if first.generator == "retrieval"
+                    else " The language model edited the part motion retrieved from the memory of real takes")
+            head += ((f"{lead}: {', '.join(memory_takes)}" if memory_takes else "")
                      + (f" (replaced to match their texts: {', '.join(replaced)})" if replaced else "")
                      + (f"{';' if memory_takes else ''} taken from your uploaded style motion: {', '.join(from_upload)}"
                         if from_upload else "") + ".")

@@ -2,6 +2,7 @@
 
     memory build [--out assets/memory] [--cache DIR] [--tokenizer assets/tokenizer]
     memory info [--memory assets/memory]
+    memory pairs [--memory assets/memory] [--out runs/corpus/edit.jsonl]   (the rag model's training pairs)
 """
 
 from __future__ import annotations
@@ -25,6 +26,13 @@ def register(commands, train, bench) -> None:
     info = sub.add_parser("info", help="sizes, styles and contents of a memory")
     info.add_argument("--memory", type=Path, default=DEFAULT_MEMORY)
     info.set_defaults(func=_info)
+    pairs = sub.add_parser("pairs", help="the retrieval-conditioned language model's training pairs: each window's "
+                                         "texts, references retrieved from other takes, its own stream (JSONL corpus)")
+    pairs.add_argument("--memory", type=Path, default=DEFAULT_MEMORY)
+    pairs.add_argument("--tokenizer", type=Path, default=ASSETS_DIR / "tokenizer")
+    pairs.add_argument("--out", type=Path, default=Path("runs/corpus/edit.jsonl"))
+    pairs.add_argument("--seed", type=int, default=0)
+    pairs.set_defaults(func=_pairs)
 
 
 def _build(args) -> int:
@@ -44,6 +52,26 @@ def _build(args) -> int:
     (args.out / "README.md").write_text(README.format(takes=len(memory.take_ids), windows=memory.num_windows))
     size = sum(p.stat().st_size for p in args.out.iterdir()) / 2**20
     print(f"memory: {len(memory.take_ids)} takes, {memory.num_windows} windows, {size:.1f} MB in {args.out}")
+    return 0
+
+
+def _pairs(args) -> int:
+    from collections import Counter
+
+    from smoogpt.memory import PartMemory, Retriever
+    from smoogpt.memory.pairs import edit_records
+    from smoogpt.text.grounding import SentenceEncoder
+    from smoogpt.tokenizer.model import PartTokenizer
+
+    tokenizer = PartTokenizer.from_pretrained(args.tokenizer).eval()
+    memory = PartMemory.load(args.memory, tokenizer)
+    records = edit_records(memory, Retriever(memory, SentenceEncoder(), tokenizer), seed=args.seed)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with args.out.open("w") as handle:
+        for record in records:
+            handle.write(json.dumps(record) + "\n")
+    print(f"edit pairs: {dict(Counter(r['split'] for r in records))} records ({len(records) * len(memory.codes)} "
+          f"part examples) in {args.out}")
     return 0
 
 

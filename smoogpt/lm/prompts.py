@@ -8,6 +8,8 @@ encoder string `Input: <...> Task: <...>` and the answer is the decoder target:
     compose_prompt(content_parts, style_parts)                   → answer: part texts
     generate_prompt(parts, length=N, global_text=None)           → answer: six streams of N
     part_to_text_prompt(part, codes, vocab) / text_to_part_prompt(part, text, N)   (pre-training)
+    edit_part_prompt(part, text, reference codes, vocab)         → answer: that part's stream,
+                                                                   as long as the reference
 
 Part texts are written `Root: <..>, Backbone: <..>, Left Arm: <..>, Right Arm: <..>,
 Left Leg: <..>, Right Leg: <..>` (`format_part_texts`) and read back by `parse_part_texts`.
@@ -50,20 +52,22 @@ REASON_PART_TASK = "Reason out the {label} text of the described motion."
 COMPOSE_PART_TASK = ("Compose the {label} text from the content and style texts; "
                      "pay attention to conflicts.")
 TEXT_TO_PART_TASK = "Generate the {label} motion, {length} tokens."
+EDIT_PART_TASK = "Edit the reference {label} motion to fit the text, {length} tokens."
 
 # Example tasks and the kind of answer each expects (the decoder needed for it).
 ANSWER_KINDS = {
     "reason_text": "part_texts", "reason_motion": "part_texts", "compose": "part_texts",
     "generate": "motion", "part_to_text": "text", "text_to_part": "part_motion",
     "reason_text_part": "text", "compose_part": "text", "global_to_part": "part_motion",
+    "edit_part": "part_motion",
 }
 PRETRAIN_TASKS = ("part_to_text", "text_to_part")
 # Part-wise instruction tasks: one part's answer per example (the six are decoded as a batch).
 # Their short answers cannot be predicted without reading the prompt, which the six-part
 # answers of the tasks above could largely be (see configs/lm.json).
-PART_INSTRUCT_TASKS = ("reason_text_part", "compose_part", "global_to_part")
+PART_INSTRUCT_TASKS = ("reason_text_part", "compose_part", "global_to_part", "edit_part")
 INSTRUCT_TASKS = ("reason_text", "reason_motion", "compose", "generate") + PART_INSTRUCT_TASKS
-RECORD_TASKS = ("reason", "compose", "generate", "part_text")
+RECORD_TASKS = ("reason", "compose", "generate", "part_text", "edit")
 
 _RESERVED = re.compile(
     r"(" + "|".join(re.escape(t) for t in PART_LABEL_TOKENS) + "|" + re.escape(MASK_TOKEN)
@@ -212,6 +216,19 @@ def text_to_part_prompt(part: str, text: str, length: int) -> str:
                    TEXT_TO_PART_TASK.format(label=PART_LABELS[part], length=int(length)))
 
 
+def edit_part_prompt(part: str, text: str, reference, vocab: MotionVocab) -> str:
+    """One part's text and a reference stream of that part (real motion retrieved for the
+    text, from another take) → (answer) the part's stream, as many tokens as the reference:
+    the reference where it already does what the text says, changed where it does not."""
+    part = _known_part(part)
+    codes = np.asarray(reference).reshape(-1)
+    if len(codes) == 0:
+        raise InputError("the reference stream is empty")
+    return _prompt(f"{check_text(text, f'the {PART_LABELS[part]} text')} Reference: "
+                   f"{vocab.format_stream(part, codes)}",
+                   EDIT_PART_TASK.format(label=PART_LABELS[part], length=len(codes)))
+
+
 def template_texts() -> list[str]:
     """The fixed words of every prompt (for the text tokenizer's training text)."""
     return [REASON_TEXT_TASK, REASON_MOTION_TASK, COMPOSE_TASK,
@@ -219,7 +236,8 @@ def template_texts() -> list[str]:
         PART_TO_TEXT_TASK.format(label=PART_LABELS[p]) for p in PART_NAMES] + [
         TEXT_TO_PART_TASK.format(label=PART_LABELS[p], length=30) for p in PART_NAMES] + [
         REASON_PART_TASK.format(label=PART_LABELS[p]) for p in PART_NAMES] + [
-        COMPOSE_PART_TASK.format(label=PART_LABELS[p]) + " Context:" for p in PART_NAMES]
+        COMPOSE_PART_TASK.format(label=PART_LABELS[p]) + " Context:" for p in PART_NAMES] + [
+        EDIT_PART_TASK.format(label=PART_LABELS[p], length=30) + " Reference:" for p in PART_NAMES]
 
 
 # --- token streams of corpus records ------------------------------------------------------
@@ -307,6 +325,16 @@ def validate_record(record: dict) -> dict:
     elif task == "compose":
         for key in ("content_parts", "style_parts", "target_parts"):
             _check_parts(record, key)
+    elif task == "edit":
+        _check_parts(record, "parts")
+        _check_parts(record, "token_sources")
+        references = record.get("references")
+        if not isinstance(references, dict) or set(references) != set(PART_NAMES):
+            raise CorpusError(f"an edit record needs references for exactly the parts {list(PART_NAMES)}")
+        lengths = {len(v) if isinstance(v, list) else -1 for v in references.values()}
+        if len(lengths) != 1 or lengths.pop() <= 0 or not all(
+                isinstance(c, int) and c >= 0 for v in references.values() for c in v):
+            raise CorpusError("an edit record's references must be six non-empty lists of codes of one length")
     elif task == "generate":
         _check_parts(record, "parts")
         _check_parts(record, "token_sources")
@@ -399,6 +427,8 @@ def example_tasks(record: dict) -> tuple[str, ...]:
         return PRETRAIN_TASKS
     if record["task"] == "compose":
         return ("compose", "compose_part")
+    if record["task"] == "edit":
+        return ("edit_part",)
     return ("generate", "global_to_part") if record.get("global") else ("generate",)
 
 
@@ -444,6 +474,8 @@ def examples_from_record(record: dict, source: TokenSource | None, vocab: Motion
             Example("compose_part", compose_part_prompt(record["content_parts"], record["style_parts"], p),
                     check_text(record["target_parts"][p], f"the {PART_LABELS[p]} text"), part=p)
             for p in PART_NAMES]
+    if task == "edit":
+        return edit_examples(record, _need(source), vocab)
     if task == "generate":
         tokens = window_tokens(record, _need(source), vocab)
         length = len(tokens[PART_NAMES[0]])
@@ -465,6 +497,28 @@ def examples_from_record(record: dict, source: TokenSource | None, vocab: Motion
                     vocab.format_stream(part, codes), length=len(codes), part=part)]
 
 
+def edit_examples(record: dict, source: TokenSource, vocab: MotionVocab) -> list[Example]:
+    """The six edit_part examples of an edit record: each part's text and its reference
+    stream (stored with the record, retrieved from another take) → the target take's stream.
+    The references' codes are only meaningful for the tokenizer that made them: a source
+    whose tokenizer fingerprint differs from the record's is refused."""
+    made_with = (record.get("meta") or {}).get("tokenizer")
+    have = getattr(source, "tokenizer_fingerprint", None)
+    if made_with and have and made_with != have:
+        raise CorpusError(f"edit record references were made with tokenizer {made_with[:12]}, the token "
+                          f"source is {have[:12]}: rebuild them with `python -m smoogpt memory pairs`")
+    tokens = window_tokens(record, source, vocab)
+    examples = []
+    for part in PART_NAMES:
+        reference = np.asarray(record["references"][part], dtype=np.int64)
+        if len(reference) != len(tokens[part]):
+            raise CorpusError(f"edit record reference of {len(reference)} tokens for a "
+                              f"{len(tokens[part])}-token window")
+        examples.append(Example("edit_part", edit_part_prompt(part, record["parts"][part], reference, vocab),
+                                vocab.format_stream(part, tokens[part]), length=len(reference), part=part))
+    return examples
+
+
 def _need(source: TokenSource | None) -> TokenSource:
     if source is None:
         raise CorpusError("this record needs a token source to resolve its motion tokens")
@@ -475,7 +529,7 @@ __all__ = [
     "MASK_TOKEN", "ANSWER_KINDS", "PRETRAIN_TASKS", "INSTRUCT_TASKS", "CorpusError", "Example",
     "TokenSource", "InMemoryTokenSource", "normalize_text", "check_text", "format_part_texts",
     "parse_part_texts", "reason_text_prompt", "reason_motion_prompt", "compose_prompt",
-    "generate_prompt", "reason_part_prompt", "compose_part_prompt", "PART_INSTRUCT_TASKS", "part_to_text_prompt", "text_to_part_prompt", "template_texts",
+    "generate_prompt", "edit_part_prompt", "edit_examples", "reason_part_prompt", "compose_part_prompt", "PART_INSTRUCT_TASKS", "part_to_text_prompt", "text_to_part_prompt", "template_texts",
     "window_tokens", "validate_record", "corpus_files", "load_corpus", "record_texts",
     "is_heldout", "example_tasks", "mask_generate_inputs", "examples_from_record",
 ]

@@ -272,6 +272,8 @@ class Retriever:
     # -- choosing ---------------------------------------------------------------------------------
     def _pick(self, scores: np.ndarray, rng: np.random.Generator, styles: tuple[str, ...]) -> int:
         best = float(scores.max())
+        if not np.isfinite(best):
+            raise InputError("no memory window is left to retrieve from")
         for style in styles:   # in order of preference
             styled = np.flatnonzero((scores >= best - STYLE_MARGIN) & (self._take_styles == style))
             if len(styled):    # the style's best windows are the ties
@@ -280,18 +282,26 @@ class Retriever:
         return int(rng.choice(np.flatnonzero(scores >= best - TIE_MARGIN)))
 
     def retrieve(self, parts: dict[str, str], length: int, seed: int = 0,
-                 style: str | tuple[str, ...] | None = None, only: tuple[str, ...] | None = None) -> Retrieved:
+                 style: str | tuple[str, ...] | None = None, only: tuple[str, ...] | None = None,
+                 exclude_take: str | None = None) -> Retrieved:
         """Six token streams of `length` tokens for six part texts (see the module docstring).
         style: a memory style label preferred within STYLE_MARGIN of the best, or several in
         order of preference (an upload's own windows, then the style it is nearest to); None:
         no prior. only: retrieve just these parts, each from its own best window (partial
-        regeneration)."""
+        regeneration). exclude_take: a take id none of whose windows may be used (the
+        language model's training references come from other takes than their target)."""
         if length < 1:
             raise InputError(f"length must be at least one token, got {length}")
         rng = np.random.default_rng(seed)
         wanted = (style,) if isinstance(style, str) else tuple(style or ())
         styles = tuple(s for s in wanted if s in self.memory.styles)
         totals, recalls = self.score(parts)
+        if exclude_take is not None:
+            banned = self.memory.take_ids[self.memory.window_take] == exclude_take
+            if banned.all():
+                raise InputError(f"excluding take {exclude_take!r} leaves no window to retrieve from")
+            totals = {p: np.where(banned, -np.inf, t).astype(np.float32) for p, t in totals.items()}
+            recalls = {p: np.where(banned, -1.0, r).astype(np.float32) for p, r in recalls.items()}
         weights = self.part_weights(parts)
         body = sum(weights[p] * totals[p] for p in sk.PART_NAMES)
         locomotion = sum(weights[p] * totals[p] for p in ("root", "left_leg", "right_leg"))
@@ -360,7 +370,8 @@ class Retriever:
         if not want:
             return body
         windows = self._root_signatures()
-        fits = np.fromiter((want <= have for have in windows), bool, len(windows))
+        # among the windows still allowed (an excluded take's are -inf already)
+        fits = np.fromiter((want <= have for have in windows), bool, len(windows)) & np.isfinite(body)
         if not fits.any():
             return body
         extra = np.fromiter((len(have - want) for have in windows), float, len(windows))

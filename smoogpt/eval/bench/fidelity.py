@@ -1,7 +1,7 @@
 """`bench fidelity`: does the generated motion do what its part texts say?
 
     prompts = load_prompts()                                    # assets/bench/fidelity_prompts.json
-    results = run_fidelity(pipeline, ["lm", "retrieval"], prompts, seconds=6.0, seeds=(0,))
+    results = run_fidelity(pipeline, ["lm", "retrieval", "rag"], prompts, seconds=6.0, seeds=(0,))
     write_fidelity_report(results, Path("docs/fidelity.json"), Path("docs/fidelity.md"))
 
 Two measurements per generator, on the same prompt suite:
@@ -60,7 +60,7 @@ from smoogpt.motion.kinematics import THRESHOLDS, measure
 
 DEFAULT_PROMPTS = ASSETS_DIR / "bench" / "fidelity_prompts.json"
 REFERENCE_SECONDS = 6.0
-DEFAULT_GENERATORS = ("lm", "retrieval")
+DEFAULT_GENERATORS = ("lm", "retrieval", "rag")
 # Requests drawn as filmstrips (one PNG per generator, one row each), when in the run.
 FILMSTRIP_PROMPTS = ("walk_backward", "walk_zombie", "walk_old", "wave_right", "edit_left_arm_above_head")
 FILMSTRIP_FRAMES = 8
