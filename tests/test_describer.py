@@ -541,3 +541,21 @@ def test_cli_describe_bvh(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert d.says_raised(out["parts"]["right_arm"]) and not d.says_raised(out["parts"]["left_arm"])
     assert not d.says_moving(out["parts"]["root"])
+
+
+def test_every_clause_found_can_be_asked_for_and_the_shown_texts_are_its_first_ones(real_takes):
+    """max_clauses=None writes every clause the describer finds (bench fidelity checks a motion
+    with it); the default keeps the first MAX_CLAUSES of each part, in the same order."""
+    from smoogpt.text.composition import split_clauses
+
+    longer = 0
+    for take in real_takes[:40]:
+        shown = d.describe(take.joints, canonical=True)["parts"]
+        full = d.describe(take.joints, canonical=True, max_clauses=None)["parts"]
+        for part in sk.PART_NAMES:
+            short, every = split_clauses(part, shown[part]), split_clauses(part, full[part])
+            assert len(short) <= d.MAX_CLAUSES
+            assert [c.text for c in every[:len(short)]] == [c.text for c in short]
+            longer += len(every) > len(short)
+    assert longer > 0                                  # some part has more to say than it shows
+    assert d.describe(real_takes[0].joints)["parts"] == d.describe(real_takes[0].joints, max_clauses=d.MAX_CLAUSES)["parts"]

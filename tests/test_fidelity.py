@@ -196,6 +196,8 @@ def test_validate_prompts_rejects_bad_requests(broken, message):
     ("lifts the left arm above the head", "raises the left hand above the head"),
     ("leans forward slightly (about 15 degrees)", "leans a little forward"),
     ("Stays planted on the ground.", "stands still"),
+    ("holds the left hand raised above the head", "raised above the head"),
+    ("keeps the right hand raised to shoulder height", "raised to shoulder height"),
 ])
 def test_normaliser_equates_wordings(a, b):
     assert F.normalise_clause(a) == F.normalise_clause(b)
@@ -206,6 +208,7 @@ def test_normaliser_equates_wordings(a, b):
     ("moves forward slowly", "moves forward at a moderate pace"),
     ("moves backward at a moderate pace", "moves forward at a moderate pace"),
     ("hand at chest height", "hand at shoulder height"),
+    ("holds the left hand raised above the head", "raised to head height"),
 ])
 def test_normaliser_keeps_meanings_apart(a, b):
     assert F.normalise_clause(a) != F.normalise_clause(b)

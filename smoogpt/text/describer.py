@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import random
 import re
+from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Sequence
 
@@ -81,8 +82,15 @@ def _pick(rng: random.Random, options: Sequence[str]) -> str:
     return options[rng.randrange(len(options))]
 
 
-def _join(clauses: Sequence[str], limit: int = MAX_CLAUSES) -> str:
-    return ", ".join(c for c in [c for c in clauses if c][:limit])
+# How many clauses a part text keeps (MAX_CLAUSES: short texts a person reads and edits; None:
+# every clause the describer finds, for checking a motion against a request, bench fidelity).
+_CLAUSE_LIMIT: ContextVar[int | None] = ContextVar("describer_clause_limit", default=MAX_CLAUSES)
+
+
+def _join(clauses: Sequence[str]) -> str:
+    kept = [c for c in clauses if c]
+    limit = _CLAUSE_LIMIT.get()
+    return ", ".join(kept if limit is None else kept[:limit])
 
 
 class _Grader:
@@ -697,11 +705,22 @@ def _global_text(stats: MotionStats, rng: random.Random, th: Thresholds) -> str:
 
 # --- public API -------------------------------------------------------------------------
 def describe_stats(stats: MotionStats, seed: int = 0, thresholds: Thresholds = THRESHOLDS,
-                   canonical: bool = False, calibration: "Calibration | None" = None) -> dict:
+                   canonical: bool = False, calibration: "Calibration | None" = None,
+                   max_clauses: int | None = MAX_CLAUSES) -> dict:
     """Texts of measured MotionStats: {"global": str, "parts": {part: str for PART_NAMES}}.
 
     canonical=True always takes the first wording of every clause (seed is ignored).
-    `calibration` grades the qualities (default: the shipped describer calibration)."""
+    `calibration` grades the qualities (default: the shipped describer calibration).
+    max_clauses: the clauses kept per part text, in the describer's order (None: all)."""
+    token = _CLAUSE_LIMIT.set(max_clauses)
+    try:
+        return _describe_stats(stats, seed, thresholds, canonical, calibration)
+    finally:
+        _CLAUSE_LIMIT.reset(token)
+
+
+def _describe_stats(stats: MotionStats, seed: int, thresholds: Thresholds, canonical: bool,
+                    calibration: "Calibration | None") -> dict:
     th, n = thresholds, stats.frames
     g = _Grader(stats, th, calibration)
 
@@ -720,14 +739,17 @@ def describe_stats(stats: MotionStats, seed: int = 0, thresholds: Thresholds = T
 
 
 def describe(motion: np.ndarray, seed: int = 0, thresholds: Thresholds = THRESHOLDS,
-             canonical: bool = False, calibration: "Calibration | None" = None) -> dict:
+             canonical: bool = False, calibration: "Calibration | None" = None,
+             max_clauses: int | None = MAX_CLAUSES) -> dict:
     """Describe a motion: joints (T, 22, 3) metres, Y up, at FPS, or features (T, 263).
 
     Returns {"global": str, "parts": {"root", "backbone", "left_arm", "right_arm",
     "left_leg", "right_leg": str}}. Raises MotionFileError for other shapes.
-    canonical=True: the first wording of every clause (see describe_stats).
+    canonical=True: the first wording of every clause (see describe_stats); max_clauses:
+    the clauses kept per part (None: every one found).
     """
-    return describe_stats(measure(motion_to_joints(motion), thresholds), seed, thresholds, canonical, calibration)
+    return describe_stats(measure(motion_to_joints(motion), thresholds), seed, thresholds, canonical, calibration,
+                          max_clauses)
 
 
 # --- agreement with content labels ------------------------------------------------------

@@ -507,6 +507,8 @@ _CLAUSE_RULES: tuple[tuple[str, str], ...] = (
     (r"\bthe (left|right) arm\b", r"the \1 hand"),
     (r"^lifts\b", "raises"),
     (r"^keeps the (left|right) hand raised\b", r"holds the \1 hand raised"),
+    # a hand held up is the pose of the same height (the part says which hand)
+    (r"^holds the (?:left|right) hand raised (above the head|to head height|to shoulder height)$", r"raised \1"),
     (r"^keeps it up$", "holds it there"),
     (r"^(lowers it again|brings it back down)$", "lowers it"),
     (r"\bwaves (it from side to side|the hand side to side|side to side)\b", "waves it side to side"),
@@ -675,7 +677,7 @@ def score_generator(pipeline, generator: str, prompts: list[dict], keyword: bool
     first seed that ran} for the ids in `keep`)."""
     from smoogpt.text.describer import describe
 
-    per_prompt, checks, clauses, walls, kept = [], [], [], [], {}
+    per_prompt, checks, clauses, clauses_shown, walls, kept = [], [], [], [], [], {}
     for prompt in tqdm(prompts, desc=f"fidelity ({generator})", disable=not progress, dynamic_ncols=True):
         for seed in seeds:
             row = {"id": prompt["id"], "seed": int(seed), "content": prompt["content"], "style": prompt["style"],
@@ -684,7 +686,8 @@ def score_generator(pipeline, generator: str, prompts: list[dict], keyword: bool
                 parts, generation, wall = _generate(pipeline, prompt, generator, keyword, seconds, seed)
                 joints, clip_seconds = np.asarray(generation.joints), float(generation.seconds)
                 evaluated = [evaluate(joints, spec) for spec in prompt["predicates"]]
-                described = describe(joints, canonical=True)
+                described = describe(joints, canonical=True, max_clauses=None)
+                shown = describe(joints, canonical=True)       # as a user would read it (MAX_CLAUSES)
             except Exception as error:   # a failure is a result: every predicate of the request fails
                 row["error"] = f"{type(error).__name__}: {error}"
                 row["predicates"] = [{"name": s["name"], "args": dict(s.get("args", {})), "holds": False, "value": None}
@@ -694,9 +697,12 @@ def score_generator(pipeline, generator: str, prompts: list[dict], keyword: bool
                 continue
             walls.append(wall / (clip_seconds / REFERENCE_SECONDS))
             agreement = read_back(parts, described["parts"])
+            agreement_shown = read_back(parts, shown["parts"])
             checks += [e["holds"] for e in evaluated]
             clauses += agreement
-            row.update({"requested": parts, "read_back": described["parts"], "predicates": evaluated,
+            clauses_shown += agreement_shown
+            row.update({"requested": parts, "read_back": described["parts"], "read_back_shown": shown["parts"],
+                        "predicates": evaluated,
                         "passed": sum(e["holds"] for e in evaluated), "read_back_agreement":
                         _share(r["agreed"] for r in agreement), "clauses": agreement,
                         "seconds": round(wall, 4), "clip_seconds": round(clip_seconds, 3),
@@ -709,6 +715,9 @@ def score_generator(pipeline, generator: str, prompts: list[dict], keyword: bool
         slots[row["slot"]].append(row["agreed"])
     result = {
         "read_back_agreement": _share(r["agreed"] for r in clauses),
+        # the same against the texts as the app shows them (at most MAX_CLAUSES per part: a
+        # clause the describer finds but does not show counts as not read back)
+        "read_back_agreement_shown_texts": _share(r["agreed"] for r in clauses_shown),
         "prompt_suite_pass": _share(checks),
         "seconds_per_6s_clip": round(float(np.median(walls)), 4) if walls else None,
         "prompts": len(prompts), "seeds": [int(s) for s in seeds], "checks": len(checks),
@@ -810,17 +819,20 @@ def fidelity_markdown(results: dict) -> str:
              f"{', '.join(str(s) for s in results['seeds'])}; {results['seconds']:g}-s clips). "
              f"Default generator: {results['default_generator'] or '–'}. Prompt suite pass: share of the "
              "requests' predicate checks that hold. Read-back agreement: share of the requested clauses the "
-             "kinematic describer writes back, same slot and wording after normalising (a lexicon clause the "
-             "describer has no words for, such as \"toes turned out\", never agrees; a described clause that only "
-             "adds a speed or size the request leaves open, as \"waves it side to side quickly\" for \"waves it "
-             "side to side\", agrees).", "",
-             "| generator | prompt suite pass | read-back agreement | s / 6-s clip | checks | clauses | errors |",
-             "|---|---:|---:|---:|---:|---:|---:|"]
+             "kinematic describer writes back, same slot and wording after normalising, with every clause the "
+             "describer finds (a lexicon clause the describer has no words for, such as \"toes turned out\", never "
+             "agrees; a described clause that only adds a speed or size the request leaves open, as \"waves it side "
+             "to side quickly\" for \"waves it side to side\", agrees). *Shown texts*: the same against the texts "
+             "as the app shows them, at most four clauses a part, so a clause found but not shown does not agree.", "",
+             "| generator | prompt suite pass | read-back agreement | read-back, shown texts | s / 6-s clip | checks "
+             "| clauses | errors |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for name, r in results["generators"].items():
         lines.append(f"| {name} | {_fmt(r['prompt_suite_pass'])} | {_fmt(r['read_back_agreement'])} | "
+                     f"{_fmt(r.get('read_back_agreement_shown_texts'))} | "
                      f"{_fmt(r['seconds_per_6s_clip'])} | {r['checks']} | {r['clauses']} | {r['errors']} |")
     for name, reason in results.get("skipped_generators", {}).items():
-        lines.append(f"| {name} | skipped: {reason} | | | | | |")
+        lines.append(f"| {name} | skipped: {reason} | | | | | | |")
     generators = list(results["generators"])
     if generators:
         names = sorted({p for r in results["generators"].values() for p in r["per_predicate"]})
