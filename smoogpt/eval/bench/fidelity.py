@@ -678,6 +678,7 @@ def score_generator(pipeline, generator: str, prompts: list[dict], keyword: bool
     from smoogpt.text.describer import describe
 
     per_prompt, checks, clauses, clauses_shown, walls, kept = [], [], [], [], [], {}
+    token_times = []      # the token step alone (retrieval: the memory lookup)
     for prompt in tqdm(prompts, desc=f"fidelity ({generator})", disable=not progress, dynamic_ncols=True):
         for seed in seeds:
             row = {"id": prompt["id"], "seed": int(seed), "content": prompt["content"], "style": prompt["style"],
@@ -696,6 +697,9 @@ def score_generator(pipeline, generator: str, prompts: list[dict], keyword: bool
                 per_prompt.append(row)
                 continue
             walls.append(wall / (clip_seconds / REFERENCE_SECONDS))
+            timings = getattr(generation, "timings", None) or {}
+            if "generate_tokens" in timings:
+                token_times.append(float(timings["generate_tokens"]))
             agreement = read_back(parts, described["parts"])
             agreement_shown = read_back(parts, shown["parts"])
             checks += [e["holds"] for e in evaluated]
@@ -720,6 +724,8 @@ def score_generator(pipeline, generator: str, prompts: list[dict], keyword: bool
         "read_back_agreement_shown_texts": _share(r["agreed"] for r in clauses_shown),
         "prompt_suite_pass": _share(checks),
         "seconds_per_6s_clip": round(float(np.median(walls)), 4) if walls else None,
+        # median ms of the token step (retrieval: the memory lookup; lm and rag: decoding too)
+        "token_step_ms": round(1000 * float(np.median(token_times)), 1) if token_times else None,
         "prompts": len(prompts), "seeds": [int(s) for s in seeds], "checks": len(checks),
         "clauses": len(clauses), "errors": sum(1 for r in per_prompt if "error" in r),
         "per_predicate": _per_predicate(per_prompt),
@@ -823,16 +829,18 @@ def fidelity_markdown(results: dict) -> str:
              "describer finds (a lexicon clause the describer has no words for, such as \"toes turned out\", never "
              "agrees; a described clause that only adds a speed or size the request leaves open, as \"waves it side "
              "to side quickly\" for \"waves it side to side\", agrees). *Shown texts*: the same against the texts "
-             "as the app shows them, at most four clauses a part, so a clause found but not shown does not agree.", "",
-             "| generator | prompt suite pass | read-back agreement | read-back, shown texts | s / 6-s clip | checks "
-             "| clauses | errors |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+             "as the app shows them, at most four clauses a part, so a clause found but not shown does not agree. "
+             "Token step: median time to make the six token streams (retrieval: the memory lookup).", "",
+             "| generator | prompt suite pass | read-back agreement | read-back, shown texts | s / 6-s clip "
+             "| token step, ms | checks | clauses | errors |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for name, r in results["generators"].items():
         lines.append(f"| {name} | {_fmt(r['prompt_suite_pass'])} | {_fmt(r['read_back_agreement'])} | "
                      f"{_fmt(r.get('read_back_agreement_shown_texts'))} | "
-                     f"{_fmt(r['seconds_per_6s_clip'])} | {r['checks']} | {r['clauses']} | {r['errors']} |")
+                     f"{_fmt(r['seconds_per_6s_clip'])} | {_fmt(r.get('token_step_ms'), 1)} | {r['checks']} | "
+                     f"{r['clauses']} | {r['errors']} |")
     for name, reason in results.get("skipped_generators", {}).items():
-        lines.append(f"| {name} | skipped: {reason} | | | | | | |")
+        lines.append(f"| {name} | skipped: {reason} | | | | | | | |")
     generators = list(results["generators"])
     if generators:
         names = sorted({p for r in results["generators"].values() for p in r["per_predicate"]})
