@@ -588,6 +588,21 @@ class SMooGPT:
     def default_generator(self) -> str:
         return DEFAULT_GENERATOR if self.retriever is not None else "lm"
 
+    @property
+    def available_generators(self) -> tuple[str, ...]:
+        """The GENERATORS this pipeline can run: retrieval needs the part-motion memory, rag also
+        a language model trained on the edit task (configs/lm_rag.json)."""
+        return tuple(g for g in GENERATORS if self._generator_missing(g) is None)
+
+    def _generator_missing(self, generator: str) -> str | None:
+        if generator in RETRIEVING and self.retriever is None:
+            return (f"the {generator} generator needs the part-motion memory (assets/memory; "
+                    "`python -m smoogpt memory build`)")
+        if generator == "rag" and "edit_part" not in (getattr(self.lm, "trained_tasks", None) or ()):
+            return ("the rag generator needs a language model trained on the edit task (configs/lm_rag.json, "
+                    "`python -m smoogpt memory pairs`); this one was not (docs/lm.md says why the shipped one is not)")
+        return None
+
     def memory_style(self, style_name: str | None) -> str | None:
         """The memory's style label for a lexicon style name ("Feminine" → "feminine"), or None."""
         if style_name is None or self.retriever is None:
@@ -680,9 +695,9 @@ class SMooGPT:
             style_features = self.load_motion(style_motion).features
 
         generator = self.default_generator if config.generator is None else config.generator
-        if generator in RETRIEVING and self.retriever is None:
-            raise InputError(f"the {generator} generator needs the part-motion memory (assets/memory; "
-                             "`python -m smoogpt memory build`)")
+        missing = self._generator_missing(generator)
+        if missing:
+            raise InputError(missing)
         if generator in RETRIEVING and any(parts[p] is None for p in sk.PART_NAMES):
             generator = "lm"    # a global sentence alone has no part texts to retrieve by
         retrieval = None

@@ -400,6 +400,11 @@ def test_save_load_round_trip(untrained, tmp_path):
     lm.save_pretrained(tmp_path / "lm")
     loaded = SMooGPTLanguageModel.from_pretrained(tmp_path / "lm")
     assert loaded.config == lm.config and loaded.vocab == lm.vocab
+    assert loaded.trained_tasks is None                     # not recorded: not claimed
+    lm.trained_tasks = ("edit_part", "text_to_part")
+    lm.save_pretrained(tmp_path / "lm_tasks")
+    assert SMooGPTLanguageModel.from_pretrained(tmp_path / "lm_tasks").trained_tasks == ("edit_part", "text_to_part")
+    lm.trained_tasks = None
     for name, value in lm.t5.state_dict().items():
         assert torch.equal(loaded.t5.state_dict()[name], value.half().float()), name
     prompt = [generate_prompt({p: "moves" for p in PART_NAMES}, 4)]
@@ -471,6 +476,7 @@ def test_train_lm_resumes_where_it_stopped_and_exports(tmp_path, corpus):
     exported = SMooGPTLanguageModel.from_pretrained(resumed.export_dir)
     reference = SMooGPTLanguageModel.from_pretrained(straight.export_dir)
     assert state_digest(exported.t5) == state_digest(reference.t5)
+    assert exported.trained_tasks == ("part_to_text", "text_to_part")     # the export says what it learned
     assert decoding.generate_part_motion(exported, [text_to_part_prompt("root", "moves", 3)],
                                          "root", 3).shape == (1, 3)
 

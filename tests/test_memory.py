@@ -335,6 +335,13 @@ def test_rag_generator_edits_the_retrieved_streams_and_keeps_fixed_parts(memory,
     pipeline = SMooGPT(lm, tokenizer, load_style_lexicon(),
                        content_grounder=ContentGrounder(load_content_lexicon(), encoder), memory=memory)
     parts = _texts(memory, "walk")
+    if "edit_part" not in (lm.trained_tasks or ()):
+        # a model never trained on the edit task is not offered as the rag generator
+        assert "rag" not in pipeline.available_generators and "retrieval" in pipeline.available_generators
+        with pytest.raises(Exception, match="trained on the edit task"):
+            pipeline.generate(parts, seconds=2.0, seed=0, generator="rag")
+        lm.trained_tasks = ("edit_part",)       # the mechanics below hold for any model
+    assert "rag" in pipeline.available_generators
     first = pipeline.generate(parts, seconds=2.0, seed=0, generator="rag", use_diffusion=False)
     assert first.generator == "rag" and first.retrieval["sources"]["root"]["take"] == "dataset-1_walk_normal_001"
     assert {len(t) for t in first.tokens.values()} == {pipeline.num_tokens(2.0)}

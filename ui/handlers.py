@@ -321,9 +321,13 @@ class AppHandlers:
 
     @property
     def generators(self) -> tuple[str, ...]:
-        """The generators this pipeline can run (retrieval and rag need the part-motion memory)."""
+        """The generators this pipeline can run (retrieval needs the part-motion memory, rag also a
+        language model trained on the edit task)."""
         from smoogpt.pipeline import GENERATORS, RETRIEVING
 
+        available = getattr(self.pipeline, "available_generators", None)
+        if available is not None:
+            return tuple(available)
         return tuple(g for g in GENERATORS if g not in RETRIEVING or getattr(self.pipeline, "retriever", None) is not None)
 
     @property

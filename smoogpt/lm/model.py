@@ -128,6 +128,8 @@ class SMooGPTLanguageModel(nn.Module):
         self.ids = TokenIds.build(tokenizer, self.vocab, size=t5.config.vocab_size)
         # The part tokenizer whose codes the model learned (set by training and loading).
         self.tokenizer_fingerprint: str | None = None
+        # The example tasks it was trained on (None: an export that did not record them).
+        self.trained_tasks: tuple[str, ...] | None = None
 
     # --- construction -------------------------------------------------------------------
     @classmethod
@@ -177,9 +179,10 @@ class SMooGPTLanguageModel(nn.Module):
 
     def save_pretrained(self, directory: str | Path, dtype: torch.dtype = torch.float16,
                         tokenizer_fingerprint: str | None = None) -> Path:
-        """Write the model (weights in `dtype`, fp16 by default), tokenizer and LMConfig, and
-        the fingerprint of the part tokenizer whose codes it was trained on (default: the
-        one it was loaded with)."""
+        """Write the model (weights in `dtype`, fp16 by default), tokenizer and LMConfig, the
+        fingerprint of the part tokenizer whose codes it was trained on (default: the one it
+        was loaded with) and the example tasks it was trained on (`trained_tasks`, when known:
+        the pipeline offers the rag generator only for a model trained on edit_part)."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         state = {k: (v.detach().to("cpu", dtype) if v.is_floating_point() else v.detach().cpu())
@@ -190,6 +193,8 @@ class SMooGPTLanguageModel(nn.Module):
                 "motion_vocab": self.vocab.to_dict(),
                 "weights_dtype": str(dtype).replace("torch.", ""),
                 "tokenizer_fingerprint": tokenizer_fingerprint or self.tokenizer_fingerprint}
+        if getattr(self, "trained_tasks", None):
+            meta["trained_tasks"] = sorted(self.trained_tasks)
         (directory / META_FILE).write_text(json.dumps(meta, indent=2) + "\n")
         return directory
 
@@ -207,6 +212,8 @@ class SMooGPTLanguageModel(nn.Module):
         model = cls(t5, tokenizer, LMConfig.from_dict(meta["config"]),
                     MotionVocab.from_dict(meta["motion_vocab"]))
         model.tokenizer_fingerprint = meta.get("tokenizer_fingerprint")
+        tasks = meta.get("trained_tasks")
+        model.trained_tasks = tuple(tasks) if isinstance(tasks, list) else None   # None: not recorded
         return model.to(device).eval()
 
     # --- use ----------------------------------------------------------------------------

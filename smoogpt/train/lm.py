@@ -524,6 +524,7 @@ def _train(ctx, stage, recipe, train_cfg, corpus_paths, source, out_dir, init, r
     if ctx.is_main:
         if step >= train_cfg.steps:
             lm.eval()
+            lm.trained_tasks = tuple(sorted(set(getattr(lm, "trained_tasks", None) or ()) | set(tasks)))
             final_export = lm.save_pretrained(
                 export_dir, tokenizer_fingerprint=getattr(source, "tokenizer_fingerprint", None))
             log.info("exported the language model to %s", final_export)
