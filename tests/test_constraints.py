@@ -52,6 +52,14 @@ def test_a_walks_lean_is_moved_into_the_asked_range(walk):
     assert np.abs(out[:, LEGS] - walk[:, LEGS]).max() < 1e-5          # planted feet stay planted
 
 
+def test_a_lean_of_about_n_degrees_is_read_back_as_n(walk):
+    claim = next(c for c in parse_claims({"backbone": "leans forward about 15 degrees"}) if c.quantity == "lean_deg")
+    assert (claim.low, claim.high) == (12.5, 17.5)            # the describer rounds to 5 degrees
+    out, report = enforce_claims(walk, {**describe(walk)["parts"], "backbone": "leans forward about 15 degrees"})
+    assert "backbone" in report.enforced
+    assert "leans forward about 15 degrees" in describe(out, canonical=True)["parts"]["backbone"]
+
+
 def test_a_raised_hand_claim_puts_the_wrist_above_the_head(walk):
     parts = {**describe(walk)["parts"], "left_arm": "raised above the head, held still"}
     out, report = enforce_claims(walk, parts)

@@ -13,7 +13,7 @@ range in the describer's own terms and thresholds (`smoogpt.motion.kinematics.Th
 
 | clause (part) | quantity | range |
 |---|---|---|
-| leans forward strongly / slightly (about N degrees) (backbone) | trunk pitch, pelvis → neck from vertical | N ± 7, or the describer's band |
+| leans forward strongly / slightly (about N degrees) (backbone) | trunk pitch, pelvis → neck from vertical | about N: N ± 2.5 (the describer rounds to 5°; strongly: N ± 7), or the describer's band |
 | upright (backbone) | trunk pitch | [-6, 10) degrees |
 | raised above the head (arm) | wrist above the head joint | ≥ 0.02 m |
 | hand at chest / shoulder height (arm) | (wrist − shoulder) height / arm length | the describer's level band |
@@ -109,6 +109,9 @@ class Claim:
 _DEGREES = re.compile(r"about (\d+) degrees")
 
 
+ABOUT_DEGREES = 2.5      # "leans forward about N degrees": N ± this, the describer's rounding
+
+
 def _lean_claim(text: str) -> tuple[float, float] | None:
     th = THRESHOLDS
     degrees = _DEGREES.search(text)
@@ -123,9 +126,9 @@ def _lean_claim(text: str) -> tuple[float, float] | None:
 
     slight, clear = load_calibration().edges["walk"]["lean_deg"]
     if re.search(r"\bleans (?:forward slightly|a little forward|forward)\b", text):
-        if degrees:
+        if degrees:   # the describer writes the median lean rounded to 5 degrees
             n = float(degrees.group(1))
-            return max(slight, n - 5.0), min(th.lean_strong_deg, n + 5.0)
+            return max(slight, n - ABOUT_DEGREES), min(th.lean_strong_deg, n + ABOUT_DEGREES)
         return slight, clear
     if re.search(r"^(?:upright|straightens up|keeps the back upright|holds the torso upright)$", text):
         return th.lean_back_deg, slight
