@@ -113,8 +113,8 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                                          label="Generator", elem_id="generator",
                                          info="retrieval: real part motion from the memory of recorded takes, chosen "
                                               "by the part texts (default); lm: the language model (reads posture "
-                                              "texts, ignores most others); rag: the language model edits what "
-                                              "retrieval found (see docs/fidelity.md)")
+                                              "texts, ignores most others); rag, listed only with a model trained "
+                                              "for it: the language model edits what retrieval found (docs/lm.md)")
                 do_all = gr.Button("▶ Do it all  (reason → compose → generate)", variant="primary", size="lg",
                                    elem_id="do-it-all")
                 example_inputs = [content_from, content_text, content_motion, style_from, style_text, style_motion,
