@@ -97,3 +97,19 @@ def test_the_pipeline_reports_pace_control_and_keeps_the_tokens(tmp_path):
     assert off.pace is None and on.pace is not None and on.pace["request"]["pace"] == "slow"
     assert all(np.array_equal(on.tokens[p], off.tokens[p]) for p in sk.PART_NAMES)
     assert on.features.shape == off.features.shape and "pace" in on.timings
+
+
+def test_a_slow_walk_with_very_short_steps_gets_short_steps_and_stays_slow(walk):
+    """The steps lengthen into the asked grade and the cadence slows so the pace stays slow."""
+    from smoogpt.motion.gait import scale_stride
+
+    shuffling = scale_stride(walk, 0.6)          # the same cadence, very short steps
+    before = measure(shuffling).summary()
+    low, high = step_range("short")
+    assert before["step_length"] < low
+    parts = dict(WALK, root="moves forward slowly", left_leg="walks with short steps",
+                 right_leg="walks with short steps")
+    controlled, report = control_pace(shuffling, parts)
+    after = measure(joints_from_features(features_from_joints(controlled))).summary()
+    assert report.stride_factor > 1.0 and report.tempo < 1.0
+    assert low <= after["step_length"] < high and after["speed"] < THRESHOLDS.slow_speed
