@@ -72,6 +72,21 @@ def test_a_raised_hand_claim_puts_the_wrist_above_the_head(walk):
     assert np.abs(out[:, LEGS] - walk[:, LEGS]).max() < 1e-5
 
 
+@pytest.mark.parametrize("words,read", [("quickly, large", "quickly in large movements"), ("slowly", "slowly"),
+                                        ("small", "in small movements")])
+def test_a_walk_asked_to_wave_waves_as_fast_and_as_large_as_asked(walk, words, read):
+    """No train window walks and waves: the wave is made, the forearm swung about the elbow."""
+    text = f"raised above the head, waves side to side, {words}"
+    assert "waves" not in describe(walk)["parts"]["right_arm"]
+    out, report = enforce_claims(walk, {**describe(walk)["parts"], "right_arm": text})
+    wave = next(r for r in report.claims if r["quantity"] == "waves")
+    assert wave["enforced"] and wave["value_before"] < 0.3 <= wave["value_after"]
+    said = describe(out, canonical=True)["parts"]["right_arm"]
+    assert "raised above the head" in said and f"waves it side to side {read}" in said, said
+    assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+    assert np.abs(out[:, LEGS] - walk[:, LEGS]).max() < 1e-5
+
+
 def test_zombie_arms_forward_at_chest_height(walk):
     zombie = "extended forward, hand at chest height, elbow straight, held still"
     out, report = enforce_claims(walk, {**describe(walk)["parts"], "left_arm": zombie, "right_arm": zombie})

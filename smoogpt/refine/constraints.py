@@ -24,6 +24,7 @@ range in the describer's own terms and thresholds (`smoogpt.motion.kinematics.Th
 | pelvis held low, crouched (root) | pelvis height / standing pelvis height | < 0.88 |
 | kicks forward / to the side [twice, ...], high / low (leg) | the describer's kicks (of that height) | at least the count |
 | punches forward [twice, ...] (arm) | the describer's punches | at least the count |
+| waves (side to side) [quickly / slowly, large / small] (arm) | share of the clip the describer finds waving | ≥ 0.3: the forearm swung about the elbow wherever the hand is up |
 
 A claim holds when its quantity lies in range on at least `share` of the frames (0.5 for
 the trunk's median lean, 0.6 for an arm's pose, 0.8 where the text says it is held, 0.2
@@ -80,6 +81,14 @@ PUNCH_SECONDS, PUNCH_GAP_SECONDS = 0.6, 0.3
 GUARD_SECONDS = 0.3                                # into and out of the guard around the punches
 GUARD = (0.35, -0.05)                              # (forward, outward) × arm length from the shoulder
 PUNCH_REACH = 0.95                                 # of the arm's length, straight forward
+# A wave: the forearm swings side to side about the elbow (about the body's forward axis).
+WAVE_SHARE = 0.3                                   # of the clip the describer must find waving
+WAVE_HZ = {"quickly": 2.4, "slowly": 0.75, None: 1.4}          # side-to-side cycles a second
+WAVE_DEG = {"large": 55.0, "small": 8.0, None: 28.0}    # the forearm swing; the describer: small < 0.1 m, large > 0.3 m
+# Measured on a recorded walk: the describer finds a wave only when the forearm's side-to-side
+# speed beats the walking arm's own motion, so a slow wave swings wide and a small one fast.
+SLOW_WAVE_MIN_DEG, SMALL_WAVE_HZ = 50.0, 2.0
+WAVE_RAMP_SECONDS = 0.25
 
 J = sk.JOINT_INDEX
 
@@ -176,6 +185,8 @@ def parse_claims(parts: dict[str, str]) -> list[Claim]:
             punch = _PUNCH.search(t)
             if punch:
                 claims.append(Claim(part, t, "punches", COUNTS.get(punch.group(1), 1), np.inf, 1.0))
+            if _WAVES.search(t):
+                claims.append(Claim(part, t, "waves", WAVE_SHARE, np.inf, 1.0))
     for part in ("left_leg", "right_leg"):
         clauses = [c.text for c in split_clauses(part, parts.get(part) or "")]
         # The height is a clause of its own ("kicks forward twice, high"): the claim keeps both.
@@ -193,6 +204,7 @@ def parse_claims(parts: dict[str, str]) -> list[Claim]:
 _COUNT_WORDS = "|".join(COUNTS)
 _PUNCH = re.compile(rf"\b(?:punches forward|throws a punch forward)(?: ({_COUNT_WORDS}))?\b")
 _KICK = re.compile(rf"\bkicks (forward|to the side)(?: ({_COUNT_WORDS}))?\b")
+_WAVES = re.compile(r"\bwaves\b")
 
 
 def _kick_wish(text: str) -> tuple[str, str]:
@@ -252,6 +264,8 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
         # An event count holds for the whole clip or not at all: the describer's own count,
         # every frame (so "share of frames in range" is 1 or 0).
         return np.full(len(joints), float(_event_count(joints, claim)))
+    if claim.quantity == "waves":     # the share of the clip the describer finds waving
+        return np.full(len(joints), _wave_share(joints, claim.part))
     side = claim.side
     wrist, shoulder = joints[:, J[f"{side}_wrist"]], joints[:, J[f"{side}_shoulder"]]
     arm = max(_arm_length(joints, side), 1e-3)
@@ -327,7 +341,7 @@ def _graded(claim: Claim) -> bool:
 
 def _whole_clip(claim: Claim) -> bool:
     """A claim on one value of the whole clip (a grade, a count of events), not on frames."""
-    return _graded(claim) or claim.quantity in ("kicks", "punches")
+    return _graded(claim) or claim.quantity in ("kicks", "punches", "waves")
 
 
 # What a whole-clip claim's value is, for people reading the report.
@@ -537,6 +551,30 @@ def _punch(joints: np.ndarray, claim: Claim, claims: list[Claim], frame: _Frame)
     return out
 
 
+def _wave(joints: np.ndarray, claim: Claim, frame: _Frame, text: str) -> np.ndarray:
+    """The forearm (and hand) swung side to side about the elbow, around the body's forward
+    axis, at the speed and size the arm's text names ("quickly", "large"), wherever the hand
+    is at chest height or above (the describer's wave needs it up), easing in and out."""
+    side = claim.side
+    e, w = J[f"{side}_elbow"], J[f"{side}_wrist"]
+    speed = next((k for k in ("quickly", "slowly") if re.search(rf"\b{k}\b", text)), None)
+    size = next((k for k in ("large", "small") if re.search(rf"\b{k}\b", text)), None)
+    level = quantity(Claim(claim.part, claim.clause, "hand_level", 0.0, 0.0, 0.0), joints, frame)
+    up = gaussian_filter1d((level >= THRESHOLDS.level_chest).astype(np.float64),
+                           WAVE_RAMP_SECONDS * sk.FPS, mode="nearest")
+    hz, degrees = WAVE_HZ[speed], WAVE_DEG[size]
+    if speed == "slowly":
+        degrees = max(degrees, SLOW_WAVE_MIN_DEG)
+    if size == "small" and speed is None:
+        hz = SMALL_WAVE_HZ
+    t = np.arange(len(joints)) / sk.FPS
+    angle = np.radians(degrees) * np.sin(2 * np.pi * hz * t) * up
+    rotations = Rotation.from_rotvec(frame.forward * angle[:, None])
+    out = joints.copy()
+    out[:, w] = joints[:, e] + rotations.apply(joints[:, w] - joints[:, e])
+    return out
+
+
 def _reads_as_gesture(joints: np.ndarray, part: str) -> bool:
     """Whether the describer reads this arm as gesturing (raised, held up, waving...)."""
     from smoogpt.refine.graded import gesturing
@@ -619,7 +657,8 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
             out = _crouch(out, claim) if claim.quantity == "pelvis_ratio" else _lean(out, claim, _frame(out))
             enforced.append(claim)
         for part in ("left_arm", "right_arm"):
-            arm_claims = [c for c in claims if c.part == part and c.quantity != "punches" and not _graded(c)]
+            arm_claims = [c for c in claims if c.part == part and c.quantity not in ("punches", "waves")
+                          and not _graded(c)]
             if any(c in failing for c in arm_claims):
                 text = parts.get(part) or ""
                 # A hand held up that also waves or punches keeps moving: posing it still
@@ -652,6 +691,16 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
             acted = _kick(out, claim, frame) if claim.quantity == "kicks" else _punch(out, claim, claims, frame)
             if _event_count(acted, claim) > _event_count(out, claim):
                 out = acted
+                enforced.append(claim)
+        for claim in (c for c in failing if c.quantity == "waves"):
+            if _wave_share(out, claim.part) >= claim.low:
+                continue                 # (a pose edit may have left it waving)
+            waved = _wave(out, claim, _frame(out), parts.get(claim.part) or claim.clause)
+            # kept only where it waves more and the arm's pose claims hold as well as before
+            pose = [c for c in claims if c.part == claim.part and c.quantity not in ("waves", "punches")]
+            if (_wave_share(waved, claim.part) > _wave_share(out, claim.part)
+                    and all(a >= b - 0.05 for a, b in zip(claim_shares(pose, waved), claim_shares(pose, out)))):
+                out = waved
                 enforced.append(claim)
         out = out.astype(np.float32)
     after = claim_shares(claims, out)
