@@ -159,11 +159,11 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
         if request.steps and request.pace == "slow":
             # Slow *and* short: shortening the stride alone to the slow speed makes very short
             # steps. The step stays inside the asked grade (its middle half) and the cadence
-            # slows for the rest, as far as MIN_TEMPO allows; past that, the pace wins.
+            # slows for the rest, as far as MIN_TEMPO_FOR_STEPS allows; past that, the pace wins.
             inner_low, inner_high = low + STEP_INNER * (high - low), high - STEP_INNER * (high - low)
             stride = float(np.clip(speed_goal, inner_low / step, inner_high / step)) if np.isfinite(high) else factor
             slower = float(np.clip(speed_goal / stride, MIN_TEMPO_FOR_STEPS, 1.0))
-            tempo = min(tempo, slower) if tempo < 1.0 else slower
+            tempo = min(tempo, slower)
             factor = max(MAX_SHORTEN, min(max_lengthen, stride))
             if factor * tempo > TOLERANCE * speed_goal:
                 factor = max(MAX_SHORTEN, speed_goal / tempo)
@@ -178,7 +178,7 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
         slow_limit = SLOW_MARGIN * thresholds.slow_speed
         if request.pace == "slow" and factor > 1.0 and speed * factor > slow_limit:
             # longer steps must not make a slow walk fast: the cadence slows for them (to
-            # MIN_TEMPO), and past that the steps stay shorter
+            # MIN_TEMPO_FOR_STEPS, or MIN_TEMPO without a step request), and past that the steps stay shorter
             tempo = max(MIN_TEMPO_FOR_STEPS if request.steps else MIN_TEMPO, slow_limit / (speed * factor))
             factor = min(factor, max(1.0, slow_limit / (speed * tempo)))
     if factor == 1.0 and tempo == 1.0:
