@@ -118,3 +118,30 @@ def test_planted_feet_survive_a_rigid_refit(walk):
     _, shipped = rigid_motion(decoded)
     for side in ("left", "right"):
         assert abs(foot_contacts(shipped)[side].mean() - down[side].mean()) < 0.03
+
+
+def test_a_walk_extended_by_its_gait_cycle_continues_like_the_recording(walk):
+    """Cut a real walk short, extend it by its own last cycle, compare with what was recorded."""
+    from smoogpt.motion.gait import extend_walk, gait_period
+    from smoogpt.motion.gait import _body_local
+
+    cadence = measure(walk).left_leg.cadence
+    cut = 100
+    period = gait_period(walk[:cut], cadence)
+    assert 0.75 * 2400 / cadence <= period <= 1.25 * 2400 / cadence    # 2 steps at 20 fps
+    extended = extend_walk(walk[:cut], cut + 30, period)
+    assert extended.shape == (cut + 30, 22, 3)
+    np.testing.assert_array_equal(extended[:cut], walk[:cut])
+    # The pose relative to the pelvis and facing matches the real continuation (a few cm),
+    # and the pelvis goes on the way the walk went.
+    pose_error = np.linalg.norm(_body_local(extended[cut:]) - _body_local(walk[cut:cut + 30]), axis=-1).mean()
+    assert pose_error < 0.06, pose_error
+    travelled = np.linalg.norm((extended[-1, 0] - extended[cut - 1, 0])[[0, 2]])
+    recorded = np.linalg.norm((walk[cut + 29, 0] - walk[cut - 1, 0])[[0, 2]])
+    assert travelled == pytest.approx(recorded, rel=0.2)
+    # No jump at the seam larger than the walk's own fastest frame step
+    steps = np.linalg.norm(np.diff(extended, axis=0), axis=-1).max(axis=1)
+    assert steps[cut - 1] <= 1.5 * np.linalg.norm(np.diff(walk[:cut], axis=0), axis=-1).max()
+    with pytest.raises(InputError, match="gait period"):
+        extend_walk(walk[:cut], cut + 10, 0)
+    assert gait_period(walk[:10], cadence) == 0

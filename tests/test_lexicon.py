@@ -366,3 +366,22 @@ def test_loading_bad_files_raises_input_error(tmp_path):
     bad.write_text(json.dumps(_style_lexicon_with(_valid_style(source="mocap"))), encoding="utf-8")
     with pytest.raises(LexiconError, match=r"bad\.json: style 'Sample': source 'mocap'"):
         load_style_lexicon(bad)
+
+
+def test_hand_written_entries_bend_the_elbow_only_where_the_definition_does(styles):
+    # "elbow bent" is the sharpest calibrated elbow grade (about 104 degrees and under), and
+    # the constraints bend the arm that far: a style without data claims it only when its
+    # definition bends the arms. Seen styles' entries are the describer's words for their takes.
+    from smoogpt.data import HELDOUT_STYLES
+
+    hand_written = [e for e in styles if e.name.lower() in HELDOUT_STYLES
+                    or not any(s.startswith("bandai") for s in e.sources)]
+    assert len(hand_written) > 100
+    assert [(e.name, e.unsupported_bent_elbows()) for e in hand_written if e.unsupported_bent_elbows()] == []
+    # the rule has teeth: an outstretched arm that the definition leaves straight is refused
+    musical = styles.get("musical")
+    bent = dataclasses.replace(musical, parts={**musical.parts, "left_arm": musical.parts["left_arm"] + ", elbow bent"})
+    assert bent.unsupported_bent_elbows() == ["left_arm"]
+    # ...and folded arms keep theirs
+    assert "elbow bent" in styles.get("ArmsFolded").parts["left_arm"]
+    assert styles.get("ArmsFolded").unsupported_bent_elbows() == []

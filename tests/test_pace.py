@@ -113,3 +113,42 @@ def test_a_slow_walk_with_very_short_steps_gets_short_steps_and_stays_slow(walk)
     after = measure(joints_from_features(features_from_joints(controlled))).summary()
     assert report.stride_factor > 1.0 and report.tempo < 1.0
     assert low <= after["step_length"] < high and after["speed"] < THRESHOLDS.slow_speed
+
+
+def test_cadence_words_are_read_and_a_slow_walk_that_steps_quickly_takes_quick_short_steps(walk):
+    from smoogpt.motion.gait import change_tempo
+    from smoogpt.refine.pace import cadence_range
+
+    assert pace_request(dict(WALK, left_leg="walks with short steps, steps quickly")).cadence == "quick"
+    assert pace_request(dict(WALK, left_leg="steps quickly", right_leg="slow steps")).cadence == "slow"
+    assert pace_request(WALK).cadence is None
+    # A slow-cadence walk (the normal walk played at 0.65x) asked to move slowly but step quickly:
+    ambling = change_tempo(walk, 0.65)[:len(walk)]
+    before = measure(ambling).summary()
+    quick_from = cadence_range("quick")[0]
+    assert before["cadence"] < cadence_range("slow")[1]
+    parts = dict(WALK, root="moves forward slowly", left_leg="walks with short steps, steps quickly",
+                 right_leg="walks with short steps, steps quickly")
+    controlled, report = control_pace(ambling, parts)
+    assert controlled.shape == ambling.shape and report.tempo > 1.0
+    after_joints = joints_from_features(features_from_joints(controlled))
+    after = measure(after_joints).summary()
+    # the cadence the legs ask, the pace the root asks; the stride gives way (very short steps)
+    assert after["cadence"] >= quick_from and after["speed"] < THRESHOLDS.slow_speed
+    assert after["step_length"] < before["step_length"]
+    from smoogpt.text.describer import describe
+    assert "steps quickly" in describe(after_joints, canonical=True)["parts"]["left_leg"]
+    assert "legs ask to step quickly" in report.reason
+
+
+def test_a_walk_asked_to_step_slowly_is_played_slower_and_keeps_its_steps(walk):
+    from smoogpt.refine.pace import cadence_range
+
+    before = measure(walk).summary()
+    assert before["cadence"] >= cadence_range("slow")[1]
+    parts = dict(WALK, left_leg="walks, steps slowly", right_leg="walks, steps slowly")
+    controlled, report = control_pace(walk, parts)
+    after = measure(joints_from_features(features_from_joints(controlled))).summary()
+    assert report.tempo < 1.0 and report.stride_factor == 1.0
+    assert after["cadence"] < cadence_range("slow")[1]
+    assert after["step_length"] == pytest.approx(before["step_length"], rel=0.1)

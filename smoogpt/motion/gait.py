@@ -3,6 +3,7 @@
     slower = change_tempo(joints, rate=0.7)          # plays 0.7× as fast: longer clip, lower cadence
     shorter = scale_stride(joints, factor=0.6)       # steps 0.6× as long, same cadence, feet planted
     variant = gait_variant(joints, stride=0.75, tempo=0.8)
+    longer = extend_walk(joints, 300, gait_period(joints, cadence))   # its last cycle repeated
 
 Why: every walk the language model may train on is brisk (Bandai's slow walks, the elderly
 takes, are held out), so "moves forward slowly" and "short steps" had almost no motion
@@ -17,7 +18,10 @@ ankle, and the knee is placed by two-bone IK in the plane of the original bend. 
 hand because no library edits a stride this way on a 22-joint position skeleton.
 
 `change_tempo` resamples joint positions linearly in time (positions, not rotations: the
-features are recomputed from positions, which re-fits the bones).
+features are recomputed from positions, which re-fits the bones). `extend_walk` continues a
+walk by its last gait cycle (the period that best repeats the pose relative to the pelvis and
+facing), turned and moved to carry on from the last frame, so a walk can be played faster
+than it was decoded.
 """
 
 from __future__ import annotations
@@ -26,7 +30,8 @@ import numpy as np
 
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
-from smoogpt.motion.representation import forward_directions, validate_joints
+from smoogpt.motion.representation import (forward_directions, heading_angle, rotate_about_y,
+                                            validate_joints, wrap_angle)
 
 J = sk.JOINT_INDEX
 _LEGS = (("left_hip", "left_knee", "left_ankle", "left_foot"),
@@ -50,6 +55,51 @@ def change_tempo(joints: np.ndarray, rate: float) -> np.ndarray:
     high = np.minimum(low + 1, len(joints) - 1)
     weight = (times - low)[:, None, None]
     return (1.0 - weight) * joints[low] + weight * joints[high]
+
+
+def gait_period(joints: np.ndarray, cadence: float) -> int:
+    """Frames of one gait cycle (two steps) at the end of a walk: near 2 × 60 / cadence
+    seconds, the shift that best repeats the last frames' pose relative to the pelvis and
+    facing (0 when the walk is shorter than two cycles or has no cadence)."""
+    joints = validate_joints(joints)
+    if cadence <= 0:
+        return 0
+    guess = 2.0 * 60.0 / cadence * sk.FPS
+    low, high = max(4, int(0.75 * guess)), int(np.ceil(1.25 * guess))
+    compare = max(2, int(0.25 * guess))                   # frames compared per candidate shift
+    if len(joints) < high + compare + 1:
+        return 0
+    local = _body_local(joints)
+    end = local[-compare:]
+    errors = [np.mean(np.linalg.norm(local[-compare - p:len(local) - p] - end, axis=-1)) for p in range(low, high + 1)]
+    return low + int(np.argmin(errors))
+
+
+def extend_walk(joints: np.ndarray, frames: int, period: int) -> np.ndarray:
+    """(T, 22, 3) → (frames, 22, 3): a walk continued past its end by repeating its last gait
+    cycle (`period` frames), each copy turned and moved so that it carries on from where the
+    walk ends. Lets a walk be played faster than it was decoded without running out of motion."""
+    joints = validate_joints(joints)
+    if frames <= len(joints):
+        return joints[:frames].copy()
+    if not 2 <= period < len(joints):
+        raise InputError(f"a gait period of {period} frames cannot extend a {len(joints)}-frame walk")
+    out = joints
+    while len(out) < frames:
+        source = out[-period - 1:]                        # the last cycle, with the frame before it
+        heading = heading_angle(forward_directions(out))
+        # the turn that takes the cycle's first facing to the walk's last one
+        turn = float(wrap_angle(heading[-period - 1] - heading[-1]))
+        ground = np.array([1.0, 0.0, 1.0])
+        cycle = rotate_about_y(source[1:] - source[0, J["pelvis"]] * ground, turn) + out[-1, J["pelvis"]] * ground
+        out = np.concatenate([out, cycle])
+    return out[:frames]
+
+
+def _body_local(joints: np.ndarray) -> np.ndarray:
+    """Joints relative to the pelvis's ground point, turned so that each frame faces +Z."""
+    rel = joints - joints[:, J["pelvis"]][:, None] * np.array([1.0, 0.0, 1.0])
+    return rotate_about_y(rel, heading_angle(forward_directions(joints))[:, None])
 
 
 def two_bone_ik(hip: np.ndarray, ankle: np.ndarray, knee_ref: np.ndarray, thigh: np.ndarray,

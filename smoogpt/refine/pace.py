@@ -1,4 +1,4 @@
-"""Pace control: a generated walk as slow, or as short-stepped, as its part texts say.
+"""Pace control: a generated walk as slow, as short-stepped and as quick-stepping as its part texts say.
 
     controlled, report = control_pace(joints, parts)     # (T, 22, 3) → (T, 22, 3), PaceReport
     report.stride_factor, report.speed_before, report.speed_after, report.reason
@@ -25,7 +25,12 @@ is also played slower (`change_tempo`, at most down to MIN_TEMPO, cropped back t
 clip's length), so an old man does not shuffle at 140 steps a minute. Fast / long steps
 lengthen the stride at most by MAX_LENGTHEN or to LENGTHEN_TO steps (a longer stride than
 the leg reaches would slide the feet), and never past the slow pace the root asks for (a slow walk whose steps are
-lengthened is played slower to stay slow). Motions that do not walk
+lengthened is played slower to stay slow). The legs' cadence ("steps slowly" / "steps
+quickly", the describer's cadence grades) is set by the tempo after the pace and before the
+step length: where the root asks a pace, the stride keeps it, so a slow walk that steps
+quickly takes very short steps (the three claims cannot all hold: a short step at a quick
+cadence is not slow). Played faster, the walk's last gait cycle is repeated to make up the
+frames (`smoogpt.motion.gait.extend_walk`), up to MAX_TEMPO. Motions that do not walk
 (standing, running, too few steps) and walks already in the asked category are left as
 they are.
 """
@@ -37,7 +42,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from smoogpt.motion.gait import MAX_FACTOR as MAX_STRIDE, change_tempo, scale_stride
+from smoogpt.motion.gait import MAX_FACTOR as MAX_STRIDE, change_tempo, extend_walk, gait_period, scale_stride
 from smoogpt.text.composition import split_clauses
 from smoogpt.motion.kinematics import THRESHOLDS, Thresholds, measure
 
@@ -55,21 +60,28 @@ CALM_CADENCE, MIN_TEMPO = 115.0, 0.7   # steps/min of an unhurried walk (Bandai 
 # A walk asked to be slow with steps of a grade may be played this much slower (a 140 steps/min
 # retrieved walk asked slow and short-stepped: 0.5 gives 70 steps/min with short steps)
 MIN_TEMPO_FOR_STEPS = 0.5
+# A walk asked to step quickly may be played this much faster (its last gait cycle repeated
+# to make up the frames: `extend_walk`); cadence targets sit this far inside their grade
+MAX_TEMPO = 2.0
+CADENCE_MARGIN = 1.08
 _SLOW = re.compile(r"\b(slowly|slow pace)\b")
 _FAST = re.compile(r"\b(quickly|fast pace|fast|at full speed)\b")
 _STEPS = re.compile(r"\b(very short|short|small|normal|long|big|very long) (steps|strides)\b")
 _STEP_SYNONYMS = {"small": "short", "big": "long"}
 _RUN = re.compile(r"\b(runs|jogs|sprints|hops|jumps)\b")
+_CADENCE = re.compile(r"\b(?:steps (slowly|quickly)|(slow|quick) steps)\b")
 
 
 @dataclass(frozen=True)
 class PaceRequest:
-    """What the texts ask: pace "slow" | "fast" | None, steps one of STEP_WORDS or None."""
+    """What the texts ask: pace "slow" | "fast" | None, steps one of STEP_WORDS or None,
+    cadence "slow" | "quick" | None (the legs' "steps slowly" / "steps quickly")."""
 
     travels: bool
     walks: bool
     pace: str | None
     steps: str | None
+    cadence: str | None = None
 
 
 @dataclass(frozen=True)
@@ -106,7 +118,18 @@ def pace_request(parts: dict[str, str]) -> PaceRequest:
     asked = [a for a in asked if a != "normal"]
     # Two legs asking different lengths: the shorter one (a slow or short request wins).
     steps = min(asked, key=STEP_WORDS.index) if asked else None
-    return PaceRequest(travels, walks, pace, steps)
+    cadences = {("slow" if "slow" in (m.group(1) or m.group(2)) else "quick")
+                for leg in legs if (m := _CADENCE.search(leg))}
+    cadence = "slow" if "slow" in cadences else cadences.pop() if cadences else None   # slow wins, as for steps
+    return PaceRequest(travels, walks, pace, steps, cadence)
+
+
+def cadence_range(cadence: str, calibration=None) -> tuple[float, float]:
+    """(lowest, highest) steps per minute the describer calls stepping `cadence` ("slow" or "quick")."""
+    from smoogpt.text.calibration import load_calibration
+
+    slow_below, quick_from = (calibration or load_calibration()).edges["walk"]["cadence"]
+    return (0.0, float(slow_below)) if cadence == "slow" else (float(quick_from), np.inf)
 
 
 def step_range(steps: str, calibration=None) -> tuple[float, float]:
@@ -135,8 +158,9 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
         return PaceReport(asdict(request), factor, tempo, speed, measured.root.speed, step, after_step,
                           stats.left_leg.cadence, measured.left_leg.cadence, reason)
 
-    if not (request.travels and request.walks) or (request.pace is None and request.steps is None):
-        return joints, report(1.0, 1.0, None, "the texts ask for no pace or step length of a walk")
+    if not (request.travels and request.walks) or (request.pace is None and request.steps is None
+                                                    and request.cadence is None):
+        return joints, report(1.0, 1.0, None, "the texts ask for no pace, step length or cadence of a walk")
     if (speed < thresholds.still_speed or speed >= thresholds.run_speed
             or steps_taken < 2 * thresholds.gait_min_steps or step <= 0):
         return joints, report(1.0, 1.0, None, "the generated motion does not walk")
@@ -181,10 +205,27 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
             # MIN_TEMPO_FOR_STEPS, or MIN_TEMPO without a step request), and past that the steps stay shorter
             tempo = max(MIN_TEMPO_FOR_STEPS if request.steps else MIN_TEMPO, slow_limit / (speed * factor))
             factor = min(factor, max(1.0, slow_limit / (speed * tempo)))
+    cadence_set, period = False, 0
+    if request.cadence is not None:
+        # The legs' cadence comes after the root's pace and before the step length: the
+        # tempo moves the cadence into its grade, and a pace the root asks for is kept by the
+        # stride (a slow walk stepping quickly takes very short steps, as old people do).
+        slowest, fastest = cadence_range(request.cadence)
+        cadence = stats.left_leg.cadence
+        if cadence > 0 and not slowest <= cadence * tempo < fastest:
+            goal = fastest / CADENCE_MARGIN if request.cadence == "slow" else slowest * CADENCE_MARGIN
+            period = gait_period(joints, cadence)
+            ceiling = MAX_TEMPO if period else 1.0     # no cycle to repeat: it cannot be played faster
+            new_tempo = float(np.clip(goal / cadence, MIN_TEMPO_FOR_STEPS, ceiling))
+            if request.pace is not None:      # otherwise the steps keep their length
+                factor = float(np.clip(factor * tempo / new_tempo, MAX_SHORTEN, max_lengthen))
+            tempo, cadence_set = new_tempo, True
+            why.append(f"legs ask to step {'slowly' if request.cadence == 'slow' else 'quickly'}: "
+                       f"{cadence:.0f} steps/min")
     if factor == 1.0 and tempo == 1.0:
         return joints, report(1.0, 1.0, None, "the generated walk already has the asked pace and steps")
-    controlled = _apply(joints, factor, tempo)
-    if request.steps and np.isfinite(high):
+    controlled = _apply(joints, factor, tempo, period)
+    if request.steps and np.isfinite(high) and not (cadence_set and request.pace is not None):
         # The measured step does not scale exactly with the stride (the knees, a slower tempo):
         # a step that left its grade is corrected once, toward the grade's middle.
         measured = measure(controlled, thresholds)
@@ -196,13 +237,18 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
             undoes_fast = request.pace == "fast" and corrected < factor
             if not (undoes_slow or undoes_fast):
                 factor = corrected
-                controlled = _apply(joints, factor, tempo)
+                controlled = _apply(joints, factor, tempo, period)
     done = f"stride × {factor:.2f}" + (f", tempo × {tempo:.2f}" if round(tempo, 2) != 1.0 else "")
     return controlled, report(float(factor), float(tempo), controlled, "; ".join(why) + f" → {done}")
 
 
-def _apply(joints: np.ndarray, factor: float, tempo: float) -> np.ndarray:
+def _apply(joints: np.ndarray, factor: float, tempo: float, period: int = 0) -> np.ndarray:
+    """The stride scaled and the tempo changed; a faster tempo repeats the walk's last gait
+    cycle (`period` frames) to make up the frames it needs."""
     controlled = scale_stride(joints, factor)
-    if tempo != 1.0:   # played slower, cropped back to the asked duration
+    if tempo > 1.0:
+        needed = int(np.ceil((len(joints) - 1) * tempo)) + 1
+        controlled = extend_walk(controlled, needed, period)
+    if tempo != 1.0:    # played at the new tempo, cropped back to the asked duration
         controlled = change_tempo(controlled, tempo)[:len(joints)]
     return controlled

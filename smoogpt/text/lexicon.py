@@ -48,6 +48,17 @@ MAX_PART_SENTENCES = 2
 MAX_PART_TEXT_CHARS = 200  # "one or two short sentences"
 LEXICON_FORMAT_VERSION = 1
 
+# "elbow bent" is the describer's sharpest elbow grade: below the 20th percentile of real
+# walks (about 104 degrees, assets/lexicon/describer_calibration.json), and the constraints
+# bend the arm that far. A hand-written entry says it only where its definition bends the
+# arms: bent elbows or arms, pumping, or hands that hold, rest on, tuck or raise something.
+BENT_ELBOW_CLAUSE = re.compile(r"\b(?:elbow bent|bent at the elbow)\b")
+BENT_ELBOW_SUPPORT = re.compile(
+    r"\belbows?\b|\bbent arms?\b|\barms? bent\b|\bpump|\bfold|\bwrap|\btuck|\bclasp|\bgrip|\bhold|"
+    r"\bheld (?:up|together|forward|in front|in)\b|\bhands? (?:on|in|up|raised|resting|tucked|together|held)\b|"
+    r"\bhands? hanging near|\braised\b|\bfists?\b|\bphone\b|\bguard\b|\bpaws\b|\bchop|\bwhirl|\bpound|"
+    r"\bshield|\bforearms?\b|\brounded shapes\b")
+
 _STYLE_KEYS = ("name", "aliases", "definition", "source", "parts")
 _CONTENT_KEYS = ("name", "aliases", "definition", "source", "locomotion")
 
@@ -126,6 +137,13 @@ class StyleEntry:
 
     def part_text(self, part: str) -> str:
         return self.parts[part]
+
+    def unsupported_bent_elbows(self) -> list[str]:
+        """The arm parts whose text says "elbow bent" where the definition does not bend
+        the arms (BENT_ELBOW_SUPPORT)."""
+        if BENT_ELBOW_SUPPORT.search(self.definition.lower()):
+            return []
+        return [p for p in PART_NAMES if p.endswith("_arm") and BENT_ELBOW_CLAUSE.search(self.parts[p])]
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "aliases": list(self.aliases), "definition": self.definition,
