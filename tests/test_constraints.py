@@ -257,3 +257,37 @@ def test_a_pelvis_oscillation_claim_is_met_with_the_feet_planted(walk, clause, s
     feet = [sk.JOINT_INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("ankle", "foot")]
     assert np.abs(out[:, feet] - walk[:, feet]).max() < 1e-5
     assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+
+
+@pytest.mark.parametrize("left, right, read", [("shuffles", "shuffles", ("shuffles", "shuffles")),
+                                               ("drags the foot", "", ("drags the foot", None))])
+def test_a_shuffle_or_drag_claim_lowers_the_swinging_foot_and_keeps_planted_feet(walk, left, right, read):
+    from smoogpt.motion.kinematics import THRESHOLDS
+
+    before = measure(walk)
+    assert min(before.left_leg.clearance, before.right_leg.clearance) > THRESHOLDS.shuffle_clearance
+    legs = {"left_leg": ", ".join(x for x in ("walks with long steps", left) if x),
+            "right_leg": ", ".join(x for x in ("walks with long steps", right) if x)}
+    parts = {**describe(walk, canonical=True)["parts"], **legs}
+    out, report = enforce_claims(walk, parts)
+    stats = measure(out)
+    if right:
+        assert max(stats.left_leg.clearance, stats.right_leg.clearance) < THRESHOLDS.shuffle_clearance
+    else:
+        assert stats.left_leg.clearance < THRESHOLDS.drag_ratio * stats.right_leg.clearance
+        right_foot = [sk.JOINT_INDEX["right_ankle"], sk.JOINT_INDEX["right_foot"]]
+        np.testing.assert_allclose(out[:, right_foot], walk[:, right_foot], atol=1e-6)   # the other foot as it was
+    described = describe(out, canonical=True, max_clauses=None)["parts"]
+    for side, word in zip(("left_leg", "right_leg"), read):
+        if word:
+            assert word in described[side], described[side]
+    assert "left_leg" in report.enforced
+    assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+    # A planted foot does not move: the frames with the ankle at its lowest are unchanged.
+    ankle = sk.JOINT_INDEX["left_ankle"]
+    planted = walk[:, ankle, 1] <= np.percentile(walk[:, ankle, 1], 5)
+    assert np.abs(out[planted, ankle] - walk[planted, ankle]).max() < 1e-6
+    # ...and the body above the hips at most goes down a little (so the legs reach the low foot)
+    head = sk.JOINT_INDEX["head"]
+    np.testing.assert_allclose(out[:, head, [0, 2]], walk[:, head, [0, 2]], atol=1e-6)
+    assert 0.0 <= (walk[:, head, 1] - out[:, head, 1]).max() <= 0.15

@@ -385,3 +385,11 @@ def test_hand_written_entries_bend_the_elbow_only_where_the_definition_does(styl
     # ...and folded arms keep theirs
     assert "elbow bent" in styles.get("ArmsFolded").parts["left_arm"]
     assert styles.get("ArmsFolded").unsupported_bent_elbows() == []
+
+
+def test_no_entry_drags_both_feet(styles):
+    # The describer's "drags the foot" is one foot lower than the other; both feet low is "shuffles".
+    both = [e.name for e in styles if all("drags the foot" in e.parts[p] for p in ("left_leg", "right_leg"))]
+    assert both == []
+    assert "drags the foot" in styles.get("DragLeftLeg").parts["left_leg"]
+    assert "shuffles" in styles.get("Zombie").parts["left_leg"]

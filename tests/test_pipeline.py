@@ -57,10 +57,10 @@ def test_generation_is_seeded(pipeline):
 def test_a_generation_config_is_the_same_as_its_keyword_settings(pipeline):
     parts = load_style_lexicon().get("Zombie").parts
     config = GenerationConfig(temperature=1.0, top_k=20, pace_control=False, constraints=False)
-    by_config = pipeline.generate(parts, seconds=1.0, seed=3, config=config)
-    by_keywords = pipeline.generate(parts, seconds=1.0, seed=3, temperature=1.0, top_k=20, pace_control=False,
+    by_config = pipeline.generate(parts, seconds=3.0, seed=3, config=config)
+    by_keywords = pipeline.generate(parts, seconds=3.0, seed=3, temperature=1.0, top_k=20, pace_control=False,
                                     constraints=False)
-    overridden = pipeline.generate(parts, seconds=1.0, seed=3, config=config, top_k=0)
+    overridden = pipeline.generate(parts, seconds=3.0, seed=3, config=config, top_k=0)
     assert all(np.array_equal(by_config.tokens[p], by_keywords.tokens[p]) for p in sk.PART_NAMES)
     assert np.array_equal(by_config.joints, by_keywords.joints)
     assert by_config.pace is None and by_config.constraints is None

@@ -347,7 +347,8 @@ def _whole_clip(claim: Claim) -> bool:
 # What a whole-clip claim's value is, for people reading the report.
 VALUE_LABELS = {"bounce": "bounce (m)", "sway": "sway (m)", "knee_flexion_deg": "knee bend (°)", "stance_width": "stance width (m)", "kicks": "kicks", "punches": "punches", "hunch_deg": "chest bend (°)", "head_pitch_deg": "head pitch (°)",
                 "elbow_deg": "elbow angle (°)", "peak_elbow_deg": "elbow angle (°)", "arm_swing": "swing (m)",
-                "twist_range_deg": "shoulder turn (°)", "roll_range_deg": "trunk rock (°)"}
+                "twist_range_deg": "shoulder turn (°)", "roll_range_deg": "trunk rock (°)",
+                "clearance": "toe clearance (m)", "clearance_ratio": "toe clearance / the other foot's"}
 
 
 def value_label(quantity_name: str) -> str:
@@ -594,7 +595,7 @@ def _graded_edit(joints: np.ndarray, claim: Claim, claims: list[Claim], enforced
     # (A chest edit may tip the trunk: the lean is enforced after it, keeping the chest's bend.)
     later = ("lean_deg",) if claim.quantity.endswith("hunch_deg") else ()
     # A knee edit moves the whole body above the knees: the other leg and the pelvis are its too.
-    whole_body = ("knee_flexion_deg", "stance_width", "bounce", "sway")
+    whole_body = ("knee_flexion_deg", "stance_width", "bounce", "sway", "clearance", "clearance_ratio")
     parts = {"left_leg", "right_leg", "root"} if claim.quantity.endswith(whole_body) else {claim.part}
     mine = [c for c in claims if c.part in parts and c is not claim and c.quantity not in later]
     if claim_shares([claim], edited)[0] < claim.share:

@@ -16,14 +16,17 @@ the train split (`smoogpt.text.calibration`), claimed and enforced on the whole 
 | elbow bent / slightly bent / straight (arm) | `elbow_deg`: the median elbow angle (a gesturing arm: `peak_elbow_deg`, at its peak, against the fixed thresholds) | the forearm turns about the elbow in the arm's plane |
 | very small … very wide swing (arm) | `arm_swing`: forward wrist peak-to-peak while walking | the arm's forward-back swing about the shoulder is scaled |
 | narrow / wide stance (leg) | `stance_width`: the feet's median distance across the body | both feet move apart (or together) across the body, the knees by two-bone IK |
+| shuffles / drags the foot (leg) | `clearance`: the median peak toe height of the foot's swings, under the describer's fixed threshold (shuffles: both feet under 5 cm; drags: one foot under half the other's) | the foot's lift above its planted height is scaled down, ankle and toe together, the foot keeping its length, the knee by two-bone IK |
 | leg straight / knee slightly bent / knee bent (leg) | `knee_flexion_deg`: the median knee bend while the foot is planted | the body above the knees goes down (or up, as far as the legs reach) and the knees are placed by two-bone IK between the hips and the unmoved ankles |
 
 The grade is read the way the describer reads it: the calibration's boundaries for the
 motion's own family (walk, run, in place), so a claim holds exactly when the describer would
-write its words back. Each edit is a rotation of a subtree about a joint, so every bone keeps
-its length; only the knee and stance edits move joints of the legs, and only the stance edit
-moves the feet (sideways, as much all through the clip, so a planted foot stays planted). The target is the middle of the grade's band (past
-the edge, by a quarter of the boundaries' spread, for the open first and last grades).
+write its words back. Each edit keeps every bone's length (a rotation of a subtree about a
+joint, or leg IK); only the knee, stance and clearance edits move joints of the legs, and only
+the stance edit (sideways, as much all through the clip) and the clearance edit (a swinging
+foot lower) move the feet, so a planted foot stays planted. The target is the middle of the
+grade's band (past the edge, by a quarter of the boundaries' spread, for the open first and
+last grades; a clearance claim aims at CLEARANCE_AIM × its threshold).
 
 Written by hand: the describer's grades are this project's own vocabulary.
 """
@@ -40,6 +43,11 @@ from smoogpt.motion.kinematics import THRESHOLDS, MotionStats, measure
 
 J = sk.JOINT_INDEX
 HUNCHED = "hunched"
+# The feet's clearance, against the describer's fixed thresholds: both feet's swing toe
+# height under THRESHOLDS.shuffle_clearance ("shuffles"), or one foot's under
+# THRESHOLDS.drag_ratio × the other's ("drags the foot").
+SHUFFLES, DRAGS = "shuffles", "drags"
+CLEARANCE_AIM = 0.6                   # a lowered foot aims this far inside the threshold
 # Clause → (statistic, grade), in the describer's words (smoogpt.text.describer's _CHEST,
 # _HEAD, _ELBOW, _SWING). The longer wording first: "slightly rounded back" before "rounded back".
 _WORDS: dict[str, tuple[tuple[str, str, int | str], ...]] = {
@@ -61,7 +69,9 @@ _WORDS: dict[str, tuple[tuple[str, str, int | str], ...]] = {
             (r"^very wide swing$", "arm_swing", 4)),
     "leg": ((r"^leg straight$", "knee_flexion_deg", 0), (r"^knee slightly bent$", "knee_flexion_deg", 2),
             (r"^knee bent$", "knee_flexion_deg", 3),
-            (r"^narrow stance$", "stance_width", 0), (r"^(?:wide stance|feet set wide apart)$", "stance_width", 2)),
+            (r"^narrow stance$", "stance_width", 0), (r"^(?:wide stance|feet set wide apart)$", "stance_width", 2),
+            (r"^shuffles(?: the feet)?$", "clearance", SHUFFLES),
+            (r"^drags the foot(?: along the ground)?$", "clearance_ratio", DRAGS)),
 }
 # A gesturing arm's elbow is read at its peak against fixed thresholds: bent, (nothing), straight.
 GESTURE_ELBOW_GRADES = (0, 2, 3)
@@ -103,6 +113,10 @@ def graded_claims(parts: dict[str, str]) -> list:
                     statistic = "peak_elbow_deg"
                 if grade == HUNCHED:
                     claims.append(Claim(part, clause.text, "stat:hunch_deg", THRESHOLDS.hunch_deg, np.inf, 1.0))
+                elif grade == SHUFFLES:
+                    claims.append(Claim(part, clause.text, "stat:clearance", -np.inf, THRESHOLDS.shuffle_clearance, 1.0))
+                elif grade == DRAGS:
+                    claims.append(Claim(part, clause.text, "stat:clearance_ratio", -np.inf, THRESHOLDS.drag_ratio, 1.0))
                 else:
                     claims.append(Claim(part, clause.text, f"grade:{statistic}", grade, grade, 1.0))
                 break
@@ -122,6 +136,9 @@ def _statistic(claim, stats: MotionStats) -> float:
     if statistic in ("hunch_deg", "head_pitch_deg", "twist_range_deg", "roll_range_deg"):
         return float(getattr(stats.backbone, statistic))
     limb = stats.part(claim.part)
+    if statistic == "clearance_ratio":       # this foot's swing height against the other's
+        other = stats.part(("right_" if claim.part.startswith("left") else "left_") + "leg")
+        return float(limb.clearance / other.clearance) if other.clearance > 1e-6 else 1.0
     return float(limb.swing if statistic == "arm_swing" else getattr(limb, statistic))
 
 
@@ -149,10 +166,18 @@ def holds(claim, joints: np.ndarray, stats: MotionStats | None = None) -> bool:
     """Whether the describer would write the claim's words for this motion."""
     stats = stats or measure(np.asarray(joints, dtype=np.float32))
     low, high = _band(claim, stats)
-    return bool(low <= _statistic(claim, stats) < high)
+    return bool(low <= _statistic(claim, stats) < high) and not _held_twist(claim, stats)
+
+
+def _held_twist(claim, stats: MotionStats) -> bool:
+    """A trunk rotation claim the describer cannot write: it says "twists to the left" instead
+    of "stiff" or "shoulders rotate" while the shoulders stay turned against the hips."""
+    return claim.quantity == "grade:twist_range_deg" and abs(stats.backbone.twist_deg) >= THRESHOLDS.twist_deg
 
 
 def _target(low: float, high: float, spread: float, statistic: str) -> float:
+    if statistic in ("clearance", "clearance_ratio"):
+        return CLEARANCE_AIM * high
     if np.isfinite(low) and np.isfinite(high):
         return 0.5 * (low + high)
     target = high - OPEN_BAND_MARGIN * spread if np.isfinite(high) else low + OPEN_BAND_MARGIN * spread
@@ -172,6 +197,8 @@ def _spread(claim, stats: MotionStats) -> float:
     statistic = claim.quantity.split(":", 1)[1]
     if statistic == "peak_elbow_deg":
         return THRESHOLDS.elbow_straight_deg - THRESHOLDS.elbow_bent_deg
+    if statistic in ("clearance", "clearance_ratio"):
+        return float(claim.high)             # (not used: _target aims inside the threshold)
     from smoogpt.text.calibration import load_calibration
 
     edges = load_calibration().edges[_family(stats)][statistic]
@@ -245,9 +272,10 @@ def _scale_swing(joints: np.ndarray, side: str, factor: float) -> np.ndarray:
     return out
 
 
-def _scale_upper_body(joints: np.ndarray, axis: str, factor: float) -> np.ndarray:
+def _scale_upper_body(joints: np.ndarray, axis: str, factor: float, recentre: bool = False) -> np.ndarray:
     """The upper body's oscillation about the pelvis scaled by `factor`: its turn against the
-    hips about the vertical ("twist"), or its side tilt about the forward axis ("roll")."""
+    hips about the vertical ("twist"), or its side tilt about the forward axis ("roll");
+    recentre: the mean turn or tilt is taken out too (the shoulders face where the hips do)."""
     forward, left, up = _body_axes(joints)
     pelvis = joints[:, J["pelvis"]]
     if axis == "twist":
@@ -255,12 +283,12 @@ def _scale_upper_body(joints: np.ndarray, axis: str, factor: float) -> np.ndarra
         shoulders = joints[:, J["left_shoulder"]] - joints[:, J["right_shoulder"]]
         hips = joints[:, J["left_hip"]] - joints[:, J["right_hip"]]
         angle = np.angle(np.exp(1j * (yaw(shoulders) - yaw(hips))))      # wrapped to (-π, π]
-        extra = (factor - 1.0) * (angle - angle.mean())
+        extra = (factor - 1.0) * (angle - angle.mean()) - (angle.mean() if recentre else 0.0)
         turn = Rotation.from_rotvec(up[None, :] * extra[:, None])          # about +Y: the shoulders turn left
     else:
         trunk = joints[:, J["neck"]] - pelvis
         angle = np.arctan2((trunk * left).sum(-1), trunk @ up)             # + = tilted to the left
-        extra = (factor - 1.0) * (angle - angle.mean())
+        extra = (factor - 1.0) * (angle - angle.mean()) - (angle.mean() if recentre else 0.0)
         turn = Rotation.from_rotvec(-forward * extra[:, None])             # about −forward: up tips left
     out = joints.copy()
     for j in _subtree("spine1", include_root=True):
@@ -270,6 +298,8 @@ def _scale_upper_body(joints: np.ndarray, axis: str, factor: float) -> np.ndarra
 
 MAX_DROP, MAX_RAISE = 0.15, 0.05      # m the body above the knees may go down / up
 REACH_SLACK = 0.002                   # m a raised leg stays short of straight
+PLANTED_PERCENTILE = 5                # a joint's planted height: this percentile of its heights
+KEEP_STEPS_LIMITS = (0.8, 1.25)       # how far _keep_steps may rescale a stride
 
 
 def _lower_body(joints: np.ndarray, drop: float) -> np.ndarray:
@@ -358,6 +388,51 @@ def _widen_stance(joints: np.ndarray, change: float) -> np.ndarray:
     return out
 
 
+def _lower_swing(joints: np.ndarray, side: str, factor: float) -> np.ndarray:
+    """One foot's lift above its planted height scaled by `factor` (< 1: it skims the floor):
+    ankle and toe heights are scaled, the foot keeps its length, the knee by two-bone IK.
+    A walk's legs are nearly straight, so a foot kept low needs a lower pelvis: the body above
+    the knees first goes down as far as the lowered foot is out of reach (at most MAX_DROP),
+    bending both knees. A planted foot does not move."""
+    from smoogpt.motion.gait import two_bone_ik
+
+    hip, knee, ankle, toe = (J[f"{side}_{n}"] for n in ("hip", "knee", "ankle", "foot"))
+    wanted = joints.copy()
+    for joint in (ankle, toe):
+        planted = np.percentile(joints[:, joint, 1], PLANTED_PERCENTILE)
+        lift = np.clip(joints[:, joint, 1] - planted, 0.0, None)
+        wanted[:, joint, 1] = joints[:, joint, 1] - (1.0 - factor) * lift
+    thigh = np.linalg.norm(joints[:, knee] - joints[:, hip], axis=-1)
+    shin = np.linalg.norm(joints[:, ankle] - joints[:, knee], axis=-1)
+    short = np.linalg.norm(wanted[:, ankle] - joints[:, hip], axis=-1) - (thigh + shin - REACH_SLACK)
+    drop = float(np.clip(np.percentile(short, 90), 0.0, MAX_DROP))
+    out = _lower_body(joints, drop) if drop > 1e-4 else joints.copy()
+    forward, _, _ = _body_axes(out)
+    foot = np.linalg.norm(joints[:, toe] - joints[:, ankle], axis=-1, keepdims=True)
+    span = wanted[:, ankle] - out[:, hip]
+    distance = np.linalg.norm(span, axis=-1, keepdims=True)
+    reached = out[:, hip] + span * np.minimum(1.0, (thigh + shin - REACH_SLACK)[:, None] / distance.clip(1e-9))
+    moved = (wanted[:, ankle] != joints[:, ankle]).any(-1) | (reached != wanted[:, ankle]).any(-1)
+    # where the leg cannot reach, the foot stays higher; the toe keeps the foot's length
+    out[:, ankle] = np.where(moved[:, None], reached, out[:, ankle])
+    out[:, toe] = out[:, ankle] + _unit(wanted[:, toe] - wanted[:, ankle] + 1e-12) * foot
+    out[:, knee] = two_bone_ik(out[:, hip], out[:, ankle], out[:, knee], thigh, shin, forward)
+    return out
+
+
+def _keep_steps(joints: np.ndarray, before: MotionStats) -> np.ndarray:
+    """A foot kept low touches down earlier by the describer's contact test (low and slow), so
+    its steps measure shorter: the stride is scaled back to the step length `before` had (the
+    feet's heights and the cadence stay; `smoogpt.motion.gait.scale_stride`)."""
+    from smoogpt.motion.gait import scale_stride
+
+    step = lambda s: 0.5 * (s.left_leg.step_length + s.right_leg.step_length)
+    now = step(measure(joints.astype(np.float32)))
+    if now <= 0 or step(before) <= 0 or abs(step(before) / now - 1.0) < 0.02:
+        return joints
+    return scale_stride(joints, float(np.clip(step(before) / now, *KEEP_STEPS_LIMITS)))
+
+
 def _scale_oscillation(joints: np.ndarray, statistic: str, factor: float) -> np.ndarray:
     """The pelvis's bounce (vertical) or sway (across the body) about its smoothed path scaled
     by `factor`, everything above the knees moving with it (`_shift_body`)."""
@@ -380,7 +455,8 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
         stats = measure(out.astype(np.float32))
         low, high = _band(claim, stats)
         value = _statistic(claim, stats)
-        if low <= value < high:
+        held_twist = _held_twist(claim, stats)
+        if low <= value < high and not held_twist:
             break
         target = _target(low, high, _spread(claim, stats), statistic)
         if statistic == "hunch_deg":
@@ -397,6 +473,9 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
             out = _lower_body(out, drop)
         elif statistic in ("bounce", "sway") and value > 1e-3:
             out = _scale_oscillation(out, statistic, float(np.clip(target / value, *SWING_FACTOR_LIMITS)))
+        elif statistic in ("clearance", "clearance_ratio") and value > 1e-3:
+            lowered = _lower_swing(out, side, float(np.clip(target / value, SWING_FACTOR_LIMITS[0], 1.0)))
+            out = _keep_steps(lowered, stats)
         elif statistic == "stance_width":
             widened = _widen_stance(out, target - value)
             if widened is out:
@@ -404,7 +483,8 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
             out = widened
         elif statistic in ("twist_range_deg", "roll_range_deg") and value > 1e-3:
             axis = "twist" if statistic == "twist_range_deg" else "roll"
-            out = _scale_upper_body(out, axis, float(np.clip(target / value, *SWING_FACTOR_LIMITS)))
+            factor = 1.0 if low <= value < high else float(np.clip(target / value, *SWING_FACTOR_LIMITS))
+            out = _scale_upper_body(out, axis, factor, recentre=held_twist)
         elif value > 1e-3:
             out = _scale_swing(out, side, float(np.clip(target / value, *SWING_FACTOR_LIMITS)))
         else:
