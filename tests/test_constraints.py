@@ -291,3 +291,19 @@ def test_a_shuffle_or_drag_claim_lowers_the_swinging_foot_and_keeps_planted_feet
     head = sk.JOINT_INDEX["head"]
     np.testing.assert_allclose(out[:, head, [0, 2]], walk[:, head, [0, 2]], atol=1e-6)
     assert 0.0 <= (walk[:, head, 1] - out[:, head, 1]).max() <= 0.15
+
+
+def test_folded_arms_are_posed_across_the_chest_and_read_back(walk):
+    parts = {**describe(walk, canonical=True)["parts"], "left_arm": "folded across the chest, elbow bent",
+             "right_arm": "folded across the chest, elbow bent"}
+    assert measure(walk).left_arm.folded_share == 0.0
+    out, report = enforce_claims(walk, parts)
+    stats = measure(out)
+    assert stats.left_arm.folded_share >= 0.8 and stats.right_arm.folded_share >= 0.8
+    described = describe(out, canonical=True)["parts"]
+    assert described["left_arm"].startswith("folded across the chest"), described["left_arm"]
+    assert set(report.enforced) >= {"left_arm", "right_arm"}
+    assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+    # the forearms cross in front of the chest without meeting: the wrists stay apart
+    gap = np.linalg.norm(out[:, sk.JOINT_INDEX["left_wrist"]] - out[:, sk.JOINT_INDEX["right_wrist"]], axis=-1)
+    assert gap.min() > 0.03

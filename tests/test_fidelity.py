@@ -327,3 +327,11 @@ def test_a_qualifier_the_request_leaves_open_still_agrees_but_not_the_other_way(
     agreed = lambda asked, got: {r["clause"]: r["agreed"] for r in F.read_back(asked, got)}
     assert agreed(asked_plain, quick)["waves it side to side"]
     assert not agreed(asked_quick, plain)["waves it side to side quickly"]
+
+
+def test_a_pose_that_needs_a_bent_elbow_agrees_with_elbow_bent_and_nothing_else():
+    agreed = lambda asked, got: {r["clause"]: r["agreed"] for r in F.read_back({"left_arm": asked}, {"left_arm": got})}
+    assert agreed("hand on the hip, elbow bent", "hand on the hip")["elbow bent"]
+    assert agreed("folded across the chest, elbow bent", "forearm folded across the chest, held still")["elbow bent"]
+    assert not agreed("hand on the hip, elbow straight", "hand on the hip")["elbow straight"]
+    assert not agreed("hangs relaxed at the side, elbow bent", "hangs relaxed at the side")["elbow bent"]

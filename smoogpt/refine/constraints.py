@@ -72,6 +72,8 @@ ABOVE_HEAD_LEVEL = 1.0     # head_level's share of the shoulder → head rise: 1
 ARM_MOTION_KEPT = 0.6      # share of an arm's own movement kept around a posed (not held) wrist
 CROUCH_TARGET = 0.84       # pelvis height / standing height a "crouched" claim is brought to
 HIP_HAND_OUTWARD = 0.07    # m: a hand on the hip rests this far outside the hip joint
+# m from the upper spine where a folded arm's wrist rests: across the midline, in front, up
+FOLD_ACROSS, FOLD_RISE, FOLD_FORWARD = 0.09, 0.02, {"left": 0.17, "right": 0.13}
 # Events. The count words are the describer's (`_count_word`); "several" is four.
 COUNTS = {"once": 1, "twice": 2, "three times": 3, "several times": 4}
 KICK_SECONDS, KICK_GAP_SECONDS = 0.8, 0.4          # one kick, up and down; at least this apart
@@ -100,7 +102,7 @@ class Claim:
     part: str
     clause: str
     quantity: str        # "lean_deg", "pelvis_ratio", "above_head", "hand_level", "head_level",
-                         # "reach_forward", "reach_side", "on_hip"; events: "kicks", "punches"
+                         # "reach_forward", "reach_side", "on_hip", "folded"; events: "kicks", "punches"
     low: float
     high: float
     share: float
@@ -178,6 +180,8 @@ def parse_claims(parts: dict[str, str]) -> list[Claim]:
                 claims.append(Claim(part, t, "head_level", th.head_level_share, ABOVE_HEAD_LEVEL, share))
             if re.search(r"\bhands? on the hips?\b", t):
                 claims.append(Claim(part, t, "on_hip", -np.inf, th.hip_hand_distance, held_share))
+            elif re.search(r"\bfolded across the chest\b|\barms? folded\b", t):
+                claims.append(Claim(part, t, "folded", 0.5, np.inf, HELD_SHARE))
             if re.search(r"\b(?:extended|stretched(?: out)?|arm stretched) forward\b", t):
                 claims.append(Claim(part, t, "reach_forward", th.reach_forward, np.inf, share))
             elif re.search(r"\b(?:extended|stretched(?: out)?|arm stretched) to the side\b", t):
@@ -278,6 +282,13 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
         return (wrist[:, 1] - shoulder[:, 1]) / rise
     if claim.quantity == "on_hip":
         return np.linalg.norm(wrist - _hip_point(joints, side), axis=-1)
+    if claim.quantity == "folded":   # the describer's folded forearm: across the chest, bent, chest high
+        outward = frame.left if side == "left" else -frame.left
+        across = ((wrist - joints[:, J["spine3"]]) * outward).sum(-1) < 0.0
+        elbow = joints[:, J[f"{side}_elbow"]]
+        angle = np.degrees(np.arccos(np.clip((_unit(shoulder - elbow) * _unit(wrist - elbow)).sum(-1), -1.0, 1.0)))
+        high = (wrist[:, 1] - shoulder[:, 1]) / arm >= THRESHOLDS.level_chest
+        return (across & high & (angle < THRESHOLDS.folded_elbow_deg)).astype(np.float64)
     reach = wrist - shoulder
     if claim.quantity == "reach_forward":
         return (reach * frame.forward).sum(-1) / arm
@@ -429,7 +440,16 @@ def _pose_arm(joints: np.ndarray, claims: list[Claim], frame: _Frame, held: bool
         u, f = float(np.median(upper)), float(np.median(fore))
         reach_share = min(REACH_MAX, float(np.sqrt(u * u + f * f - 2 * u * f * np.cos(np.radians(elbow_deg)))) / arm)
     outward = frame.left if side == "left" else -frame.left
-    if any(c.quantity == "on_hip" for c in claims):
+    if any(c.quantity == "folded" for c in claims):
+        # Across the chest, one place relative to the shoulder in the body frame; the left
+        # forearm a little in front of the right so the two cross rather than meet.
+        spot = (joints[:, J["spine3"]] + FOLD_ACROSS * -outward + FOLD_FORWARD[side] * frame.forward
+                + FOLD_RISE * frame.up - joints[:, s])
+        local = np.median(np.stack([(spot * frame.forward).sum(-1), spot[:, 1], (spot * frame.left).sum(-1)], -1), 0)
+        target = joints[:, s] + local[0] * frame.forward + local[1] * frame.up + local[2] * frame.left
+        bend = outward - 0.5 * frame.up               # the elbow points out and down
+        reach_share = REACH_MAX
+    elif any(c.quantity == "on_hip" for c in claims):
         # Resting on the hip: one place relative to the shoulder in the body frame (the hand
         # does not move against the shoulder, as the describer asks of a held pose).
         spot = _hip_point(joints, side) + HIP_HAND_OUTWARD * outward - joints[:, s]
@@ -666,7 +686,7 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
                 # would erase the action the text names.
                 held = ((bool(re.search(r"\b(held still|holds|keeps|does not move)\b", text))
                          and not re.search(r"\b(waves|punches|flaps)\b", text))
-                        or any(c.quantity == "on_hip" for c in arm_claims))     # a hand on the hip rests
+                        or any(c.quantity in ("on_hip", "folded") for c in arm_claims))   # a posed hand rests
                 elbow = next((c for c in claims if c.part == part
                               and c.quantity in ("grade:elbow_deg", "grade:peak_elbow_deg")), None)
                 aim = None if elbow is None else target_value(elbow, out)

@@ -545,6 +545,10 @@ _CLAUSE_RULES: tuple[tuple[str, str], ...] = (
     (r"^stays on the (toes|heels)$", r"on the \1"),
     (r"^(high|low) kick$", r"\1"),
 )
+# Clauses a described pose implies, which the describer then leaves out: it reads a hand on
+# the hip only with the elbow under THRESHOLDS.elbow_bent_deg, and a folded forearm only under
+# folded_elbow_deg, so either is an "elbow bent" (it writes no elbow for these poses).
+_IMPLIED = {"hand on the hip": (("elbow", "elbow bent"),), "folded across the chest": (("elbow", "elbow bent"),)}
 # The qualifiers a described clause may add to what a request leaves open.
 _QUALIFIERS = re.compile(r"\b(?:quickly|slowly|in (?:small|large) movements)\b")
 _TEXT = tuple((re.compile(p), r) for p, r in _TEXT_RULES)
@@ -599,12 +603,15 @@ def read_back(requested: dict[str, str], described: dict[str, str]) -> list[dict
     [{"part", "slot" ("<group>.<slot>", e.g. "root.travel"), "clause", "agreed"}]. A clause
     agrees when the described text of its part has a clause of the same slot whose
     normalised text is equal, or equal once the speed or size the described clause adds is
-    left out (a request to wave "side to side" leaves the speed open: a quick wave does it)."""
+    left out (a request to wave "side to side" leaves the speed open: a quick wave does it),
+    or is implied by a described pose (_IMPLIED: a hand on the hip has its elbow bent)."""
     rows = []
     for part in sk.PART_NAMES:
         have: dict[str, set[str]] = defaultdict(set)
         for _, norm, slot in part_clauses(part, described.get(part, "")):
             have[slot].update({norm, " ".join(_QUALIFIERS.sub("", norm).split())})
+            for slot_implied, clause_implied in _IMPLIED.get(norm, ()):
+                have[slot_implied].add(clause_implied)
         for text, norm, slot in part_clauses(part, requested.get(part, "")):
             rows.append({"part": part, "slot": f"{_group(part)}.{slot}", "clause": text,
                          "agreed": norm in have[slot]})
