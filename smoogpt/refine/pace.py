@@ -185,7 +185,15 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
             # steps. The step stays inside the asked grade (its middle half) and the cadence
             # slows for the rest, as far as MIN_TEMPO_FOR_STEPS allows; past that, the pace wins.
             inner_low, inner_high = low + STEP_INNER * (high - low), high - STEP_INNER * (high - low)
-            stride = float(np.clip(speed_goal, inner_low / step, inner_high / step)) if np.isfinite(high) else factor
+            if np.isfinite(high):
+                # The grade's middle, so that later edits (bent knees, a wider stance) that move
+                # the measured step a little keep it in the grade; nearer its short edge only
+                # where the cadence would otherwise slow past MIN_TEMPO_FOR_STEPS.
+                stride = 0.5 * (low + high) / step
+                if speed_goal / stride < MIN_TEMPO_FOR_STEPS:
+                    stride = float(np.clip(speed_goal / MIN_TEMPO_FOR_STEPS, inner_low / step, inner_high / step))
+            else:
+                stride = factor
             slower = float(np.clip(speed_goal / stride, MIN_TEMPO_FOR_STEPS, 1.0))
             tempo = min(tempo, slower)
             factor = max(MAX_SHORTEN, min(max_lengthen, stride))
@@ -227,10 +235,12 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
     controlled = _apply(joints, factor, tempo, period)
     if request.steps and np.isfinite(high) and not (cadence_set and request.pace is not None):
         # The measured step does not scale exactly with the stride (the knees, a slower tempo):
-        # a step that left its grade is corrected once, toward the grade's middle.
+        # a step outside the middle half of its grade is corrected once, toward the middle, so
+        # the small changes later edits make keep it in the grade.
         measured = measure(controlled, thresholds)
         after = float(np.mean([measured.left_leg.step_length, measured.right_leg.step_length]))
-        if after > 0 and not low <= after < high:
+        margin = STEP_INNER * (high - low) if np.isfinite(low) else 0.0
+        if after > 0 and not low + margin <= after <= high - margin:
             corrected = float(np.clip(factor * 0.5 * (low + high) / after, MAX_SHORTEN, max_lengthen))
             # ...unless that undoes the pace the root asks for (then the pace wins)
             undoes_slow = request.pace == "slow" and measured.root.speed * corrected / factor >= thresholds.slow_speed
