@@ -307,3 +307,24 @@ def test_folded_arms_are_posed_across_the_chest_and_read_back(walk):
     # the forearms cross in front of the chest without meeting: the wrists stay apart
     gap = np.linalg.norm(out[:, sk.JOINT_INDEX["left_wrist"]] - out[:, sk.JOINT_INDEX["right_wrist"]], axis=-1)
     assert gap.min() > 0.03
+
+
+def test_stiff_legs_swing_straight_and_keep_the_feet_planted_and_clear(walk):
+    from smoogpt.eval.metrics import fs_ratio
+    from smoogpt.motion.kinematics import THRESHOLDS
+
+    parts = {**describe(walk, canonical=True)["parts"], "left_leg": "walks with normal steps, legs straight and stiff",
+             "right_leg": "walks with normal steps, legs straight and stiff"}
+    before = measure(walk)
+    assert before.left_leg.knee_peak_deg > 60.0            # a recorded swing bends the knee far more
+    out, report = enforce_claims(walk, parts)
+    after = measure(out)
+    for leg in (after.left_leg, after.right_leg):
+        assert leg.knee_peak_deg < THRESHOLDS.stiff_knee_deg
+    assert "legs straight and stiff" in describe(out, canonical=True, max_clauses=None)["parts"]["left_leg"]
+    assert after.root.gait == "walk" and set(report.enforced) >= {"left_leg", "right_leg"}
+    assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+    # the feet still clear the floor (the straight leg swings out instead) and skate no more
+    feet = [sk.JOINT_INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("ankle", "foot")]
+    assert out[:, feet, 1].min() >= walk[:, feet, 1].min() - 0.01
+    assert fs_ratio(out) <= fs_ratio(walk) + 0.02

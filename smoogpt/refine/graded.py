@@ -47,6 +47,10 @@ HUNCHED = "hunched"
 # height under THRESHOLDS.shuffle_clearance ("shuffles"), or one foot's under
 # THRESHOLDS.drag_ratio × the other's ("drags the foot").
 SHUFFLES, DRAGS = "shuffles", "drags"
+# "legs straight and stiff": the knee's 95th-percentile bend under THRESHOLDS.stiff_knee_deg
+# while stepping (the describer's test); the swing knee is straightened to STIFF_AIM × it.
+STIFF_LEGS, STIFF_AIM = "stiff legs", 0.85
+MAX_CIRCUMDUCTION_DEG = 35.0          # how far a stiff leg may swing out to clear the floor
 CLEARANCE_AIM = 0.6                   # a lowered foot aims this far inside the threshold
 # Clause → (statistic, grade), in the describer's words (smoogpt.text.describer's _CHEST,
 # _HEAD, _ELBOW, _SWING). The longer wording first: "slightly rounded back" before "rounded back".
@@ -70,6 +74,7 @@ _WORDS: dict[str, tuple[tuple[str, str, int | str], ...]] = {
     "leg": ((r"^leg straight$", "knee_flexion_deg", 0), (r"^knee slightly bent$", "knee_flexion_deg", 2),
             (r"^knee bent$", "knee_flexion_deg", 3),
             (r"^narrow stance$", "stance_width", 0), (r"^(?:wide stance|feet set wide apart)$", "stance_width", 2),
+            (r"^legs? straight and stiff$", "knee_peak_deg", STIFF_LEGS),
             (r"^shuffles(?: the feet)?$", "clearance", SHUFFLES),
             (r"^drags the foot(?: along the ground)?$", "clearance_ratio", DRAGS)),
 }
@@ -115,6 +120,8 @@ def graded_claims(parts: dict[str, str]) -> list:
                     claims.append(Claim(part, clause.text, "stat:hunch_deg", THRESHOLDS.hunch_deg, np.inf, 1.0))
                 elif grade == SHUFFLES:
                     claims.append(Claim(part, clause.text, "stat:clearance", -np.inf, THRESHOLDS.shuffle_clearance, 1.0))
+                elif grade == STIFF_LEGS:
+                    claims.append(Claim(part, clause.text, "stat:knee_peak_deg", -np.inf, THRESHOLDS.stiff_knee_deg, 1.0))
                 elif grade == DRAGS:
                     claims.append(Claim(part, clause.text, "stat:clearance_ratio", -np.inf, THRESHOLDS.drag_ratio, 1.0))
                 else:
@@ -178,6 +185,8 @@ def _held_twist(claim, stats: MotionStats) -> bool:
 def _target(low: float, high: float, spread: float, statistic: str) -> float:
     if statistic in ("clearance", "clearance_ratio"):
         return CLEARANCE_AIM * high
+    if statistic == "knee_peak_deg":
+        return STIFF_AIM * high
     if np.isfinite(low) and np.isfinite(high):
         return 0.5 * (low + high)
     target = high - OPEN_BAND_MARGIN * spread if np.isfinite(high) else low + OPEN_BAND_MARGIN * spread
@@ -197,7 +206,7 @@ def _spread(claim, stats: MotionStats) -> float:
     statistic = claim.quantity.split(":", 1)[1]
     if statistic == "peak_elbow_deg":
         return THRESHOLDS.elbow_straight_deg - THRESHOLDS.elbow_bent_deg
-    if statistic in ("clearance", "clearance_ratio"):
+    if statistic in ("clearance", "clearance_ratio", "knee_peak_deg"):
         return float(claim.high)             # (not used: _target aims inside the threshold)
     from smoogpt.text.calibration import load_calibration
 
@@ -300,6 +309,8 @@ MAX_DROP, MAX_RAISE = 0.15, 0.05      # m the body above the knees may go down /
 REACH_SLACK = 0.002                   # m a raised leg stays short of straight
 PLANTED_PERCENTILE = 5                # a joint's planted height: this percentile of its heights
 KEEP_STEPS_LIMITS = (0.8, 1.25)       # how far _keep_steps may rescale a stride
+PLANTED_MARGIN = 0.01                 # m above the describer's contact heights a foot still counts as planted
+PLANTED_SPEED_MARGIN = 1.2            # × the describer's contact speed under which it does
 
 
 def _lower_body(joints: np.ndarray, drop: float) -> np.ndarray:
@@ -420,6 +431,50 @@ def _lower_swing(joints: np.ndarray, side: str, factor: float) -> np.ndarray:
     return out
 
 
+def _stiffen_knee(joints: np.ndarray, side: str, cap_deg: float) -> np.ndarray:
+    """A stiff-legged swing: wherever the knee bends more than `cap_deg` and the foot is off
+    the floor, the shin turns about the knee to that bend, and the straighter leg swings out
+    about the hip (circumduction, as people with stiff knees walk) just far enough to keep
+    the ankle as high as it was, so the foot still clears the floor. Planted feet and the
+    frames under the cap do not move; bones keep their lengths."""
+    hip, knee, ankle, toe = (J[f"{side}_{n}"] for n in ("hip", "knee", "ankle", "foot"))
+    forward, left, up = _body_axes(joints)
+    outward = left if side == "left" else -left
+    thigh_v, shin_v = joints[:, hip] - joints[:, knee], joints[:, ankle] - joints[:, knee]
+    flexion = 180.0 - np.degrees(np.arccos(np.clip((_unit(thigh_v) * _unit(shin_v)).sum(-1), -1.0, 1.0)))
+    # A foot low enough for the describer's contact test, by its heel or its toes (a toe-off
+    # bends the knee with the toes down), is left where it is.
+    flat_ankle = np.percentile(joints[:, [J["left_ankle"], J["right_ankle"]], 1], PLANTED_PERCENTILE)
+    ground = np.array([1.0, 0.0, 1.0])
+    slow = lambda j: np.linalg.norm(np.gradient(joints[:, j] * ground, axis=0), axis=-1) * sk.FPS \
+        < PLANTED_SPEED_MARGIN * THRESHOLDS.contact_speed
+    planted = (((joints[:, ankle, 1] < flat_ankle + THRESHOLDS.contact_ankle_height + PLANTED_MARGIN) & slow(ankle))
+               | ((joints[:, toe, 1] < THRESHOLDS.contact_toe_height + PLANTED_MARGIN) & slow(toe)))
+    turn = np.where(planted, 0.0, np.radians(np.clip(flexion - cap_deg, 0.0, None)))
+    if not turn.any():
+        return joints
+    # the shin (and the foot with it) turns away from the thigh, in the leg's plane
+    axis = _unit(np.cross(thigh_v, shin_v))
+    straighten = Rotation.from_rotvec(axis * turn[:, None])
+    out = joints.copy()
+    for j in (ankle, toe):
+        out[:, j] = joints[:, knee] + straighten.apply(joints[:, j] - joints[:, knee])
+    # the leg swings out about the hip until the ankle is back at its height above the hip
+    reach = out[:, ankle] - joints[:, hip]
+    side_part, up_part = (reach * outward).sum(-1), reach @ up
+    radius = np.hypot(side_part, up_part).clip(1e-6)
+    wanted = (joints[:, ankle] - joints[:, hip]) @ up
+    phase = np.arctan2(up_part, side_part)
+    swing_out = np.arcsin(np.clip(wanted / radius, -1.0, 1.0)) - phase
+    swing_out = np.where((up_part < wanted) & (turn > 0), swing_out, 0.0)
+    swing_out = np.clip(np.nan_to_num(swing_out), 0.0, np.radians(MAX_CIRCUMDUCTION_DEG))
+    lift_axis = _unit(np.cross(-up[None, :], outward))                 # turns "down" toward "out"
+    circumduct = Rotation.from_rotvec(lift_axis * swing_out[:, None])
+    for j in (knee, ankle, toe):
+        out[:, j] = joints[:, hip] + circumduct.apply(out[:, j] - joints[:, hip])
+    return out
+
+
 def _keep_steps(joints: np.ndarray, before: MotionStats) -> np.ndarray:
     """A foot kept low touches down earlier by the describer's contact test (low and slow), so
     its steps measure shorter: the stride is scaled back to the step length `before` had (the
@@ -451,7 +506,7 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
     out = np.asarray(joints, dtype=np.float64)
     statistic = claim.quantity.split(":", 1)[1]
     side = claim.part.split("_")[0]
-    for _ in range(ROUNDS):
+    for _round in range(ROUNDS):
         stats = measure(out.astype(np.float32))
         low, high = _band(claim, stats)
         value = _statistic(claim, stats)
@@ -473,6 +528,9 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
             out = _lower_body(out, drop)
         elif statistic in ("bounce", "sway") and value > 1e-3:
             out = _scale_oscillation(out, statistic, float(np.clip(target / value, *SWING_FACTOR_LIMITS)))
+        elif statistic == "knee_peak_deg":
+            # each round straightens a little further: the 95th percentile lags the cap
+            out = _stiffen_knee(out, side, target - (value - target) * _round)
         elif statistic in ("clearance", "clearance_ratio") and value > 1e-3:
             lowered = _lower_swing(out, side, float(np.clip(target / value, SWING_FACTOR_LIMITS[0], 1.0)))
             out = _keep_steps(lowered, stats)
