@@ -329,9 +329,13 @@ def test_a_qualifier_the_request_leaves_open_still_agrees_but_not_the_other_way(
     assert not agreed(asked_quick, plain)["waves it side to side quickly"]
 
 
-def test_a_pose_that_needs_a_bent_elbow_agrees_with_elbow_bent_and_nothing_else():
+def test_a_pose_agrees_with_what_it_implies_and_nothing_else():
     agreed = lambda asked, got: {r["clause"]: r["agreed"] for r in F.read_back({"left_arm": asked}, {"left_arm": got})}
     assert agreed("hand on the hip, elbow bent", "hand on the hip")["elbow bent"]
     assert agreed("folded across the chest, elbow bent", "forearm folded across the chest, held still")["elbow bent"]
     assert not agreed("hand on the hip, elbow straight", "hand on the hip")["elbow straight"]
     assert not agreed("hangs relaxed at the side, elbow bent", "hangs relaxed at the side")["elbow bent"]
+    # a hand held raised to a height is at that height; a raise that comes down again is not
+    assert agreed("hand at shoulder height", "holds the left hand raised to shoulder height")["hand at shoulder height"]
+    assert not agreed("hand at head height", "raises the left hand to head height and lowers it twice")["hand at head height"]
+    assert not agreed("hand at chest height", "holds the left hand raised to shoulder height")["hand at chest height"]

@@ -309,6 +309,7 @@ MAX_DROP, MAX_RAISE = 0.15, 0.05      # m the body above the knees may go down /
 REACH_SLACK = 0.002                   # m a raised leg stays short of straight
 PLANTED_PERCENTILE = 5                # a joint's planted height: this percentile of its heights
 KEEP_STEPS_LIMITS = (0.8, 1.25)       # how far _keep_steps may rescale a stride
+SHORTFALL_PERCENTILE = 98             # the body goes down as far as the lowered foot needs, but for a few frames
 PLANTED_MARGIN = 0.01                 # m above the describer's contact heights a foot still counts as planted
 PLANTED_SPEED_MARGIN = 1.2            # × the describer's contact speed under which it does
 
@@ -416,7 +417,7 @@ def _lower_swing(joints: np.ndarray, side: str, factor: float) -> np.ndarray:
     thigh = np.linalg.norm(joints[:, knee] - joints[:, hip], axis=-1)
     shin = np.linalg.norm(joints[:, ankle] - joints[:, knee], axis=-1)
     short = np.linalg.norm(wanted[:, ankle] - joints[:, hip], axis=-1) - (thigh + shin - REACH_SLACK)
-    drop = float(np.clip(np.percentile(short, 90), 0.0, MAX_DROP))
+    drop = float(np.clip(np.percentile(short, SHORTFALL_PERCENTILE), 0.0, MAX_DROP))
     out = _lower_body(joints, drop) if drop > 1e-4 else joints.copy()
     forward, _, _ = _body_axes(out)
     foot = np.linalg.norm(joints[:, toe] - joints[:, ankle], axis=-1, keepdims=True)

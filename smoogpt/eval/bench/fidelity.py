@@ -548,7 +548,10 @@ _CLAUSE_RULES: tuple[tuple[str, str], ...] = (
 # Clauses a described pose implies, which the describer then leaves out: it reads a hand on
 # the hip only with the elbow under THRESHOLDS.elbow_bent_deg, and a folded forearm only under
 # folded_elbow_deg, so either is an "elbow bent" (it writes no elbow for these poses).
-_IMPLIED = {"hand on the hip": (("elbow", "elbow bent"),), "folded across the chest": (("elbow", "elbow bent"),)}
+# A hand held raised to a height is a hand at that height.
+_IMPLIED = {"hand on the hip": (("elbow", "elbow bent"),), "folded across the chest": (("elbow", "elbow bent"),),
+            **{f"raised to {level} height": (("hand_height", f"hand at {level} height"),)
+               for level in ("chest", "shoulder", "head")}}
 # The qualifiers a described clause may add to what a request leaves open.
 _QUALIFIERS = re.compile(r"\b(?:quickly|slowly|in (?:small|large) movements)\b")
 _TEXT = tuple((re.compile(p), r) for p, r in _TEXT_RULES)
