@@ -612,8 +612,9 @@ def _graded_edit(joints: np.ndarray, claim: Claim, claims: list[Claim], enforced
     from smoogpt.refine.graded import gesturing, move_to_grade
 
     edited = move_to_grade(joints, claim)
-    # (A chest edit may tip the trunk: the lean is enforced after it, keeping the chest's bend.)
-    later = ("lean_deg",) if claim.quantity.endswith("hunch_deg") else ()
+    # (A chest edit may tip the trunk and the head: the lean and the head are enforced after
+    # it, the lean keeping the chest's bend.)
+    later = ("lean_deg", "grade:head_pitch_deg") if claim.quantity.endswith("hunch_deg") else ()
     # A knee edit moves the whole body above the knees: the other leg and the pelvis are its too.
     whole_body = ("knee_flexion_deg", "stance_width", "bounce", "sway", "clearance", "clearance_ratio")
     parts = {"left_leg", "right_leg", "root"} if claim.quantity.endswith(whole_body) else {claim.part}
