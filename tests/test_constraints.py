@@ -328,3 +328,30 @@ def test_stiff_legs_swing_straight_and_keep_the_feet_planted_and_clear(walk):
     feet = [sk.JOINT_INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("ankle", "foot")]
     assert out[:, feet, 1].min() >= walk[:, feet, 1].min() - 0.01
     assert fs_ratio(out) <= fs_ratio(walk) + 0.02
+
+
+def test_a_turn_of_a_named_size_is_scaled_into_the_describers_band(walk):
+    from smoogpt.motion.gait import change_tempo
+    from smoogpt.motion.representation import rotate_about_y
+    from smoogpt.refine.constraints import turn_band
+
+    assert turn_band(75) == (67.5, 82.5) and turn_band(90) == (82.5, 112.5) and turn_band(135) == (112.5, 157.5)
+    # a real straight walk bent into a left turn over its middle
+    frames = len(walk)
+    ramp = np.radians(60.0) * np.clip((np.arange(frames) - 0.3 * frames) / (0.4 * frames), 0.0, 1.0)
+    pelvis = walk[:, 0] * np.array([1.0, 0.0, 1.0])
+    steps = rotate_about_y(np.diff(pelvis, axis=0), ramp[1:])
+    path = np.concatenate([pelvis[:1], pelvis[:1] + np.cumsum(steps, axis=0)])
+    turning = path[:, None] + rotate_about_y(walk - pelvis[:, None], ramp[:, None])
+    before = measure(turning).root.turns
+    assert len(before) == 1 and 37.5 <= before[0] < 67.5, before       # "about 45" or "about 60"
+    parts = {**describe(walk, canonical=True)["parts"], "root": "moves forward at a moderate pace, turns left by about 90 degrees"}
+    out, report = enforce_claims(turning, parts)
+    after = measure(out).root.turns
+    assert len(after) == 1 and 82.5 <= after[0] <= 112.5, after
+    assert "root" in report.enforced
+    assert np.abs(_bones(out) - _bones(turning)).max() < 1e-4
+    # a turn the other way is not flipped: the claim stays unmet and the motion as it was
+    right = {**parts, "root": "moves forward at a moderate pace, turns right by about 90 degrees"}
+    same, report = enforce_claims(turning, right)
+    assert measure(same).root.turns[0] > 0 and "root" not in report.enforced

@@ -24,6 +24,7 @@ range in the describer's own terms and thresholds (`smoogpt.motion.kinematics.Th
 | pelvis held low, crouched (root) | pelvis height / standing pelvis height | < 0.88 |
 | kicks forward / to the side [twice, ...], high / low (leg) | the describer's kicks (of that height) | at least the count |
 | punches forward [twice, ...] (arm) | the describer's punches | at least the count |
+| turns left / right by about N degrees (root) | the describer's one turn of the facing | its rounding band of N (15° steps below 90, 45° from there): the heading change is scaled, the path bending with it |
 | waves (side to side) [quickly / slowly, large / small] (arm) | share of the clip the describer finds waving | ≥ 0.3: the forearm swung about the elbow wherever the hand is up |
 
 A claim holds when its quantity lies in range on at least `share` of the frames (0.5 for
@@ -118,6 +119,16 @@ class Claim:
 
 
 _DEGREES = re.compile(r"about (\d+) degrees")
+_TURN = re.compile(r"\bturns (?:to the )?(?P<side>left|right) by about (?P<deg>\d+) degrees\b"
+                   r"|\bturns about (?P<deg2>\d+) degrees to the (?P<side2>left|right)\b")
+
+
+def turn_band(degrees: float) -> tuple[float, float]:
+    """(lowest, highest) unsigned turn the describer calls "about `degrees` degrees": it rounds
+    to 15 degrees below 90 and to 45 from there (describer._degrees)."""
+    if degrees < 90:
+        return max(0.0, degrees - 7.5), degrees + 7.5
+    return (82.5 if degrees == 90 else degrees - 22.5), degrees + 22.5
 
 
 ABOUT_DEGREES = 2.5      # "leans forward about N degrees": N ± this, the describer's rounding
@@ -152,10 +163,18 @@ def parse_claims(parts: dict[str, str]) -> list[Claim]:
 
     th = THRESHOLDS
     claims = []
-    for clause in split_clauses("root", parts.get("root") or ""):
+    root_clauses = split_clauses("root", parts.get("root") or "")
+    for clause in root_clauses:
         if re.search(r"\bpelvis held low\b|\bcrouch", clause.text):
             claims.append(Claim("root", clause.text, "pelvis_ratio", 0.0, th.crouch_ratio, DEFAULT_SHARE))
             break
+    turns = [c.text for c in root_clauses if c.slot == "turn"]
+    turn = _TURN.search(turns[0]) if len(turns) == 1 and "then" not in turns[0] else None
+    if turn is not None:          # one turn of a named size: the describer's rounding band of it
+        side, degrees = turn.group("side") or turn.group("side2"), float(turn.group("deg") or turn.group("deg2"))
+        low, high = turn_band(degrees)
+        sign = 1.0 if side == "left" else -1.0
+        claims.append(Claim("root", turns[0], "turn", *sorted((sign * low, sign * high)), 1.0))
     for clause in split_clauses("backbone", parts.get("backbone") or ""):
         # "then leans forward" is a later segment's posture, not the whole clip's: unchecked.
         lean = None if clause.text.startswith("then ") else _lean_claim(clause.text)
@@ -270,6 +289,9 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
         return np.full(len(joints), float(_event_count(joints, claim)))
     if claim.quantity == "waves":     # the share of the clip the describer finds waving
         return np.full(len(joints), _wave_share(joints, claim.part))
+    if claim.quantity == "turn":      # the describer's one turn (degrees, + = left); 0 for none or several
+        turns = measure(np.asarray(joints, dtype=np.float32)).root.turns
+        return np.full(len(joints), float(turns[0]) if len(turns) == 1 else 0.0)
     side = claim.side
     wrist, shoulder = joints[:, J[f"{side}_wrist"]], joints[:, J[f"{side}_shoulder"]]
     arm = max(_arm_length(joints, side), 1e-3)
@@ -352,7 +374,7 @@ def _graded(claim: Claim) -> bool:
 
 def _whole_clip(claim: Claim) -> bool:
     """A claim on one value of the whole clip (a grade, a count of events), not on frames."""
-    return _graded(claim) or claim.quantity in ("kicks", "punches", "waves")
+    return _graded(claim) or claim.quantity in ("kicks", "punches", "waves", "turn")
 
 
 # What a whole-clip claim's value is, for people reading the report.
@@ -469,6 +491,30 @@ def _pose_arm(joints: np.ndarray, claims: list[Claim], frame: _Frame, held: bool
     out[:, e] = two_bone_ik(joints[:, s], target, joints[:, e], upper, fore, bend)
     out[:, w] = out[:, e] + _unit(target - out[:, e]) * fore[:, None]
     return out
+
+
+def _scale_turn(joints: np.ndarray, claim: Claim) -> np.ndarray:
+    """The facing's heading change over the clip scaled so that its one turn lands in the
+    claim's band: each frame's body turns about its pelvis by the extra heading, and each
+    step of the pelvis path turns with it, so the walk bends along the new heading (a planted
+    foot slides by the extra turn's small change per frame). Unchanged when the motion turns
+    the other way, or not at all."""
+    from smoogpt.motion.representation import forward_directions, heading_angle, rotate_about_y
+
+    turns = measure(np.asarray(joints, dtype=np.float32)).root.turns
+    turned = float(turns[0]) if len(turns) == 1 else 0.0
+    wanted = 0.5 * (claim.low + claim.high)
+    if turned * wanted <= 0 or abs(turned) < 1.0:
+        return joints
+    heading = np.unwrap(heading_angle(forward_directions(joints)))
+    # rotate_about_y(·, heading[0] - heading[t]) takes the first facing to frame t's: the
+    # turn so far, which is scaled by wanted / turned
+    extra = (wanted / turned - 1.0) * (heading[0] - heading)
+    ground = np.array([1.0, 0.0, 1.0])
+    pelvis = joints[:, J["pelvis"]] * ground
+    steps = rotate_about_y(np.diff(pelvis, axis=0), extra[1:])
+    new_pelvis = np.concatenate([pelvis[:1], pelvis[:1] + np.cumsum(steps, axis=0)])
+    return new_pelvis[:, None] + rotate_about_y(joints - pelvis[:, None], extra[:, None])
 
 
 def _event_starts(frames: int, count: int, seconds: float, gap_seconds: float) -> list[int]:
@@ -667,7 +713,13 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
         # (The chest before the lean, which turns the whole upper body and keeps the chest's
         # bend; the head last, as its pitch is measured from vertical.)
         # Each is checked when its turn comes: an earlier edit may have met or broken it.
-        trunk = [c for c in claims if c.part in ("root", "backbone")]
+        for claim in (c for c in failing if c.quantity == "turn"):
+            # first, as it turns the whole motion: every later edit works in the body's frame
+            turned = _scale_turn(out, claim)
+            if claim_shares([claim], turned)[0] >= claim.share:
+                out = turned
+                enforced.append(claim)
+        trunk = [c for c in claims if c.part in ("root", "backbone") and c.quantity != "turn"]
         order = ("pelvis_ratio", "grade:bounce", "grade:sway", "stat:hunch_deg", "grade:hunch_deg", "lean_deg",
                  "grade:twist_range_deg", "grade:roll_range_deg", "grade:head_pitch_deg")
         for claim in sorted(trunk, key=lambda c: order.index(c.quantity)):
