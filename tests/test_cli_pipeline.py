@@ -60,7 +60,7 @@ def test_generate_writes_every_file(assets, tmp_path, capsys):
     assert texts["style"]["source"] == "lexicon" and texts["style"]["grounded_to"] == "Old"
     assert set(texts["composed"]) == set(sk.PART_NAMES)
     # What pace control read from the composed texts and did (the tiny model's texts vary).
-    assert set(texts["pace_control"]["request"]) == {"travels", "walks", "pace", "steps"}
+    assert set(texts["pace_control"]["request"]) == {"travels", "walks", "pace", "steps", "cadence"}
     assert texts["pace_control"]["reason"] and texts["pace_control"]["stride_factor"] > 0
     timings = json.loads((out / "timings.json").read_text())
     assert {"reason", "compose", "generate_tokens", "decode", "pace", "total", "load_models"} <= set(timings)
