@@ -381,7 +381,8 @@ def _whole_clip(claim: Claim) -> bool:
 VALUE_LABELS = {"bounce": "bounce (m)", "sway": "sway (m)", "knee_flexion_deg": "knee bend (°)", "stance_width": "stance width (m)", "kicks": "kicks", "punches": "punches", "hunch_deg": "chest bend (°)", "head_pitch_deg": "head pitch (°)",
                 "elbow_deg": "elbow angle (°)", "peak_elbow_deg": "elbow angle (°)", "arm_swing": "swing (m)",
                 "twist_range_deg": "shoulder turn (°)", "roll_range_deg": "trunk rock (°)",
-                "clearance": "toe clearance (m)", "clearance_ratio": "toe clearance / the other foot's"}
+                "clearance": "toe clearance (m)", "clearance_ratio": "toe clearance / the other foot's",
+                "knee_peak_deg": "knee peak bend (°)", "turn": "turn (°)"}
 
 
 def value_label(quantity_name: str) -> str:
