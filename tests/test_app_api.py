@@ -301,8 +301,14 @@ def test_examples_build_and_gallery(pipeline, tmp_path):
         assert entry["seed"] in (3, 4) and entry["seeds_tried"] == [3, 4]
         assert set(entry["read_back"]) == set(PARTS) and 0.0 <= entry["read_back_agreement"] <= 1.0
     assert json.loads(index.read_text())["generated_by"]["lm"] == "tiny"
+    from smoogpt.text.describer import describe
+
+    by_file = {e["file"]: e for e in json.loads(index.read_text())["motions"]}
     for entry in entries:
         assert len(load_motion_file(entry["path"]).joints) == frames_for(1.0, pipeline)
+        # the read-back recorded is that of the file as an upload reads it
+        uploaded = describe(load_motion_file(entry["path"]).joints, canonical=True)["parts"]
+        assert by_file[entry["file"]]["read_back"] == uploaded
     rows = gallery(tmp_path)
     assert len(TEXT_EXAMPLES) >= 8 and len(rows) == len(TEXT_EXAMPLES) + 2
     assert [r.style_from for r in rows[len(TEXT_EXAMPLES):]] == ["motion file", "motion file"]

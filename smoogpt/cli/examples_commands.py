@@ -83,11 +83,22 @@ def read_back_score(composed: dict[str, str], joints) -> tuple[tuple[int, int, f
     return (int(travel), gait, share), described
 
 
+def _uploaded_joints(pipeline, bvh_text: str):
+    """The joints a BVH text gives when it is loaded as an upload (`SMooGPT.load_motion`)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "candidate.bvh"
+        path.write_text(bvh_text, encoding="utf-8")
+        return pipeline.load_motion(path).joints
+
+
 def build_examples(pipeline, out: Path, seconds: float = 4.0, seed: int = 0, specs=EXAMPLE_MOTIONS,
                    model: dict | None = None, candidates: int = DEFAULT_CANDIDATES) -> Path:
     """Generate every spec with `pipeline`, write out/<name>.bvh and out/index.json; returns the index path.
     Each spec is generated with seeds seed … seed + candidates − 1 and the one whose read-back
-    agrees best with its composed texts (`read_back_score`) is kept, the lowest seed on a tie.
+    agrees best with its composed texts (`read_back_score`, on the BVH as an upload reads it)
+    is kept, the lowest seed on a tie.
     Files are written only after every motion was generated (a failure leaves `out` as it was)."""
     from tqdm import tqdm
 
@@ -105,12 +116,14 @@ def build_examples(pipeline, out: Path, seconds: float = 4.0, seed: int = 0, spe
             for attempt in range(seed, seed + candidates):
                 result = pipeline.stylize(content=spec["content"], style=spec["style"], seconds=seconds,
                                           seed=attempt, generator="lm")
-                score, described = read_back_score(result.composed, result.generation.joints)
+                text = format_bvh(motion_from_joints(result.generation.joints))
+                # scored as the file is read back when someone uploads it, not as generated
+                score, described = read_back_score(result.composed, _uploaded_joints(pipeline, text))
                 if best is None or score > best[0]:
-                    best = (score, attempt, result, described)
+                    best = (score, attempt, result, described, text)
                 progress.update(1)
-            (travel, gait, agreement), chosen_seed, result, described = best
-            written[f"{spec['name']}.bvh"] = format_bvh(motion_from_joints(result.generation.joints))
+            (travel, gait, agreement), chosen_seed, result, described, text = best
+            written[f"{spec['name']}.bvh"] = text
             entries.append({"file": f"{spec['name']}.bvh", "label": spec["label"], "content": spec["content"],
                             "style": spec["style"], "seconds": result.generation.seconds, "seed": chosen_seed,
                             "seeds_tried": [seed, seed + candidates - 1],
