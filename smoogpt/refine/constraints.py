@@ -304,8 +304,8 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
         return (wrist[:, 1] - shoulder[:, 1]) / rise
     if claim.quantity == "on_hip":
         return np.linalg.norm(wrist - _hip_point(joints, side), axis=-1)
+    outward = frame.left if side == "left" else -frame.left
     if claim.quantity == "folded":   # the describer's folded forearm: across the chest, bent, chest high
-        outward = frame.left if side == "left" else -frame.left
         across = ((wrist - joints[:, J["spine3"]]) * outward).sum(-1) < 0.0
         elbow = joints[:, J[f"{side}_elbow"]]
         angle = np.degrees(np.arccos(np.clip((_unit(shoulder - elbow) * _unit(wrist - elbow)).sum(-1), -1.0, 1.0)))
@@ -314,7 +314,6 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
     reach = wrist - shoulder
     if claim.quantity == "reach_forward":
         return (reach * frame.forward).sum(-1) / arm
-    outward = frame.left if side == "left" else -frame.left
     return (reach * outward).sum(-1) / arm
 
 

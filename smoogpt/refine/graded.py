@@ -507,7 +507,7 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
     out = np.asarray(joints, dtype=np.float64)
     statistic = claim.quantity.split(":", 1)[1]
     side = claim.part.split("_")[0]
-    for _round in range(ROUNDS):
+    for round_index in range(ROUNDS):
         stats = measure(out.astype(np.float32))
         low, high = _band(claim, stats)
         value = _statistic(claim, stats)
@@ -531,7 +531,7 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
             out = _scale_oscillation(out, statistic, float(np.clip(target / value, *SWING_FACTOR_LIMITS)))
         elif statistic == "knee_peak_deg":
             # each round straightens a little further: the 95th percentile lags the cap
-            out = _stiffen_knee(out, side, target - (value - target) * _round)
+            out = _stiffen_knee(out, side, target - (value - target) * round_index)
         elif statistic in ("clearance", "clearance_ratio") and value > 1e-3:
             lowered = _lower_swing(out, side, float(np.clip(target / value, SWING_FACTOR_LIMITS[0], 1.0)))
             out = _keep_steps(lowered, stats)
