@@ -59,6 +59,8 @@ from smoogpt.memory.store import UPLOAD_STYLE
 from smoogpt.motion.io import LoadedMotion, load_motion_array, load_motion_file
 from smoogpt.motion.bvh import rigid_motion
 from smoogpt.motion.representation import features_from_joints, joints_from_features
+from smoogpt.refine.pace import control_pace, feasible_gait_texts
+from smoogpt.text.composition import fit_word_limit
 
 log = logging.getLogger(__name__)
 
@@ -502,11 +504,12 @@ class SMooGPT:
         return PartTexts(None, self._non_empty(answers), "model")
 
     def _non_empty(self, answers: list[str]) -> dict[str, str]:
-        """Six decoded part texts; an empty answer (the model stopped at once) is an error."""
+        """Six decoded part texts, under the word limit of a set a person reads; an empty answer
+        (the model stopped at once) is an error."""
         empty = [sk.PART_LABELS[p] for p, a in zip(sk.PART_NAMES, answers) if not a.strip()]
         if empty:
             raise InputError(f"the model wrote no text for {', '.join(empty)}; edit the inputs or the seed")
-        return {p: tidy_part_text(a) for p, a in zip(sk.PART_NAMES, answers)}
+        return fit_word_limit({p: tidy_part_text(a) for p, a in zip(sk.PART_NAMES, answers)})
 
     def ground_style(self, text: str):
         """Nearest lexicon styles of a style text (GroundingResult), or None without a grounder."""
@@ -548,7 +551,8 @@ class SMooGPT:
             answer = self.content_reasoner.reason(text)
             if answer.parts is not None:
                 u = answer.understanding
-                return PartTexts(text, dict(answer.parts), "grounded", u.nearest, u.content, u.to_json())
+                # Modifiers written in may add clauses.
+                return PartTexts(text, fit_word_limit(answer.parts), "grounded", u.nearest, u.content, u.to_json())
         grounding = self.ground_content(text)
         reasoned = self.reason(text=text, seed=seed, candidates=REASON_CANDIDATES)
         matches = tuple(grounding.matches) if grounding is not None else ()
@@ -568,7 +572,9 @@ class SMooGPT:
         composer="model": six part-wise prompts (a part's content and style texts plus the
         content's root text) decoded as one batch, the paper's method; "rules" (default):
         the clause rules of smoogpt.text.composition the model was trained to follow
-        (deterministic; see DEFAULT_COMPOSER for why they are the default)."""
+        (deterministic; see DEFAULT_COMPOSER for why they are the default). Either way the
+        legs' step grade is one the composed pace and cadence allow
+        (`smoogpt.refine.pace.feasible_gait_texts`) and the set stays under the word limit."""
         from smoogpt.lm.decoding import generate_text
         from smoogpt.lm.prompts import compose_part_prompt
 
@@ -579,9 +585,13 @@ class SMooGPT:
         if composer == "rules":
             from smoogpt.text.composition import compose_parts
 
-            return compose_parts(content_parts, style_parts)
-        prompts = [compose_part_prompt(content_parts, style_parts, p) for p in sk.PART_NAMES]
-        return self._non_empty(generate_text(self.lm, prompts, max_tokens=MAX_PART_TOKENS, seed=seed))
+            composed = compose_parts(content_parts, style_parts)
+        else:
+            prompts = [compose_part_prompt(content_parts, style_parts, p) for p in sk.PART_NAMES]
+            composed = self._non_empty(generate_text(self.lm, prompts, max_tokens=MAX_PART_TOKENS, seed=seed))
+        # A composed pace, cadence and step length a walk can keep together (a slow walk that
+        # steps quickly takes very short steps), under the word limit of a set a person reads.
+        return fit_word_limit(feasible_gait_texts(composed))
 
     # --- step 3: generate ---------------------------------------------------------------
     @property
@@ -739,8 +749,6 @@ class SMooGPT:
             joints = joints_from_features(features)
         pace = None
         if pace_control and any(parts.values()):
-            from smoogpt.refine.pace import control_pace
-
             with Timer(timings, "pace"):
                 controlled, report = control_pace(joints, parts)
                 if controlled is not joints:

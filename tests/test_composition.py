@@ -6,7 +6,9 @@ from __future__ import annotations
 import pytest
 
 from smoogpt import skeleton as sk
-from smoogpt.text.composition import compose_part_text, compose_parts, split_clauses, travels
+from smoogpt.text.composition import (compose_part_text, compose_parts, fit_word_limit, split_clauses, travels,
+                                      word_count)
+from smoogpt.text.describer import SET_WORD_LIMIT
 from smoogpt.text.lexicon import NEUTRAL_PART_TEXT, load_style_lexicon
 
 # Describer texts of a real normal walk and of a standing right-hand wave (corpus phrasing).
@@ -91,3 +93,57 @@ def test_a_part_neither_side_describes_keeps_the_content_words():
 def test_missing_parts_are_refused():
     with pytest.raises(ValueError, match="missing"):
         compose_parts({"root": "stays in place"}, WALK)
+
+
+# --- the word limit of a set a person reads ---------------------------------------------
+# Describer texts of a real Bandai kick take (its content template before the limit): 92 words.
+KICK = {"root": "moves to the right slowly, stops and starts, turns one way and the other several times, strong bounce",
+        "backbone": "upright, then leans forward slightly, head up, torso rocks side to side",
+        "left_arm": "raises the left hand to shoulder height and lowers it three times, elbow bent",
+        "right_arm": "raises the right hand to shoulder height and lowers it several times, elbow bent",
+        "left_leg": "walks to the right with very short steps, steps slowly, knee slightly bent, wide stance",
+        "right_leg": "kicks to the side three times, high, walks to the right with very short steps, steps slowly, "
+                     "knee bent"}
+
+
+def _texts(part: str, text: str) -> list[str]:
+    return [c.text for c in split_clauses(part, text)]
+
+
+def test_word_limit_drops_qualities_first_and_keeps_each_part_s_action():
+    assert word_count(KICK) >= 80
+    fitted = fit_word_limit(KICK)
+    assert word_count(fitted) < SET_WORD_LIMIT
+    assert "kicks to the side three times" in fitted["right_leg"]
+    assert "turns one way and the other several times" in fitted["root"]          # actions outlast qualities
+    for part in sk.PART_NAMES:
+        kept, every = _texts(part, fitted[part]), _texts(part, KICK[part])
+        assert kept and kept[0] == every[0]
+        assert [c for c in every if c in kept] == kept                              # same clauses, same order
+    assert "strong bounce" not in fitted["root"] and "elbow bent" not in fitted["left_arm"]
+
+
+def test_word_limit_keeps_a_symmetric_set_symmetric_and_a_short_set_unchanged():
+    from smoogpt.text.describer import swap_sides
+
+    long_walk = {"root": "moves forward at a moderate pace, then moves to the right slowly, then moves forward at "
+                         "a moderate pace, slight bounce, sways side to side",
+                 "backbone": "leans forward slightly, rounded back, head down",
+                 "left_arm": "wide swing, elbow slightly bent, arm held out, hand at hip height",
+                 "right_arm": "wide swing, elbow slightly bent, arm held out, hand at hip height",
+                 "left_leg": "walks with normal steps, steps slowly, knee slightly bent, wide stance",
+                 "right_leg": "walks with normal steps, steps slowly, knee slightly bent, wide stance"}
+    fitted = fit_word_limit(long_walk)
+    assert word_count(fitted) < SET_WORD_LIMIT
+    assert fitted["right_arm"] == swap_sides(fitted["left_arm"]) != long_walk["left_arm"]
+    assert fitted["right_leg"] == swap_sides(fitted["left_leg"])
+    assert fitted["root"].startswith("moves forward at a moderate pace, then moves to the right slowly, then")
+    short = {**WALK, "left_arm": "swings with the steps; wide swing"}
+    assert fit_word_limit(short) == short
+
+
+def test_composed_sets_stay_under_the_word_limit(lexicon):
+    for style in ("Drunk", "Penguin", "Sweep", "Frog", "old", "zombie"):
+        composed = compose_parts(KICK, lexicon.lookup(style).parts)
+        assert word_count(composed) < SET_WORD_LIMIT, style
+        assert "kicks to the side three times" in composed["right_leg"]

@@ -550,8 +550,8 @@ def test_every_clause_found_can_be_asked_for_and_the_shown_texts_are_its_first_o
 
     longer = 0
     for take in real_takes[:40]:
-        shown = d.describe(take.joints, canonical=True)["parts"]
-        full = d.describe(take.joints, canonical=True, max_clauses=None)["parts"]
+        shown = d.describe(take.joints, canonical=True, max_words=None)["parts"]
+        full = d.describe(take.joints, canonical=True, max_clauses=None, max_words=None)["parts"]
         for part in sk.PART_NAMES:
             short, every = split_clauses(part, shown[part]), split_clauses(part, full[part])
             assert len(short) <= d.MAX_CLAUSES
@@ -559,3 +559,28 @@ def test_every_clause_found_can_be_asked_for_and_the_shown_texts_are_its_first_o
             longer += len(every) > len(short)
     assert longer > 0                                  # some part has more to say than it shows
     assert d.describe(real_takes[0].joints)["parts"] == d.describe(real_takes[0].joints, max_clauses=d.MAX_CLAUSES)["parts"]
+
+
+def _is_subsequence(short: list[str], every: list[str]) -> bool:
+    rest = iter(every)
+    return all(any(c == e for e in rest) for c in short)
+
+
+def test_shown_sets_stay_under_the_word_limit_keeping_what_each_part_does(real_takes):
+    """The six texts a person reads stay under SET_WORD_LIMIT words: qualities go before
+    actions, no part loses its first clause, and what is kept is in the describer's order."""
+    from smoogpt.text.composition import split_clauses, word_count
+
+    full_sets = [(t, d.describe(t.joints, canonical=True, max_words=None)["parts"]) for t in real_takes]
+    long_ones = [(t, full) for t, full in full_sets if word_count(full) >= d.SET_WORD_LIMIT]
+    assert len(long_ones) >= 3                          # real takes that need the limit
+    for take, full in long_ones:
+        shown = d.describe(take.joints, canonical=True)["parts"]
+        assert word_count(shown) < d.SET_WORD_LIMIT
+        for part in sk.PART_NAMES:
+            every = [c.text for c in split_clauses(part, full[part])]
+            kept = [c.text for c in split_clauses(part, shown[part])]
+            assert kept[:1] == every[:1] and _is_subsequence(kept, every)
+    short = next(t for t, full in full_sets if word_count(full) < d.SET_WORD_LIMIT - 10)
+    assert d.describe(short.joints, canonical=True)["parts"] == \
+        d.describe(short.joints, canonical=True, max_words=None)["parts"]

@@ -327,6 +327,12 @@ def test_a_qualifier_the_request_leaves_open_still_agrees_but_not_the_other_way(
     agreed = lambda asked, got: {r["clause"]: r["agreed"] for r in F.read_back(asked, got)}
     assert agreed(asked_plain, quick)["waves it side to side"]
     assert not agreed(asked_quick, plain)["waves it side to side quickly"]
+    # a speed or size written as a clause of its own (the Waving entry's "…, quickly, large")
+    asked_apart = {"right_arm": "raised above the head, waves side to side, quickly, large"}
+    large = {"right_arm": "holds the right hand raised above the head, waves it side to side quickly in large movements"}
+    assert agreed(asked_apart, large)["quickly"] and agreed(asked_apart, large)["large"]
+    assert agreed(asked_apart, quick)["quickly"] and not agreed(asked_apart, quick)["large"]
+    assert not agreed({"right_arm": "waves side to side, slowly"}, quick)["slowly"]
 
 
 def test_a_pose_agrees_with_what_it_implies_and_nothing_else():

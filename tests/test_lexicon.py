@@ -320,6 +320,11 @@ def test_validate_accepts_small_valid_lexicon():
     (lambda e: e.update(definition=" padded "), r"definition must be one line"),
     (lambda e: e.update(colour="red"), r"unknown keys \['colour'\]"),
     (lambda e: e.pop("definition"), r"missing keys \['definition'\]"),
+    (lambda e: e["parts"].update(left_leg="walks with short steps, steps slowly, knee bent, wide stance, "
+                                          "feet cross over now and then, drags the foot, on the toes",
+                                 right_leg="walks with long steps, steps quickly, knee slightly bent, narrow stance, "
+                                           "feet cross over now and then, lifts the knee high, on the heels"),
+     r"the six part texts have \d+ words together; a set a person reads stays under 60"),
 ])
 def test_validate_rejects_broken_entry(mutate, message):
     entry = copy.deepcopy(_valid_style())

@@ -152,3 +152,39 @@ def test_a_walk_asked_to_step_slowly_is_played_slower_and_keeps_its_steps(walk):
     assert report.tempo < 1.0 and report.stride_factor == 1.0
     assert after["cadence"] < cadence_range("slow")[1]
     assert after["step_length"] == pytest.approx(before["step_length"], rel=0.1)
+
+
+def test_a_pace_cadence_and_step_grade_no_walk_can_keep_together_is_made_feasible(walk):
+    """speed ≈ SPEED_PER_STEP_RATE × step × steps per second: a slow walk that steps quickly can
+    only take very short steps, so composed texts asking short ones are moved to very short,
+    and the controlled real walk then reads back with every one of the three claims."""
+    from smoogpt.refine.pace import SPEED_PER_STEP_RATE, feasible_gait_texts, feasible_step_grade
+    from smoogpt.text.describer import describe
+
+    stats = measure(walk)
+    rate = stats.root.speed / (np.mean([stats.left_leg.step_length, stats.right_leg.step_length])
+                               * stats.left_leg.cadence / 60.0)
+    assert abs(rate - SPEED_PER_STEP_RATE) < 0.06                   # the relation holds on a real walk
+    assert feasible_step_grade("slow", "quick", "short") == "very short"
+    assert feasible_step_grade("fast", "slow", "normal") == "very long"
+    assert feasible_step_grade("slow", "slow", "short") == "short"     # possible: left as asked
+    parts = dict(WALK, root="moves forward slowly", left_leg="walks with short steps, steps quickly, knee bent",
+                 right_leg="walks with normal steps, steps quickly")
+    feasible = feasible_gait_texts(parts)
+    assert feasible["left_leg"] == "walks with very short steps, steps quickly, knee bent"
+    assert feasible["right_leg"] == "walks with very short steps, steps quickly"
+    assert feasible_gait_texts(dict(WALK, root="moves forward slowly")) == dict(WALK, root="moves forward slowly")
+    controlled, _ = control_pace(walk, feasible)
+    read = describe(joints_from_features(features_from_joints(controlled)), canonical=True, max_words=None)["parts"]
+    assert "slowly" in read["root"] or "slow pace" in read["root"]
+    for leg in ("left_leg", "right_leg"):
+        assert "very short steps" in read[leg] and "steps quickly" in read[leg]
+
+
+def test_the_pipeline_composes_a_feasible_gait(pipeline):
+    style = load_style_lexicon().lookup("elderly").parts
+    assert "steps quickly" in style["left_leg"] and "short steps" in style["left_leg"]
+    walk_texts = dict(WALK, root="moves forward at a steady pace")
+    composed = pipeline.compose(walk_texts, style)
+    assert "slowly" in composed["root"]
+    assert "very short steps" in composed["left_leg"] and "very short steps" in composed["right_leg"]

@@ -164,7 +164,7 @@ class PartMemory:
             for start in starts:
                 length = min(window_tokens, n - start)
                 frames = decoded[start * r:(start + length) * r]
-                texts = describe(frames, canonical=True)["parts"]
+                texts = describe(frames, canonical=True, max_words=None)["parts"]
                 windows.append((index, start, length))
                 for p in sk.PART_NAMES:
                     group = part_group(p)

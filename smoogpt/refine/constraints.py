@@ -647,7 +647,7 @@ def _reads_as_gesture(joints: np.ndarray, part: str) -> bool:
     from smoogpt.refine.graded import gesturing
     from smoogpt.text.describer import describe
 
-    return gesturing(describe(np.asarray(joints, dtype=np.float32), canonical=True)["parts"][part])
+    return gesturing(describe(np.asarray(joints, dtype=np.float32), canonical=True, max_words=None)["parts"][part])
 
 
 def _graded_edit(joints: np.ndarray, claim: Claim, claims: list[Claim], enforced: list[Claim],

@@ -64,6 +64,9 @@ MIN_TEMPO_FOR_STEPS = 0.5
 # to make up the frames: `extend_walk`); cadence targets sit this far inside their grade
 MAX_TEMPO = 2.0
 CADENCE_MARGIN = 1.08
+# Walking speed / (step length × steps per second) on the train split's walks: median 1.026,
+# 10th–90th percentile 1.00–1.05. With it, a pace and a cadence bound the step length.
+SPEED_PER_STEP_RATE = 1.03
 _SLOW = re.compile(r"\b(slowly|slow pace)\b")
 _FAST = re.compile(r"\b(quickly|fast pace|fast|at full speed)\b")
 _STEPS = re.compile(r"\b(very short|short|small|normal|long|big|very long) (steps|strides)\b")
@@ -141,6 +144,48 @@ def step_range(steps: str, calibration=None) -> tuple[float, float]:
     low = edges[grade - 1] if grade > 0 else SLOW_MARGIN * edges[0]
     high = edges[grade] if grade < len(edges) else FAST_MARGIN * edges[-1]
     return float(low), float(high)
+
+
+def _step_grade_edges(calibration=None) -> list[tuple[float, float]]:
+    # The describer's reading of each STEP_WORDS grade, (from, below) in metres.
+    from smoogpt.text.calibration import load_calibration
+
+    edges = [0.0, *(calibration or load_calibration()).edges["walk"]["step_length"], np.inf]
+    return [(float(edges[i]), float(edges[i + 1])) for i in range(len(STEP_WORDS))]
+
+
+def feasible_step_grade(pace: str, cadence: str, steps: str, thresholds: Thresholds = THRESHOLDS,
+                        calibration=None) -> str:
+    """The step grade nearest `steps` (one of STEP_WORDS) that a walk can take at pace `pace`
+    ("slow" | "fast") stepping at `cadence` ("slow" | "quick"): speed ≈ SPEED_PER_STEP_RATE ×
+    step × steps per second, so a slow walk that steps quickly takes very short steps."""
+    speed_low, speed_high = (0.0, thresholds.slow_speed) if pace == "slow" else (thresholds.fast_speed, np.inf)
+    slowest, fastest = cadence_range(cadence, calibration)
+    shortest = speed_low / (SPEED_PER_STEP_RATE * fastest / 60.0) if np.isfinite(fastest) else 0.0
+    longest = speed_high / (SPEED_PER_STEP_RATE * slowest / 60.0) if slowest > 0 else np.inf
+    allowed = [i for i, (low, high) in enumerate(_step_grade_edges(calibration)) if low < longest and high > shortest]
+    asked = STEP_WORDS.index(steps)
+    return STEP_WORDS[min(allowed, key=lambda i: abs(i - asked))] if allowed else steps
+
+
+def feasible_gait_texts(parts: dict[str, str], thresholds: Thresholds = THRESHOLDS) -> dict[str, str]:
+    """The part texts with the legs' step grade moved to the nearest one the root's pace and
+    the legs' cadence allow together (`feasible_step_grade`): three claims a walk cannot
+    make at once would leave one unmet whatever the generator does. Texts that ask no pace,
+    no cadence or no step grade, and walks already feasible, come back as they are."""
+    request = pace_request(parts)
+    if not (request.travels and request.walks and request.pace and request.cadence):
+        return dict(parts)
+    out = dict(parts)
+    for part in ("left_leg", "right_leg"):
+        found = _STEPS.search(parts.get(part) or "")
+        if found is None:
+            continue
+        asked = _STEP_SYNONYMS.get(found.group(1), found.group(1))
+        grade = feasible_step_grade(request.pace, request.cadence, asked, thresholds)
+        if grade != asked:
+            out[part] = f"{parts[part][:found.start()]}{grade} {found.group(2)}{parts[part][found.end():]}"
+    return out
 
 
 def control_pace(joints: np.ndarray, parts: dict[str, str],

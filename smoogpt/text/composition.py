@@ -26,7 +26,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from smoogpt.skeleton import PART_NAMES
+from smoogpt.skeleton import MIRROR_PARTS, PART_NAMES
+from smoogpt.text.describer import SET_WORD_LIMIT, swap_sides
 from smoogpt.text.lexicon import NEUTRAL_PART_TEXT
 
 # --- clause grammar ----------------------------------------------------------------------
@@ -300,6 +301,66 @@ def compose_part_text(part: str, content: str, style: str, content_travels: bool
     return composed or " ".join((content or style or NEUTRAL_PART_TEXT).split())
 
 
+def word_count(parts: dict) -> int:
+    """Words in a six-text set, as a person reads it."""
+    return sum(len((parts.get(p) or "").split()) for p in PART_NAMES)
+
+
+# What a part does (travel, turns, gestures, kicks, bows): kept while any quality can go.
+_ACTION_SLOTS = frozenset({"travel", "stay", "turn", "hop", "bow", "twist", "gesture", "kick", "stand",
+                           "locomotion"})
+
+
+def _clause_groups(part: str, text: str) -> list[Clause]:
+    # A "then …" clause continues the one before it (a path, a turn sequence): never cut apart.
+    groups: list[Clause] = []
+    for clause in split_clauses(part, text):
+        if clause.text.startswith("then ") and groups:
+            groups[-1] = Clause(f"{groups[-1].text}, {clause.text}", groups[-1].slot)
+        else:
+            groups.append(clause)
+    return groups
+
+
+def fit_word_limit(parts: dict, limit: int = SET_WORD_LIMIT) -> dict[str, str]:
+    """The six texts with their least important clauses dropped until the set has fewer than
+    `limit` words.
+
+    Qualities go before actions (what a part does: travel, turns, gestures, kicks), and within
+    those the last clause of the wordiest part first: the describer writes a part's clearest
+    qualities first, and composition keeps the content's action first. No part loses its first
+    clause. Where the mirror part ends its droppable clauses with the mirrored clause, both
+    go, so a symmetric set stays symmetric. A set already under the limit comes back unchanged."""
+    if word_count(parts) < limit:
+        return {**parts}
+    groups = {p: _clause_groups(p, parts.get(p) or "") for p in PART_NAMES}
+    trimmed: set[str] = set()
+
+    def words(part: str) -> int:
+        return sum(len(g.text.split()) for g in groups[part])
+
+    def last_droppable(part: str, actions: bool) -> int | None:
+        later = [i for i in range(1, len(groups[part])) if actions or groups[part][i].slot not in _ACTION_SLOTS]
+        return later[-1] if later else None
+
+    while sum(words(p) for p in PART_NAMES) >= limit:
+        for actions in (False, True):
+            droppable = [p for p in PART_NAMES if last_droppable(p, actions) is not None]
+            if droppable:
+                break
+        else:
+            break
+        part = max(droppable, key=lambda p: (words(p), -PART_NAMES.index(p)))
+        dropped = groups[part].pop(last_droppable(part, actions))
+        trimmed.add(part)
+        twin = MIRROR_PARTS[part]
+        index = last_droppable(twin, actions) if twin != part else None
+        if index is not None and groups[twin][index].text == swap_sides(dropped.text):
+            groups[twin].pop(index)
+            trimmed.add(twin)
+    return {**parts, **{p: ", ".join(g.text for g in groups[p]) for p in trimmed}}
+
+
 def travels(parts: dict) -> bool:
     """Whether the content moves through space (root travels or the legs step)."""
     root = split_clauses("root", parts.get("root", ""))
@@ -313,7 +374,8 @@ def compose_parts(content_parts: dict, style_parts: dict) -> dict[str, str]:
     if missing:
         raise ValueError(f"content and style need all six parts; missing {missing}")
     moving = travels(content_parts)
-    return {p: compose_part_text(p, content_parts[p], style_parts[p], moving) for p in PART_NAMES}
+    return fit_word_limit({p: compose_part_text(p, content_parts[p], style_parts[p], moving) for p in PART_NAMES})
 
 
-__all__ = ["Clause", "split_clauses", "compose_part_text", "compose_parts", "travels"]
+__all__ = ["Clause", "split_clauses", "compose_part_text", "compose_parts", "fit_word_limit", "travels",
+           "word_count"]

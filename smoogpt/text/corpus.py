@@ -120,7 +120,7 @@ class _Descriptions:
         key = (take_id, window, seed)
         if key not in self._cache:
             start, end = window
-            self._cache[key] = describe(self.takes[take_id].joints[start:end + 1], seed=seed)
+            self._cache[key] = describe(self.takes[take_id].joints[start:end + 1], seed=seed, max_words=None)
         return self._cache[key]
 
 

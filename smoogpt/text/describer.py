@@ -41,6 +41,9 @@ if TYPE_CHECKING:
 ARM_PARTS = {"left": "left_arm", "right": "right_arm"}
 LEG_PARTS = {"left": "left_leg", "right": "right_leg"}
 MAX_CLAUSES = 4
+# A six-text set a person reads and edits stays under this many words (issue 16); the
+# least important clauses go first (smoogpt.text.composition.fit_word_limit).
+SET_WORD_LIMIT = 60
 _SIDE_WORD = re.compile(r"\b(left|right)\b")
 
 
@@ -706,17 +709,25 @@ def _global_text(stats: MotionStats, rng: random.Random, th: Thresholds) -> str:
 # --- public API -------------------------------------------------------------------------
 def describe_stats(stats: MotionStats, seed: int = 0, thresholds: Thresholds = THRESHOLDS,
                    canonical: bool = False, calibration: "Calibration | None" = None,
-                   max_clauses: int | None = MAX_CLAUSES) -> dict:
+                   max_clauses: int | None = MAX_CLAUSES, max_words: int | None = SET_WORD_LIMIT) -> dict:
     """Texts of measured MotionStats: {"global": str, "parts": {part: str for PART_NAMES}}.
 
     canonical=True always takes the first wording of every clause (seed is ignored).
     `calibration` grades the qualities (default: the shipped describer calibration).
-    max_clauses: the clauses kept per part text, in the describer's order (None: all)."""
+    max_clauses: the clauses kept per part text, in the describer's order (None: all).
+    max_words: the six texts together stay under this many words, the last clauses of the
+    wordiest parts dropped first (None: no limit; for texts no person reads, such as the
+    part-motion memory's keys and the training corpus)."""
     token = _CLAUSE_LIMIT.set(max_clauses)
     try:
-        return _describe_stats(stats, seed, thresholds, canonical, calibration)
+        texts = _describe_stats(stats, seed, thresholds, canonical, calibration)
     finally:
         _CLAUSE_LIMIT.reset(token)
+    if max_words is not None:
+        from smoogpt.text.composition import fit_word_limit   # composition reads the describer's words
+
+        texts["parts"] = fit_word_limit(texts["parts"], max_words)
+    return texts
 
 
 def _describe_stats(stats: MotionStats, seed: int, thresholds: Thresholds, canonical: bool,
@@ -740,16 +751,17 @@ def _describe_stats(stats: MotionStats, seed: int, thresholds: Thresholds, canon
 
 def describe(motion: np.ndarray, seed: int = 0, thresholds: Thresholds = THRESHOLDS,
              canonical: bool = False, calibration: "Calibration | None" = None,
-             max_clauses: int | None = MAX_CLAUSES) -> dict:
+             max_clauses: int | None = MAX_CLAUSES, max_words: int | None = SET_WORD_LIMIT) -> dict:
     """Describe a motion: joints (T, 22, 3) metres, Y up, at FPS, or features (T, 263).
 
     Returns {"global": str, "parts": {"root", "backbone", "left_arm", "right_arm",
     "left_leg", "right_leg": str}}. Raises MotionFileError for other shapes.
     canonical=True: the first wording of every clause (see describe_stats); max_clauses:
-    the clauses kept per part (None: every one found).
+    the clauses kept per part (None: every one found); max_words: the word limit of the six
+    texts together (None: none).
     """
     return describe_stats(measure(motion_to_joints(motion), thresholds), seed, thresholds, canonical, calibration,
-                          max_clauses)
+                          max_clauses, max_words)
 
 
 # --- agreement with content labels ------------------------------------------------------

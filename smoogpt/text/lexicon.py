@@ -35,6 +35,7 @@ from typing import Any, Generic, Iterable, Iterator, Mapping, Sequence, TypeVar
 from smoogpt.paths import ASSETS_DIR
 from smoogpt.errors import InputError
 from smoogpt.skeleton import MIRROR_PARTS, PART_NAMES
+from smoogpt.text.describer import SET_WORD_LIMIT
 
 logger = logging.getLogger(__name__)
 
@@ -294,7 +295,7 @@ def validate_lexicon(data: Any, kind: str = "style") -> None:
     definitions are non-empty single lines; `source` is one or more of `SOURCES` joined by
     "+"; a style has all six part texts, each non-empty, lower case, at most two short
     sentences, no text repeated within the entry except `NEUTRAL_PART_TEXT` and a left/right
-    pair, and not every part neutral; no two styles have the same six texts; names are
+    pair, and not every part neutral; the six texts together under `SET_WORD_LIMIT` words; no two styles have the same six texts; names are
     unique after `normalise_phrase`; an alias is unique within its entry and matches no
     other entry's name or alias (an alias may spell its own name, e.g. "arms above head").
     """
@@ -355,6 +356,10 @@ def validate_lexicon(data: Any, kind: str = "style") -> None:
 
         if kind == "style":
             _check_part_texts(where, raw["parts"])
+            words = sum(len(raw["parts"][p].split()) for p in PART_NAMES)
+            if words >= SET_WORD_LIMIT:
+                _fail(where, f"the six part texts have {words} words together; a set a person reads "
+                             f"stays under {SET_WORD_LIMIT}")
             signature = tuple(raw["parts"][p] for p in PART_NAMES)
             if signature in parts_owner:
                 _fail(where, f"has exactly the same six part texts as {parts_owner[signature]!r}")

@@ -127,7 +127,7 @@ def style_walk_texts(takes: Sequence, split: str = "train") -> dict[str, list[di
     out: dict[str, list[dict[str, str]]] = defaultdict(list)
     for take in takes:
         if take.split == split and take.content in WALK_CONTENTS.get(take.dataset, ()):
-            out[take.style].append(describe(take.joints, canonical=True)["parts"])
+            out[take.style].append(describe(take.joints, canonical=True, max_words=None)["parts"])
     return dict(out)
 
 

@@ -177,10 +177,12 @@ class ContentTemplate:
 def build_content_templates(takes, progress: bool = True) -> dict:
     """Content templates from real takes (`smoogpt.data.Take`s): for each content, the
     `TEMPLATE_STYLE` takes of the train split are described in canonical wording and the
-    take whose six texts are most often shared by the others is kept (ties: take id).
+    take whose six texts are most often shared by the others is kept (ties: take id), its texts
+    then held under the word limit of a set a person reads (`composition.fit_word_limit`).
     → the JSON document of `assets/lexicon/content_templates.json`."""
     from tqdm import tqdm
 
+    from smoogpt.text.composition import fit_word_limit
     from smoogpt.text.describer import describe
 
     groups: dict[str, list] = defaultdict(list)
@@ -192,13 +194,15 @@ def build_content_templates(takes, progress: bool = True) -> dict:
     contents = {}
     for content in tqdm(sorted(groups), desc="content templates", disable=not progress, dynamic_ncols=True):
         group = sorted(groups[content], key=lambda t: t.take_id)
-        described = [describe(t.joints, canonical=True) for t in group]
+        # The representative take is chosen on the full texts; its texts are then kept under the
+        # word limit of a set a person reads.
+        described = [describe(t.joints, canonical=True, max_words=None) for t in group]
         counts = {p: Counter(d["parts"][p] for d in described) for p in PART_NAMES}
         score = [sum(counts[p][d["parts"][p]] for p in PART_NAMES) for d in described]
         best = max(range(len(group)), key=lambda i: (score[i], -i))
         chosen = described[best]
         contents[content] = ContentTemplate(
-            content, chosen["parts"], chosen["global"], group[best].take_id, len(group),
+            content, fit_word_limit(chosen["parts"]), chosen["global"], group[best].take_id, len(group),
             {p: round(counts[p][chosen["parts"][p]] / len(group), 3) for p in PART_NAMES}).to_dict()
     return {"version": TEMPLATES_VERSION,
             "about": ("SMooGPT content templates: for each content of the Bandai Namco Research Motion "

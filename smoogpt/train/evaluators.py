@@ -310,7 +310,7 @@ def _part_texts(takes: Sequence, cache_path: Path) -> list[str]:
     cache = json.loads(cache_path.read_text()) if cache_path.is_file() else {}
     missing = [t for t in takes if t.take_id not in cache]
     for take in tqdm(missing, desc="describing takes", disable=not missing):
-        cache[take.take_id] = join_part_texts(describe(take.joints, seed=0)["parts"])
+        cache[take.take_id] = join_part_texts(describe(take.joints, seed=0, max_words=None)["parts"])
     if missing:
         cache_path.parent.mkdir(parents=True, exist_ok=True)
         tmp = cache_path.with_name(cache_path.name + ".tmp")

@@ -70,7 +70,7 @@ def agreement_table(takes: Iterable, seed: int = 0, thresholds: Thresholds = THR
     described = []
     for take in takes:
         stats = measure(take.joints, thresholds)
-        described.append((take, stats, describe_stats(stats, seed, thresholds)))
+        described.append((take, stats, describe_stats(stats, seed, thresholds, max_words=None)))
 
     rows = text_agreement_rows([(take.content, texts) for take, _, texts in described])
     # Speed ordering: within a dataset and style, every run/dash take faster than every walk.

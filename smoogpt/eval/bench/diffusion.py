@@ -127,7 +127,7 @@ def lm_harmonisation(pipeline, takes, seed: int = 0) -> dict:
 
     rows = defaultdict(list)
     for k, take in enumerate(takes):
-        parts = describe(np.asarray(take.features))["parts"]
+        parts = describe(np.asarray(take.features), max_words=None)["parts"]
         seconds = min(max(len(take.features) / sk.FPS, 1.0), 12.0)
         # One generation; the head refines the same tokens, so only the head differs.
         first = pipeline.generate(parts, seconds=seconds, seed=seed + k, use_diffusion=False, pace_control=False)

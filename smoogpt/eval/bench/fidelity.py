@@ -552,8 +552,11 @@ _CLAUSE_RULES: tuple[tuple[str, str], ...] = (
 _IMPLIED = {"hand on the hip": (("elbow", "elbow bent"),), "folded across the chest": (("elbow", "elbow bent"),),
             **{f"raised to {level} height": (("hand_height", f"hand at {level} height"),)
                for level in ("chest", "shoulder", "head")}}
-# The qualifiers a described clause may add to what a request leaves open.
+# The qualifiers a described clause may add to what a request leaves open. A request may
+# also write one as a clause of its own ("waves side to side, quickly, large"): it then
+# agrees with the described clause that carries it.
 _QUALIFIERS = re.compile(r"\b(?:quickly|slowly|in (?:small|large) movements)\b")
+_QUALIFIER_WORD = re.compile(r"\b(quickly|slowly|small|large)\b")
 _TEXT = tuple((re.compile(p), r) for p, r in _TEXT_RULES)
 _THEN = tuple((re.compile(p), r) for p, r in _THEN_RULES)
 _CLAUSE = tuple((re.compile(p), r) for p, r in _CLAUSE_RULES)
@@ -607,12 +610,13 @@ def read_back(requested: dict[str, str], described: dict[str, str]) -> list[dict
     agrees when the described text of its part has a clause of the same slot whose
     normalised text is equal, or equal once the speed or size the described clause adds is
     left out (a request to wave "side to side" leaves the speed open: a quick wave does it),
-    or is implied by a described pose (_IMPLIED: a hand on the hip has its elbow bent)."""
+    or is a speed or size written on its own that the described clause carries, or is implied by a described pose (_IMPLIED: a hand on the hip has its elbow bent)."""
     rows = []
     for part in sk.PART_NAMES:
         have: dict[str, set[str]] = defaultdict(set)
         for _, norm, slot in part_clauses(part, described.get(part, "")):
             have[slot].update({norm, " ".join(_QUALIFIERS.sub("", norm).split())})
+            have[slot].update(_QUALIFIER_WORD.findall(" ".join(_QUALIFIERS.findall(norm))))
             for slot_implied, clause_implied in _IMPLIED.get(norm, ()):
                 have[slot_implied].add(clause_implied)
         for text, norm, slot in part_clauses(part, requested.get(part, "")):
@@ -697,8 +701,8 @@ def score_generator(pipeline, generator: str, prompts: list[dict], keyword: bool
                 parts, generation, wall = _generate(pipeline, prompt, generator, keyword, seconds, seed)
                 joints, clip_seconds = np.asarray(generation.joints), float(generation.seconds)
                 evaluated = [evaluate(joints, spec) for spec in prompt["predicates"]]
-                described = describe(joints, canonical=True, max_clauses=None)
-                shown = describe(joints, canonical=True)       # as a user would read it (MAX_CLAUSES)
+                described = describe(joints, canonical=True, max_clauses=None, max_words=None)
+                shown = describe(joints, canonical=True)       # as a user would read it (clause and word limits)
             except Exception as error:   # a failure is a result: every predicate of the request fails
                 row["error"] = f"{type(error).__name__}: {error}"
                 row["predicates"] = [{"name": s["name"], "args": dict(s.get("args", {})), "holds": False, "value": None}

@@ -211,7 +211,7 @@ def generation_quality(pipeline, records: list[dict], source, takes: dict, progr
         features, joints = _decode(pipeline, generated)
         mpjpe.append(_root_aligned_mpjpe_mm(joints, real_joints))
         floor.append(_root_aligned_mpjpe_mm(_decode(pipeline, real)[1], real_joints))
-        generated_texts.append(describe(features))
+        generated_texts.append(describe(features, max_words=None))
         contents.append(record["meta"]["content"])
     seconds = time.perf_counter() - start
     return {
@@ -261,11 +261,12 @@ def combination_probe(pipeline, takes: list, seconds: float = 4.0, per_combinati
         ok = {"locomotion": 0, "arms": 0, "both": 0}
         count = 0
         for k in range(min(per_combination, len(walks), len(arms))):
-            walk_texts, arm_texts = describe(walks[k].features[:frames]), describe(arms[k].features[:frames])
+            walk_texts, arm_texts = (describe(walks[k].features[:frames], max_words=None),
+                                    describe(arms[k].features[:frames], max_words=None))
             parts = {**walk_texts["parts"], "left_arm": arm_texts["parts"]["left_arm"],
                      "right_arm": arm_texts["parts"]["right_arm"]}
             generation = pipeline.generate(parts, seconds=seconds, seed=k, use_diffusion=False)
-            measured = describe(generation.features)
+            measured = describe(generation.features, max_words=None)
             loco = all(fn(walk_content, measured) for prop, (contents, fn) in checks.items()
                        if walk_content in contents and prop not in ("running", "walking, not running"))
             arm = all(fn(arm_content, measured) for prop, (contents, fn) in checks.items()

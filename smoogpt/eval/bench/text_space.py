@@ -124,7 +124,7 @@ def measure_takes(takes: Iterable, seed: int = 0, thresholds: Thresholds = THRES
         for key in _NOT_MEASURED_WHEN_ZERO:
             if values[key] <= 0:
                 values[key] = math.nan
-        texts = describe_stats(stats, seed, thresholds)
+        texts = describe_stats(stats, seed, thresholds, max_words=None)
         measured.append(MeasuredTake(take.take_id, take.dataset, take.content, take.style, take.split,
                                      values, texts["parts"], texts["global"]))
     return measured
