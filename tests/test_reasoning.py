@@ -107,6 +107,12 @@ def test_in_place_and_repeats_in_the_describer_vocabulary():
      lambda p: "kicks" in p["right_leg"] and "runs" not in p["left_leg"] + p["right_leg"]),
     ("someone waves both hands", "wave-both-hands", lambda p: says_waving(p["left_arm"]) and says_waving(p["right_arm"])),
     ("a man runs backward", "run", lambda p: says_direction(p["root"], "backward") and "runs backward" in p["left_leg"]),
+    # the real punch and kick takes turn about between repetitions: unasked, no turn; asked, its side
+    ("a person punches", "punch",
+     lambda p: "stays in place" in p["root"] and not says_turning(p["root"], "left") and "turns" not in p["root"]),
+    ("a person kicks with the right leg", "kick", lambda p: p["root"] == "stays in place"),
+    ("a person punches and turns right", "punch",
+     lambda p: says_turning(p["root"], "right") and not says_turning(p["root"], "left")),
 ])
 def test_modifiers_are_binding(reasoner, sentence, content, check):
     answer = reasoner.reason(sentence)

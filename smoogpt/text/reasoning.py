@@ -462,6 +462,8 @@ class ContentReasoner:
 
     def _edit(self, content: str, mods: Modifiers) -> tuple[dict[str, str], list[str]]:
         """The template of `content` with what the sentence states and it lacks written in."""
+        from smoogpt.text.composition import split_clauses
+
         parts = dict(self.templates[content].parts)
         edits = []
         if content in self.locomotion:
@@ -487,6 +489,20 @@ class ContentReasoner:
                 # (the one normal kick and slash takes of the data step about while they act).
                 parts = hold_in_place(parts)
                 edits.append("stays in place")
+            if mods.turn is None and not mods.turn_degrees and "turn" not in content:
+                # Nor does it turn unless the sentence turns it: the data's kick, punch and slash
+                # takes turn about between repetitions, and a turn asked for sends retrieval to
+                # the windows that also travel.
+                kept = [c.text for c in split_clauses("root", parts["root"]) if c.slot != "turn"]
+                if len(kept) < len(split_clauses("root", parts["root"])):
+                    parts = {**parts, "root": ", ".join(kept) or "stays in place"}
+                    edits.append("faces one way")
+            elif mods.turn in SIDES:
+                before = parts["root"]
+                parts["root"] = set_turn(parts["root"], mods.turn, mods.turn_degrees)
+                if parts["root"] != before:
+                    edits.append(f"turns {mods.turn}" + (f" by about {mods.turn_degrees} degrees"
+                                                         if mods.turn_degrees else ""))
             if mods.sides and len(mods.sides) == 1 and content not in GESTURE_CONTENTS:
                 active = _active_sides(parts, group, content)
                 if active and mods.sides[0] not in active:

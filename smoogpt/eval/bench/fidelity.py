@@ -843,7 +843,7 @@ def fidelity_markdown(results: dict) -> str:
              "describer finds (a lexicon clause the describer has no words for, such as \"toes turned out\", never "
              "agrees; a described clause that only adds a speed or size the request leaves open, as \"waves it side "
              "to side quickly\" for \"waves it side to side\", agrees). *Shown texts*: the same against the texts "
-             "as the app shows them, at most four clauses a part, so a clause found but not shown does not agree. "
+             "as the app shows them, at most four clauses a part and under 60 words a set, so a clause found but not shown does not agree. "
              "Token step: median time to make the six token streams (retrieval: the memory lookup).", "",
              "| generator | prompt suite pass | read-back agreement | read-back, shown texts | s / 6-s clip "
              "| token step, ms | checks | clauses | errors |",
