@@ -80,11 +80,27 @@ def test_walks_that_already_match_and_non_walks_are_left_alone(walk):
 
 
 def test_fast_or_long_requests_lengthen_the_stride_at_most_by_the_cap(walk):
+    long_only = dict(WALK, left_leg="walks with very long strides", right_leg="walks with very long strides")
+    controlled, report = control_pace(walk, long_only)
+    assert 1.0 < report.stride_factor <= MAX_LENGTHEN and report.tempo == 1.0
+    assert report.speed_after > report.speed_before
+
+
+def test_a_fast_walk_with_a_step_grade_quickens_its_cadence_and_stays_a_walk(walk):
+    """Fast and long-stepped: the stride goes to the long grade and the tempo makes up the
+    pace, but never so far that the describer reads a run (flight, a jogging cadence)."""
     parts = dict(WALK, root="goes forward quickly", left_leg="walks with long strides",
                  right_leg="walks with long strides")
     controlled, report = control_pace(walk, parts)
-    assert 1.0 < report.stride_factor <= MAX_LENGTHEN and report.tempo == 1.0
-    assert report.speed_after > report.speed_before
+    assert report.stride_factor <= MAX_LENGTHEN and report.tempo > 1.0
+    assert report.speed_after > 1.15 * report.speed_before
+    assert measure(walk).root.gait == "walk" and measure(controlled).root.gait == "walk"
+    # played at twice the tempo the same walk reads as a run: the edit backed off before that
+    from smoogpt.motion.gait import change_tempo, extend_walk, gait_period
+
+    period = gait_period(walk, measure(walk).left_leg.cadence)
+    doubled = change_tempo(extend_walk(walk, 2 * len(walk), period), 2.0)[:len(walk)]
+    assert measure(doubled).root.gait == "run" and report.tempo < 2.0
 
 
 def test_the_pipeline_reports_pace_control_and_keeps_the_tokens(tmp_path):
@@ -174,6 +190,10 @@ def test_a_pace_cadence_and_step_grade_no_walk_can_keep_together_is_made_feasibl
     assert feasible["left_leg"] == "walks with very short steps, steps quickly, knee bent"
     assert feasible["right_leg"] == "walks with very short steps, steps quickly"
     assert feasible_gait_texts(dict(WALK, root="moves forward slowly")) == dict(WALK, root="moves forward slowly")
+    # a run is never slow (the data's slowest runs read "at a moderate pace")
+    slow_run = dict(WALK, root="moves forward slowly, no bounce", left_leg="runs with short steps",
+                    right_leg="runs with short steps")
+    assert feasible_gait_texts(slow_run)["root"] == "moves forward at a moderate pace, no bounce"
     controlled, _ = control_pace(walk, feasible)
     read = describe(joints_from_features(features_from_joints(controlled)), canonical=True, max_words=None)["parts"]
     assert "slowly" in read["root"] or "slow pace" in read["root"]

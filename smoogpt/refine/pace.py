@@ -64,6 +64,8 @@ MIN_TEMPO_FOR_STEPS = 0.5
 # to make up the frames: `extend_walk`); cadence targets sit this far inside their grade
 MAX_TEMPO = 2.0
 CADENCE_MARGIN = 1.08
+# How far toward the asked stride and tempo an edit that made a walk read as a run is retried.
+HOLD_WALK_SHARES = (0.8, 0.6, 0.4, 0.2, 0.0)
 # Walking speed / (step length × steps per second) on the train split's walks: median 1.026,
 # 10th–90th percentile 1.00–1.05. With it, a pace and a cadence bound the step length.
 SPEED_PER_STEP_RATE = 1.03
@@ -171,9 +173,17 @@ def feasible_step_grade(pace: str, cadence: str, steps: str, thresholds: Thresho
 def feasible_gait_texts(parts: dict[str, str], thresholds: Thresholds = THRESHOLDS) -> dict[str, str]:
     """The part texts with the legs' step grade moved to the nearest one the root's pace and
     the legs' cadence allow together (`feasible_step_grade`): three claims a walk cannot
-    make at once would leave one unmet whatever the generator does. Texts that ask no pace,
-    no cadence or no step grade, and walks already feasible, come back as they are."""
+    make at once would leave one unmet whatever the generator does. A run asked to go slowly
+    goes at a moderate pace. Texts that ask no pace, no cadence or no step grade, and walks
+    already feasible, come back as they are."""
     request = pace_request(parts)
+    runs = any(re.search(r"\bruns\b", parts.get(leg) or "") for leg in ("left_leg", "right_leg"))
+    if request.travels and not request.walks and runs and request.pace == "slow":
+        # A run is never slow: the slowest runs of the data (proud, sad, tired, 1.6–1.9 m/s)
+        # read "at a moderate pace", which is what a slow style's run becomes.
+        from smoogpt.text.reasoning import set_pace
+
+        return {**parts, "root": set_pace(parts["root"], "moderate")}
     if not (request.travels and request.walks and request.pace and request.cadence):
         return dict(parts)
     out = dict(parts)
@@ -219,7 +229,7 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
     if step > high:
         step_goal = 0.5 * (low + high) / step
         why.append(f"legs ask {request.steps} steps: {step:.2f} m")
-    tempo = 1.0
+    tempo, period = 1.0, 0       # period: frames of the gait cycle repeated when played faster
     if speed_goal < 1.0 or step_goal < 1.0:   # a slow or short request wins over a fast or long one
         speed_goal = min(speed_goal, step_goal)
         if stats.left_leg.cadence > CALM_CADENCE:   # a hurried cadence is slowed too, not only the stride
@@ -252,13 +262,22 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
             step_goal = 0.5 * (low + high) / step
             why.append(f"legs ask {request.steps} steps: {step:.2f} m")
         factor = min(max_lengthen, max(speed_goal, step_goal))
+        if request.pace == "fast" and speed_goal > 1.0 and request.steps and np.isfinite(high):
+            # Fast *and* stepped: lengthening the stride alone to the fast speed makes very long
+            # steps. The step goes to (or stays in) its grade and the cadence quickens for the
+            # rest of the pace, the last gait cycle repeated (a walk played so fast that it
+            # reads as a run is backed off below).
+            stride = step_goal if step < low else 1.0
+            period = gait_period(joints, stats.left_leg.cadence)
+            tempo = float(np.clip(speed_goal / stride, 1.0, MAX_TEMPO if period else 1.0))
+            factor = float(np.clip(stride, MAX_SHORTEN, max_lengthen))
         slow_limit = SLOW_MARGIN * thresholds.slow_speed
         if request.pace == "slow" and factor > 1.0 and speed * factor > slow_limit:
             # longer steps must not make a slow walk fast: the cadence slows for them (to
             # MIN_TEMPO_FOR_STEPS, or MIN_TEMPO without a step request), and past that the steps stay shorter
             tempo = max(MIN_TEMPO_FOR_STEPS if request.steps else MIN_TEMPO, slow_limit / (speed * factor))
             factor = min(factor, max(1.0, slow_limit / (speed * tempo)))
-    cadence_set, period = False, 0
+    cadence_set = False
     if request.cadence is not None:
         # The legs' cadence comes after the root's pace and before the step length: the
         # tempo moves the cadence into its grade, and a pace the root asks for is kept by the
@@ -267,18 +286,22 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
         cadence = stats.left_leg.cadence
         if cadence > 0 and not slowest <= cadence * tempo < fastest:
             goal = fastest / CADENCE_MARGIN if request.cadence == "slow" else slowest * CADENCE_MARGIN
-            period = gait_period(joints, cadence)
+            period = period or gait_period(joints, cadence)
             ceiling = MAX_TEMPO if period else 1.0     # no cycle to repeat: it cannot be played faster
             new_tempo = float(np.clip(goal / cadence, MIN_TEMPO_FOR_STEPS, ceiling))
-            if request.pace is not None:      # otherwise the steps keep their length
+            # Without a pace the steps keep their length; a slow walk stays as slow; a fast one
+            # is not made faster than its pace needs.
+            if request.pace == "slow":
                 factor = float(np.clip(factor * tempo / new_tempo, MAX_SHORTEN, max_lengthen))
+            elif request.pace == "fast":
+                factor = float(np.clip(min(factor, speed_goal / new_tempo), MAX_SHORTEN, max_lengthen))
             tempo, cadence_set = new_tempo, True
             why.append(f"legs ask to step {'slowly' if request.cadence == 'slow' else 'quickly'}: "
                        f"{cadence:.0f} steps/min")
     if factor == 1.0 and tempo == 1.0:
         return joints, report(1.0, 1.0, None, "the generated walk already has the asked pace and steps")
     controlled = _apply(joints, factor, tempo, period)
-    if request.steps and np.isfinite(high) and not (cadence_set and request.pace is not None):
+    if request.steps and np.isfinite(high) and not (cadence_set and request.pace == "slow"):
         # The measured step does not scale exactly with the stride (the knees, a slower tempo):
         # a step outside the middle half of its grade is corrected once, toward the middle, so
         # the small changes later edits make keep it in the grade.
@@ -289,10 +312,24 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
             corrected = float(np.clip(factor * 0.5 * (low + high) / after, MAX_SHORTEN, max_lengthen))
             # ...unless that undoes the pace the root asks for (then the pace wins)
             undoes_slow = request.pace == "slow" and measured.root.speed * corrected / factor >= thresholds.slow_speed
-            undoes_fast = request.pace == "fast" and corrected < factor
+            undoes_fast = (request.pace == "fast" and corrected < factor
+                           and measured.root.speed >= thresholds.fast_speed)
             if not (undoes_slow or undoes_fast):
                 factor = corrected
                 controlled = _apply(joints, factor, tempo, period)
+    if stats.root.gait == "walk" and measure(controlled, thresholds).root.gait == "run":
+        # Played so fast, or with so long a stride, that the feet leave the ground together (or
+        # step at a jogging cadence): the describer reads a run. The edit backs off until the
+        # walk stays a walk; the legs' "walks" outweighs the rest of the pace.
+        # The tempo gives way first (a jogging cadence), then the stride with it.
+        tries = [(factor, 1.0 + share * (tempo - 1.0)) for share in HOLD_WALK_SHARES[:-1]]
+        tries += [(1.0 + share * (factor - 1.0), 1.0) for share in HOLD_WALK_SHARES]
+        for tried_factor, tried_tempo in tries:
+            candidate = _apply(joints, tried_factor, tried_tempo, period)
+            if measure(candidate, thresholds).root.gait == "walk":
+                factor, tempo, controlled = tried_factor, tried_tempo, candidate
+                why.append("backed off to stay a walk")
+                break
     done = f"stride × {factor:.2f}" + (f", tempo × {tempo:.2f}" if round(tempo, 2) != 1.0 else "")
     return controlled, report(float(factor), float(tempo), controlled, "; ".join(why) + f" → {done}")
 

@@ -247,7 +247,7 @@ _LEG_DIRECTION = re.compile(r"\b(walks|runs|takes (?:short|normal|long) steps)(\
 _DIRECTION_PHRASE = {"forward": "forward", "backward": "backward", "left": "to the left", "right": "to the right"}
 _ROOT_PACE = re.compile(r"\s*\b(at an? (?:steady|even|moderate|slow|fast|quick|normal) pace|at full speed|"
                         r"very quickly|very fast|very slowly|quickly|slowly|fast)\b")
-_PACE_WORD = {"slow": "slowly", "fast": "quickly"}
+_PACE_WORD = {"slow": "slowly", "moderate": "at a moderate pace", "fast": "quickly"}
 _TURN_CLAUSE = re.compile(r"\bturns (?:to the )?(left|right)(?: by about (\d+) degrees)?|"
                           r"\bturns about (\d+) degrees to the (left|right)")
 _COUNT_WORD = re.compile(r"\b(once|twice|three times|several times)\b")
@@ -270,7 +270,7 @@ def set_direction(parts: dict[str, str], direction: str) -> dict[str, str]:
 
 
 def set_pace(root: str, speed: str) -> str:
-    """The root's travel clause at `speed` ("slow" | "fast")."""
+    """The root's travel clause at `speed` ("slow" | "moderate" | "fast")."""
     word = _PACE_WORD[speed]
     if not _TRAVEL_DIRECTION.search(root):
         return root
