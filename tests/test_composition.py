@@ -147,3 +147,15 @@ def test_composed_sets_stay_under_the_word_limit(lexicon):
         composed = compose_parts(KICK, lexicon.lookup(style).parts)
         assert word_count(composed) < SET_WORD_LIMIT, style
         assert "kicks to the side three times" in composed["right_leg"]
+
+
+def test_a_body_standing_still_takes_no_qualities_of_stepping(lexicon):
+    proud, old = lexicon.lookup("proud").parts, lexicon.lookup("old").parts
+    assert "feet cross over" in proud["left_leg"] and "stiff" in old["backbone"]
+    standing = compose_parts(WAVE, {**proud, "backbone": old["backbone"]})
+    assert "cross" not in standing["left_leg"] + standing["right_leg"]
+    assert "stiff" not in standing["backbone"] and "hunched" in standing["backbone"]
+    walking = compose_parts(WALK, {**proud, "backbone": old["backbone"]})
+    assert "feet cross over" in walking["left_leg"] and "stiff" in walking["backbone"]
+    zombie_standing = compose_parts(WAVE, lexicon.lookup("zombie").parts)
+    assert "stiff" not in zombie_standing["left_leg"] and "stiff" not in zombie_standing["backbone"]

@@ -16,7 +16,10 @@ records whose target they write:
 - a part the content leaves idle (an arm hanging, an arm swinging with the steps) takes the
   style's pose or gesture (walk + aeroplane: arms out to the sides); a part the content
   uses for a gesture keeps it;
-- the style never adds travel, turns, steps or kicks the content does not have.
+- the style never adds travel, turns, steps or kicks the content does not have, nor the
+  qualities of stepping to a body that stands still (feet that cross over, stiff-legged
+  swings, a stiff or rotating trunk);
+- a composed set stays under the word limit of a set a person reads (`fit_word_limit`).
 
 Written by hand: no library composes clause-level body-part descriptions.
 """
@@ -94,6 +97,7 @@ _LENGTH = re.compile(r"\b(short|normal|long|small|big) (steps|strides)\b")
 _DIRECTION = re.compile(r"\b(forward and to the (left|right)|diagonally forward to the (left|right)|"
                         r"backwards?|sideways to the (left|right)|to the (left|right)|forward|ahead)\b")
 _LEG_PACE = re.compile(r"\b(quickly|slowly|quick|slow)\b")
+_STEP_QUALITY = re.compile(r"\bcross|\bstiff\b")
 
 
 @dataclass(frozen=True)
@@ -184,7 +188,11 @@ def _compose_root(content: list[Clause], style: list[Clause]) -> str:
     return _join(out)
 
 
-def _compose_backbone(content: list[Clause], style: list[Clause]) -> str:
+def _compose_backbone(content: list[Clause], style: list[Clause], content_travels: bool = True) -> str:
+    if not content_travels:
+        # Stiffness and shoulder rotation are how the trunk turns with the steps (the describer
+        # grades them on travelling motions only): a body standing still has neither.
+        style = [c for c in style if c.slot not in ("stiff", "rotation")]
     if _has(content, "bow", "twist"):
         # The content uses the back for an action: keep it, take only the head and stiffness.
         kept = [c.text for c in content if not (c.slot in ("head", "stiff") and _has(style, c.slot))]
@@ -277,7 +285,10 @@ def _compose_leg(content: list[Clause], style: list[Clause]) -> str:
             out.append(pace.text)
         out += [c.text for slot in _LEG_WALK_SLOTS for c in _all(style, slot)]
         return _join(out)
-    # Standing (or anything else without steps): the style's knees, stance and toes only.
+    # Standing (or anything else without steps): the style's knees, stance and toes only, and
+    # not the qualities of a step ("feet cross over" is where the swinging foot lands, "legs
+    # straight and stiff" how the swing bends the knee): a standing leg has neither.
+    style = [c for c in style if not (c.slot in _LEG_STAND_SLOTS and _STEP_QUALITY.search(c.text))]
     out = [c.text for c in content if not (c.slot in _LEG_STAND_SLOTS and _has(style, c.slot))]
     out += [c.text for slot in _LEG_STAND_SLOTS for c in _all(style, slot)]
     return _join(out)
@@ -292,7 +303,7 @@ def compose_part_text(part: str, content: str, style: str, content_travels: bool
     elif group == "root":
         composed = _compose_root(c, s)
     elif group == "backbone":
-        composed = _compose_backbone(c, s)
+        composed = _compose_backbone(c, s, content_travels)
     elif group == "arm":
         composed = _compose_arm(c, s, content_travels)
     else:
