@@ -584,3 +584,16 @@ def test_shown_sets_stay_under_the_word_limit_keeping_what_each_part_does(real_t
     short = next(t for t, full in full_sets if word_count(full) < d.SET_WORD_LIMIT - 10)
     assert d.describe(short.joints, canonical=True)["parts"] == \
         d.describe(short.joints, canonical=True, max_words=None)["parts"]
+
+
+def test_a_raised_hand_held_without_moving_is_held_still_and_a_wave_is_not(real_takes):
+    """The user's "raised above the head, held still" has to be readable back: a raised pose
+    held for two seconds says "held still"; the raising take itself and a wave do not."""
+    take = next(t for t in real_takes if t.content == "raise-up-right-hand")
+    wrist = take.joints[:, sk.JOINT_INDEX["right_wrist"], 1]
+    held = np.repeat(take.joints[int(np.argmax(wrist))][None], 60, axis=0)
+    right = d.describe(held, canonical=True, max_words=None)["parts"]["right_arm"]
+    assert "raised above the head" in right and right.endswith("held still")
+    assert "held still" not in d.describe(take.joints, canonical=True, max_words=None)["parts"]["right_arm"]
+    wave = next(t for t in real_takes if t.content == "wave-left-hand")
+    assert "held still" not in d.describe(wave.joints, canonical=True, max_words=None)["parts"]["left_arm"]

@@ -93,7 +93,8 @@ README = """# Part-motion memory
 
 `memory.npz` + `memory.json`: the part token streams of the {takes} `train` takes of the
 Bandai Namco Research Motion Dataset 1 and 2 and the kinematic describer's texts of their
-{windows} windows (4 s every 1 s), as codes (uint16) and texts with fp16 sentence
+{windows} windows (4 s every 1 s), as codes (uint16) and texts (the calibrated describer's
+graded words, each window described as the tokenizer decodes it) with fp16 sentence
 embeddings — no features, joints or BVH. Built by `python -m smoogpt memory build` with the
 shipped part tokenizer, whose fingerprint it records: loading it with another tokenizer is
 refused. Read by the retrieval generator (`smoogpt.memory.Retriever`).

@@ -482,7 +482,8 @@ def _gesture_details(a: ArmStats, f: _Arm, other: ArmStats, other_f: _Arm, rng: 
         clauses.append(_pick(rng, ("extended forward", "arm stretched forward")))
     elif f.peak in ("chest", "shoulder", "head") and a.peak_side_reach >= th.reach_side:
         clauses.append(_pick(rng, ("extended to the side", "arm stretched to the side")))
-    elif a.peak_elbow_deg >= th.elbow_straight_deg:
+    # The elbow too, after a reach: an arm can reach out with the elbow straight or bent.
+    if a.peak_elbow_deg >= th.elbow_straight_deg:
         clauses.append(_pick(rng, ("elbow straight", "arm straight")))
     elif a.peak_elbow_deg < th.elbow_bent_deg:
         clauses.append(_pick(rng, ("elbow bent", "bent at the elbow")))
@@ -526,8 +527,11 @@ def _arm_text(stats: MotionStats, side: str, rng: random.Random, th: Thresholds,
         return _pick(rng, ("flaps up and down", "flaps up and down like a wing"))
     else:
         return _join(_arm_rest_clauses(a, moving, rng, th, g))
-    clauses = [c for c in clauses if c]
-    return _join(clauses + _gesture_details(a, f, other, other_f, rng, th, moving))
+    clauses = [c for c in clauses if c] + _gesture_details(a, f, other, other_f, rng, th, moving)
+    if a.speed < th.still_arm_speed and not (f.waves or f.punches):
+        # A raised pose held without moving, said as of a resting arm (a wrist-only wave is slow too).
+        clauses.append(_pick(rng, ("held still", "does not move")))
+    return _join(clauses)
 
 
 def _arm_rest_clauses(a: ArmStats, moving: bool, rng: random.Random, th: Thresholds, g: _Grader) -> list[str]:
