@@ -335,6 +335,14 @@ def test_a_qualifier_the_request_leaves_open_still_agrees_but_not_the_other_way(
     assert not agreed({"right_arm": "waves side to side, slowly"}, quick)["slowly"]
 
 
+def test_now_and_then_agrees_with_the_clause_it_qualifies():
+    agreed = lambda asked, got: {r["clause"]: r["agreed"] for r in F.read_back({"left_leg": asked}, {"left_leg": got})}
+    assert agreed("walks with short steps, feet cross over now and then",
+                  "walks with short steps, feet cross over")["feet cross over now and then"]
+    assert not agreed("walks with short steps, feet cross over now and then",
+                      "walks with short steps, narrow stance")["feet cross over now and then"]
+
+
 def test_a_pose_agrees_with_what_it_implies_and_nothing_else():
     agreed = lambda asked, got: {r["clause"]: r["agreed"] for r in F.read_back({"left_arm": asked}, {"left_arm": got})}
     assert agreed("hand on the hip, elbow bent", "hand on the hip")["elbow bent"]

@@ -190,6 +190,11 @@ def test_a_pace_cadence_and_step_grade_no_walk_can_keep_together_is_made_feasibl
     assert feasible["left_leg"] == "walks with very short steps, steps quickly, knee bent"
     assert feasible["right_leg"] == "walks with very short steps, steps quickly"
     assert feasible_gait_texts(dict(WALK, root="moves forward slowly")) == dict(WALK, root="moves forward slowly")
+    # one walk, one step length: the shorter of two
+    uneven = dict(WALK, root="moves backward slowly", left_leg="walks backward with short steps, leg straight",
+                  right_leg="walks backward with normal steps, leg straight")
+    assert feasible_gait_texts(uneven)["right_leg"] == "walks backward with short steps, leg straight"
+    assert feasible_gait_texts(uneven)["left_leg"] == uneven["left_leg"]
     # a run is never slow (the data's slowest runs read "at a moderate pace")
     slow_run = dict(WALK, root="moves forward slowly, no bounce", left_leg="runs with short steps",
                     right_leg="runs with short steps")

@@ -173,9 +173,10 @@ def feasible_step_grade(pace: str, cadence: str, steps: str, thresholds: Thresho
 def feasible_gait_texts(parts: dict[str, str], thresholds: Thresholds = THRESHOLDS) -> dict[str, str]:
     """The part texts with the legs' step grade moved to the nearest one the root's pace and
     the legs' cadence allow together (`feasible_step_grade`): three claims a walk cannot
-    make at once would leave one unmet whatever the generator does. A run asked to go slowly
-    goes at a moderate pace. Texts that ask no pace, no cadence or no step grade, and walks
-    already feasible, come back as they are."""
+    make at once would leave one unmet whatever the generator does. The two legs of a walk
+    take one step length (the shorter where they name two), and a run asked to go slowly goes
+    at a moderate pace. Texts that ask none of these, and walks already feasible, come back
+    as they are."""
     request = pace_request(parts)
     runs = any(re.search(r"\bruns\b", parts.get(leg) or "") for leg in ("left_leg", "right_leg"))
     if request.travels and not request.walks and runs and request.pace == "slow":
@@ -184,17 +185,21 @@ def feasible_gait_texts(parts: dict[str, str], thresholds: Thresholds = THRESHOL
         from smoogpt.text.reasoning import set_pace
 
         return {**parts, "root": set_pace(parts["root"], "moderate")}
-    if not (request.travels and request.walks and request.pace and request.cadence):
+    if not (request.travels and request.walks):
         return dict(parts)
+    found = {leg: _STEPS.search(parts.get(leg) or "") for leg in ("left_leg", "right_leg")}
+    asked = {leg: _STEP_SYNONYMS.get(m.group(1), m.group(1)) for leg, m in found.items() if m}
+    if not asked:
+        return dict(parts)
+    # One walk, one step length: where the legs name two, the shorter (what control_pace makes).
+    grade = min(asked.values(), key=STEP_WORDS.index)
+    if request.pace and request.cadence:
+        grade = feasible_step_grade(request.pace, request.cadence, grade, thresholds)
     out = dict(parts)
-    for part in ("left_leg", "right_leg"):
-        found = _STEPS.search(parts.get(part) or "")
-        if found is None:
-            continue
-        asked = _STEP_SYNONYMS.get(found.group(1), found.group(1))
-        grade = feasible_step_grade(request.pace, request.cadence, asked, thresholds)
-        if grade != asked:
-            out[part] = f"{parts[part][:found.start()]}{grade} {found.group(2)}{parts[part][found.end():]}"
+    for leg, match in found.items():
+        if match is not None and asked[leg] != grade:
+            text = parts[leg]
+            out[leg] = f"{text[:match.start()]}{grade} {match.group(2)}{text[match.end():]}"
     return out
 
 

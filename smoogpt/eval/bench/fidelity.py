@@ -462,6 +462,9 @@ _THEN_RULES: tuple[tuple[str, str], ...] = (
     (r"^then (lowers it again|brings it back down)$", "then lowers it"),
 )
 _CLAUSE_RULES: tuple[tuple[str, str], ...] = (
+    # "now and then" makes a clause intermittent, which the describer does not grade: the
+    # motion that does the clause does it now and then too
+    (r"\s+now and then$", ""),
     # root
     (r"\s*\(about \d+ degrees\)", ""),                        # "(about 15 degrees)" qualifies a lean
     (r"\b(travels|goes)\b", "moves"),
