@@ -159,3 +159,17 @@ def test_a_body_standing_still_takes_no_qualities_of_stepping(lexicon):
     assert "feet cross over" in walking["left_leg"] and "stiff" in walking["backbone"]
     zombie_standing = compose_parts(WAVE, lexicon.lookup("zombie").parts)
     assert "stiff" not in zombie_standing["left_leg"] and "stiff" not in zombie_standing["backbone"]
+
+
+def test_a_run_takes_no_walking_cadence_or_shuffle(lexicon):
+    run = {**WALK, "root": "moves forward quickly", "left_leg": "runs with short steps, narrow stance",
+           "right_leg": "runs with short steps, narrow stance"}
+    old = lexicon.lookup("old").parts
+    assert "shuffles" in old["left_leg"]
+    composed = compose_parts(run, {**old, "left_leg": old["left_leg"] + ", steps slowly",
+                                   "right_leg": old["right_leg"] + ", steps slowly"})
+    for leg in ("left_leg", "right_leg"):
+        assert composed[leg].startswith("runs with short steps") and "knee bent" in composed[leg]
+        assert "shuffles" not in composed[leg] and "steps slowly" not in composed[leg]
+    walked = compose_parts(WALK, old)
+    assert "shuffles" in walked["left_leg"]

@@ -33,7 +33,7 @@ def test_claims_are_read_from_the_describer_vocabulary():
                            "right_leg": "walks"})
     kinds = {(c.part, c.quantity) for c in claims}
     assert kinds == {("backbone", "lean_deg"), ("backbone", "grade:head_pitch_deg"), ("left_arm", "above_head"),
-                     ("right_arm", "reach_forward"), ("right_arm", "hand_level")}
+                     ("left_arm", "stat:speed"), ("right_arm", "reach_forward"), ("right_arm", "hand_level")}
     lean = next(c for c in claims if c.quantity == "lean_deg")
     assert (lean.low, lean.high) == (25.0, 37.0)
     assert next(c for c in claims if c.part == "left_arm").share == 0.8       # "held still"
@@ -328,6 +328,22 @@ def test_stiff_legs_swing_straight_and_keep_the_feet_planted_and_clear(walk):
     feet = [sk.JOINT_INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("ankle", "foot")]
     assert out[:, feet, 1].min() >= walk[:, feet, 1].min() - 0.01
     assert fs_ratio(out) <= fs_ratio(walk) + 0.02
+
+
+def test_an_arm_asked_to_hang_still_on_a_walk_stops_swinging_and_the_legs_do_not_move(walk):
+    from smoogpt.motion.kinematics import THRESHOLDS
+
+    parts = {**describe(walk, canonical=True)["parts"], "left_arm": "hangs relaxed at the side, held still"}
+    before = measure(walk)
+    assert before.left_arm.swing > THRESHOLDS.swing_min and before.left_arm.speed > THRESHOLDS.still_arm_speed
+    out, report = enforce_claims(walk, parts)
+    after = measure(out)
+    assert after.left_arm.swing < THRESHOLDS.swing_min and after.left_arm.speed < THRESHOLDS.still_arm_speed
+    read = describe(out, canonical=True, max_clauses=None, max_words=None)["parts"]["left_arm"]
+    assert read.startswith("hangs relaxed at the side") and read.endswith("held still")
+    assert "left_arm" in report.enforced and after.right_arm.swing == pytest.approx(before.right_arm.swing, rel=0.05)
+    assert np.abs(_bones(out) - _bones(walk)).max() < 1e-4
+    assert np.abs(out[:, LEGS] - walk[:, LEGS]).max() < 1e-6
 
 
 def test_a_turn_of_a_named_size_is_scaled_into_the_describers_band(walk):

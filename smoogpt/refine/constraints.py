@@ -381,7 +381,7 @@ VALUE_LABELS = {"bounce": "bounce (m)", "sway": "sway (m)", "knee_flexion_deg": 
                 "elbow_deg": "elbow angle (°)", "peak_elbow_deg": "elbow angle (°)", "arm_swing": "swing (m)",
                 "twist_range_deg": "shoulder turn (°)", "roll_range_deg": "trunk rock (°)",
                 "clearance": "toe clearance (m)", "clearance_ratio": "toe clearance / the other foot's",
-                "knee_peak_deg": "knee peak bend (°)", "turn": "turn (°)"}
+                "knee_peak_deg": "knee peak bend (°)", "turn": "turn (°)", "speed": "wrist speed (m/s)"}
 
 
 def value_label(quantity_name: str) -> str:

@@ -50,6 +50,10 @@ SHUFFLES, DRAGS = "shuffles", "drags"
 # "legs straight and stiff": the knee's 95th-percentile bend under THRESHOLDS.stiff_knee_deg
 # while stepping (the describer's test); the swing knee is straightened to STIFF_AIM × it.
 STIFF_LEGS, STIFF_AIM = "stiff legs", 0.85
+# An arm that "hangs relaxed at the side" on a walk swings under THRESHOLDS.swing_min (else
+# the describer says "very small swing"); one "held still" moves its wrist (relative to the
+# shoulder, 90th percentile) under THRESHOLDS.still_arm_speed. Both aim at STILL_AIM × it.
+HANGS, HELD_STILL, STILL_AIM = "hangs", "held still", 0.6
 MAX_CIRCUMDUCTION_DEG = 35.0          # how far a stiff leg may swing out to clear the floor
 CLEARANCE_AIM = 0.6                   # a lowered foot aims this far inside the threshold
 # Clause → (statistic, grade), in the describer's words (smoogpt.text.describer's _CHEST,
@@ -70,7 +74,9 @@ _WORDS: dict[str, tuple[tuple[str, str, int | str], ...]] = {
             (r"^(?:elbow straight|arm straight)$", "elbow_deg", 3),
             (r"^very small swing$", "arm_swing", 0), (r"^small swing$", "arm_swing", 1),
             (r"^moderate swing$", "arm_swing", 2), (r"^wide swing$", "arm_swing", 3),
-            (r"^very wide swing$", "arm_swing", 4)),
+            (r"^very wide swing$", "arm_swing", 4),
+            (r"^(?:hangs relaxed|hangs loosely|rests) at the side$", "arm_swing", HANGS),
+            (r"^(?:held still|does not move)$", "speed", HELD_STILL)),
     "leg": ((r"^leg straight$", "knee_flexion_deg", 0), (r"^knee slightly bent$", "knee_flexion_deg", 2),
             (r"^knee bent$", "knee_flexion_deg", 3),
             (r"^narrow stance$", "stance_width", 0), (r"^(?:wide stance|feet set wide apart)$", "stance_width", 2),
@@ -111,7 +117,7 @@ def graded_claims(parts: dict[str, str]) -> list:
                 if not re.search(pattern, clause.text):
                     continue
                 if statistic == "arm_swing" and gesture:
-                    break           # a gesturing arm does not swing with the steps
+                    break           # a gesturing arm does not swing with the steps (nor hangs)
                 if statistic == "elbow_deg" and gesture:
                     if grade not in GESTURE_ELBOW_GRADES:
                         break       # the describer has no "slightly bent" for a gesture
@@ -122,6 +128,10 @@ def graded_claims(parts: dict[str, str]) -> list:
                     claims.append(Claim(part, clause.text, "stat:clearance", -np.inf, THRESHOLDS.shuffle_clearance, 1.0))
                 elif grade == STIFF_LEGS:
                     claims.append(Claim(part, clause.text, "stat:knee_peak_deg", -np.inf, THRESHOLDS.stiff_knee_deg, 1.0))
+                elif grade == HANGS:
+                    claims.append(Claim(part, clause.text, "stat:arm_swing", -np.inf, THRESHOLDS.swing_min, 1.0))
+                elif grade == HELD_STILL:
+                    claims.append(Claim(part, clause.text, "stat:speed", -np.inf, THRESHOLDS.still_arm_speed, 1.0))
                 elif grade == DRAGS:
                     claims.append(Claim(part, clause.text, "stat:clearance_ratio", -np.inf, THRESHOLDS.drag_ratio, 1.0))
                 else:
@@ -185,6 +195,8 @@ def _held_twist(claim, stats: MotionStats) -> bool:
 def _target(low: float, high: float, spread: float, statistic: str) -> float:
     if statistic in ("clearance", "clearance_ratio"):
         return CLEARANCE_AIM * high
+    if statistic == "speed" or (statistic == "arm_swing" and not np.isfinite(low)):
+        return STILL_AIM * high
     if statistic == "knee_peak_deg":
         return STIFF_AIM * high
     if np.isfinite(low) and np.isfinite(high):
@@ -206,7 +218,7 @@ def _spread(claim, stats: MotionStats) -> float:
     statistic = claim.quantity.split(":", 1)[1]
     if statistic == "peak_elbow_deg":
         return THRESHOLDS.elbow_straight_deg - THRESHOLDS.elbow_bent_deg
-    if statistic in ("clearance", "clearance_ratio", "knee_peak_deg"):
+    if statistic in ("clearance", "clearance_ratio", "knee_peak_deg", "speed"):
         return float(claim.high)             # (not used: _target aims inside the threshold)
     from smoogpt.text.calibration import load_calibration
 
@@ -278,6 +290,25 @@ def _scale_swing(joints: np.ndarray, side: str, factor: float) -> np.ndarray:
     out = joints.copy()
     for j in (J[f"{side}_elbow"], J[f"{side}_wrist"]):
         out[:, j] = joints[:, s] + turn.apply(joints[:, j] - joints[:, s])
+    return out
+
+
+def _damp_arm(joints: np.ndarray, side: str, factor: float) -> np.ndarray:
+    """The arm's motion about its mean pose (elbow and wrist, in the body's facing frame
+    relative to the shoulder) scaled by `factor`, bone lengths kept: an arm held stiller."""
+    forward, left, up = _body_axes(joints)
+    frame = np.stack([forward, left, np.broadcast_to(up, forward.shape)], axis=1)    # (T, 3 axes, 3)
+    out = joints.copy()
+    parent = J[f"{side}_shoulder"]
+    for name in ("elbow", "wrist"):
+        joint = J[f"{side}_{name}"]
+        offset = joints[:, joint] - joints[:, parent]
+        length = np.linalg.norm(offset, axis=-1, keepdims=True)
+        local = np.einsum("tij,tj->ti", frame, offset)
+        damped = local.mean(axis=0) + factor * (local - local.mean(axis=0))
+        world = np.einsum("tij,ti->tj", frame, damped)
+        out[:, joint] = out[:, parent] + world * length / np.maximum(np.linalg.norm(world, axis=-1, keepdims=True), 1e-9)
+        parent = joint
     return out
 
 
@@ -540,6 +571,8 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
             if widened is out:
                 break
             out = widened
+        elif statistic == "speed" and value > 1e-3:
+            out = _damp_arm(out, side, float(np.clip(target / value, SWING_FACTOR_LIMITS[0], 1.0)))
         elif statistic in ("twist_range_deg", "roll_range_deg") and value > 1e-3:
             axis = "twist" if statistic == "twist_range_deg" else "roll"
             factor = 1.0 if low <= value < high else float(np.clip(target / value, *SWING_FACTOR_LIMITS))

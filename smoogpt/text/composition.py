@@ -18,7 +18,7 @@ records whose target they write:
   uses for a gesture keeps it;
 - the style never adds travel, turns, steps or kicks the content does not have, nor the
   qualities of stepping to a body that stands still (feet that cross over, stiff-legged
-  swings, a stiff or rotating trunk);
+  swings, a stiff or rotating trunk), nor a walk's cadence, shuffle or drag to a run;
 - a composed set stays under the word limit of a set a person reads (`fit_word_limit`).
 
 Written by hand: no library composes clause-level body-part descriptions.
@@ -260,6 +260,10 @@ def _compose_leg(content: list[Clause], style: list[Clause]) -> str:
     if _has(content, "kick") or not style:
         return _join(c.text for c in content)
     if _has(content, "locomotion"):
+        if any(re.search(r"\bruns\b", c.text) for c in _all(content, "locomotion")):
+            # A run lifts its feet and its cadence is not graded (the describer grades a walk's):
+            # the style's cadence, shuffling and dragging stay with its walks.
+            style = [c for c in style if c.slot not in ("pace", "shuffle", "drag")]
         style_length = _first(style, "length", "locomotion")
         length = None
         if style_length is not None:
