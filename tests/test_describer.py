@@ -552,10 +552,14 @@ def test_every_clause_found_can_be_asked_for_and_the_shown_texts_are_its_first_o
     for take in real_takes[:40]:
         shown = d.describe(take.joints, canonical=True, max_words=None)["parts"]
         full = d.describe(take.joints, canonical=True, max_clauses=None, max_words=None)["parts"]
+        # One more clause allowed: where it differs from the shown text, the limit cut a clause.
+        # (A describer clause may hold commas itself, "raises the hand, holds it there", so the
+        # comma pieces of a shown text can outnumber MAX_CLAUSES.)
+        one_more = d.describe(take.joints, canonical=True, max_clauses=d.MAX_CLAUSES + 1, max_words=None)["parts"]
         for part in sk.PART_NAMES:
             short, every = split_clauses(part, shown[part]), split_clauses(part, full[part])
-            assert len(short) <= d.MAX_CLAUSES
             assert [c.text for c in every[:len(short)]] == [c.text for c in short]
+            assert shown[part] == full[part] or one_more[part] != shown[part]
             longer += len(every) > len(short)
     assert longer > 0                                  # some part has more to say than it shows
     assert d.describe(real_takes[0].joints)["parts"] == d.describe(real_takes[0].joints, max_clauses=d.MAX_CLAUSES)["parts"]
