@@ -30,7 +30,11 @@ quickly", the describer's cadence grades) is set by the tempo after the pace and
 step length: where the root asks a pace, the stride keeps it, so a slow walk that steps
 quickly takes very short steps (the three claims cannot all hold: a short step at a quick
 cadence is not slow). Played faster, the walk's last gait cycle is repeated to make up the
-frames (`smoogpt.motion.gait.extend_walk`), up to MAX_TEMPO. Motions that do not walk
+frames (`smoogpt.motion.gait.extend_walk`), up to MAX_TEMPO; a fast walk asked for a step
+grade keeps its step in the grade and is played faster for the rest of the pace, and any
+edit that would make the walk read as a run backs off (the tempo first). Before generation,
+`feasible_gait_texts` moves a composed step grade to one the asked pace and cadence allow
+(speed ≈ SPEED_PER_STEP_RATE × step × cadence). Motions that do not walk
 (standing, running, too few steps) and walks already in the asked category are left as
 they are.
 """
