@@ -37,7 +37,7 @@ def assets(tmp_path_factory):
     torch.manual_seed(0)
     # Paired like a trained model: the LM records the tokenizer whose codes it speaks.
     SMooGPTLanguageModel.from_config(tiny_config(), text_tokenizer).save_pretrained(
-        root / "lm", tokenizer_fingerprint=PartTokenizer.from_pretrained(root / "tokenizer").fingerprint())
+        root / "lm", tokenizer_fingerprint=PartTokenizer.from_pretrained(root / "tokenizer").code_fingerprint())
     return root
 
 

@@ -71,6 +71,33 @@ def test_two_ranks_end_with_identical_weights(tmp_path):
     assert PartTokenizer.from_pretrained(tmp_path / "export").config == model.config
 
 
+def test_the_tokenizer_decoders_train_on_two_ranks_with_identical_replicas(tmp_path):
+    """Stage 2 of the tokenizer (both phases) through its CLI under torchrun."""
+    torch.manual_seed(0)
+    PartTokenizer(load_recipe(TINY)[0]).save_pretrained(tmp_path / "stage_one")
+    recipe = {"model": {"width": 16, "blocks": 2},
+              "train": {"part_decoder_steps": 3, "part_decoder_batch_size": 4, "part_decoder_window": 16,
+                        "root_path_steps": 3, "root_path_batch_size": 4, "root_path_window": 32,
+                        "warmup_steps": 1, "val_every": 3, "checkpoint_every": 2, "log_every": 1,
+                        "threads": 2, "device": "cpu"}}
+    (tmp_path / "recipe.json").write_text(json.dumps(recipe))
+    env = {k: v for k, v in os.environ.items() if k not in ("RANK", "WORLD_SIZE", "LOCAL_RANK")}
+    env["OMP_NUM_THREADS"] = "1"
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", "--standalone",
+           "-m", "smoogpt", "train", "tokenizer-decoders", "--tokenizer", str(tmp_path / "stage_one"),
+           "--config", str(tmp_path / "recipe.json"), "--out", str(tmp_path / "run"),
+           "--export", str(tmp_path / "export"), "--synthetic", "8"]
+    proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    log = json.loads((tmp_path / "run" / "log.json").read_text())
+    assert log["world_size"] == 2 and log["steps"] == {"part_decoders": 3, "root_path": 3}
+    digests = log["replica_digests"]
+    assert len(digests) == 2 and digests[0] == digests[1]
+    exported = PartTokenizer.from_pretrained(tmp_path / "export")
+    assert exported.root_path is not None
+    assert exported.code_fingerprint() == PartTokenizer.from_pretrained(tmp_path / "stage_one").code_fingerprint()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("trainer", ["lm", "diffusion", "retrieval", "style"])
 def test_every_trainer_runs_on_two_ranks_with_identical_replicas(trainer, tmp_path):

@@ -78,7 +78,7 @@ def test_stylize_end_to_end_on_the_shipped_model(model):
 
 def test_shipped_memory_matches_the_shipped_tokenizer(model):
     assert model.retriever is not None
-    assert model.retriever.memory.tokenizer_fingerprint == model.tokenizer.fingerprint()
+    assert model.retriever.memory.tokenizer_fingerprint == model.tokenizer.code_fingerprint()
     assert set(model.retriever.memory.take_styles) <= {"normal", "active", "feminine", "happy", "sad", "angry",
                                                        "proud", "not-confident", "masculinity", "childish",
                                                        "tired", "chimpira", "exhausted", "masculine", "youthful"}

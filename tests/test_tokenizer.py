@@ -428,9 +428,9 @@ def test_a_checkpoint_refuses_a_tokenizer_it_was_not_trained_with():
     from smoogpt.tokenizer.model import TokenizerMismatch
 
     a, b = tiny_model(seed=0), tiny_model(seed=1)
-    a.check_trained_with("language model", a.fingerprint())
+    a.check_trained_with("language model", a.code_fingerprint())
     with pytest.raises(TokenizerMismatch, match="another part tokenizer"):
-        b.check_trained_with("language model", a.fingerprint())
+        b.check_trained_with("language model", a.code_fingerprint())
     with pytest.raises(TokenizerMismatch, match="records no part-tokenizer fingerprint"):
         a.check_trained_with("diffusion head", None)
 
@@ -447,7 +447,7 @@ def test_shipped_pipeline_refuses_a_language_model_of_another_tokenizer(tmp_path
     for item in (assets / "lm").iterdir():
         (root / "lm" / item.name).symlink_to(item)
     meta = json.loads((assets / "lm" / "smoogpt_lm.json").read_text())
-    assert meta["tokenizer_fingerprint"] == PartTokenizer.from_pretrained(assets / "tokenizer").fingerprint()
+    assert meta["tokenizer_fingerprint"] == PartTokenizer.from_pretrained(assets / "tokenizer").code_fingerprint()
     meta["tokenizer_fingerprint"] = "0" * 64
     (root / "lm" / "smoogpt_lm.json").unlink()
     (root / "lm" / "smoogpt_lm.json").write_text(json.dumps(meta))

@@ -96,7 +96,7 @@ Bandai Namco Research Motion Dataset 1 and 2 and the kinematic describer's texts
 {windows} windows (4 s every 1 s), as codes (uint16) and texts (the calibrated describer's
 graded words, each window described as the tokenizer decodes it) with fp16 sentence
 embeddings — no features, joints or BVH. Built by `python -m smoogpt memory build` with the
-shipped part tokenizer, whose fingerprint it records: loading it with another tokenizer is
+shipped part tokenizer, whose code fingerprint it records: loading it with another tokenizer is
 refused. Read by the retrieval generator (`smoogpt.memory.Retriever`).
 
 Derived from the Bandai Namco Research Motion Dataset 1 and 2 by Bandai Namco Research Inc.,

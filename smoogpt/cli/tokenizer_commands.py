@@ -3,6 +3,8 @@
     python -m smoogpt train tokenizer --config configs/tokenizer.json --out runs/tokenizer \
         --export assets/tokenizer
     torchrun --nproc_per_node=2 -m smoogpt train tokenizer ...     # the same on 2 processes
+    python -m smoogpt train tokenizer-decoders --tokenizer assets/tokenizer \
+        --config configs/tokenizer_decoders.json --export assets/tokenizer       # stage 2
     python -m smoogpt bench tokenizer --checkpoint assets/tokenizer --json bench.json
 """
 
@@ -30,6 +32,19 @@ def register(commands, train, bench) -> None:
                    help="train on N synthetic takes instead of the dataset (tests, smoke runs)")
     p.set_defaults(func=run_train)
 
+    r = train.add_parser("tokenizer-decoders", help="train the tokenizer's decoders again on frozen codes (stage 2)",
+                         description="Freeze a trained tokenizer's encoders and codebooks, train its six part "
+                         "decoders again (0 steps in the shipped recipe), then its root path decoder, which corrects the decoded root velocity "
+                         "from the root's and the legs' codes. The codes do not change, so checkpoints trained on "
+                         "them stay valid. Resumes; runs under torchrun unchanged.")
+    add_train_options(r, "configs/tokenizer_decoders.json", "runs/tokenizer_decoders", "assets/tokenizer",
+                      max_steps="stop each phase after this many of its steps (resume later)")
+    r.add_argument("--tokenizer", type=Path, default=Path("assets/tokenizer"),
+                   help="the stage-1 tokenizer folder (a root path decoder it has is replaced)")
+    r.add_argument("--synthetic", type=positive_int, default=None, metavar="N",
+                   help="train on N synthetic takes instead of the dataset (tests, smoke runs)")
+    r.set_defaults(func=run_train_decoders)
+
     b = bench.add_parser("tokenizer", help="reconstruction error, codebook usage and speed",
                          description="Encode→decode the test and heldout_test takes and report "
                          "MPJPE (mm), codebook usage, perplexity and speed.")
@@ -44,6 +59,16 @@ def register(commands, train, bench) -> None:
                    help="torch CPU threads (default 1: batch-1 inference gains little from "
                    "more, and oversubscribed cores slow it down badly)")
     b.set_defaults(func=run_bench)
+
+
+def run_train_decoders(args) -> int:
+    from smoogpt.train.decoders import load_recipe, train_decoders
+
+    model_cfg, train_cfg = load_recipe(args.config)
+    train_decoders(args.tokenizer, model_cfg, train_cfg, args.out, resume=not args.no_resume,
+                   export_dir=args.export, cache_dir=args.cache, max_steps=args.max_steps,
+                   synthetic_takes=args.synthetic or 0)
+    return 0
 
 
 def run_train(args) -> int:

@@ -66,4 +66,4 @@ def token_source_from_tokenizer(checkpoint_dir: str | Path, cache_dir: str | Pat
     for key, codes in flat.items():
         take_id, part = key.rsplit("/", 1)
         streams.setdefault(take_id, {})[part] = codes.astype(np.int64)
-    return InMemoryTokenSource(streams, tokenizer_fingerprint=tokenizer.fingerprint())
+    return InMemoryTokenSource(streams, tokenizer_fingerprint=tokenizer.code_fingerprint())

@@ -115,9 +115,9 @@ class PartMemory:
         return {p: t[start:start + length] for p, t in tokens.items()}
 
     def check_tokenizer(self, tokenizer) -> None:
-        if tokenizer.fingerprint() != self.tokenizer_fingerprint:
+        if tokenizer.code_fingerprint() != self.tokenizer_fingerprint:
             raise MemoryRefused("the part-motion memory was built with another part tokenizer (fingerprint "
-                               f"{self.tokenizer_fingerprint[:12]}, this one {tokenizer.fingerprint()[:12]}): its codes "
+                               f"{self.tokenizer_fingerprint[:12]}, this one {tokenizer.code_fingerprint()[:12]}): its codes "
                                "would decode to other motion; rebuild it with `python -m smoogpt memory build`")
 
     # -- building --------------------------------------------------------------------------
@@ -187,7 +187,7 @@ class PartMemory:
                    np.array([t.style for t in kept]), np.array(offsets, dtype=np.int64),
                    {p: np.concatenate(c) for p, c in codes.items()}, np.concatenate(contacts).astype(bool),
                    w[:, 0], w[:, 1], w[:, 2], clauses, {g: np.array(slots[g], dtype=str) for g in GROUPS},
-                   embeddings, window_clauses, tokenizer.fingerprint(), encoder.fingerprint, r)
+                   embeddings, window_clauses, tokenizer.code_fingerprint(), encoder.fingerprint, r)
 
     @classmethod
     def from_motion(cls, features: np.ndarray, tokenizer, encoder, take_id: str = UPLOAD_TAKE,

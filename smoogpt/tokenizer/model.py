@@ -14,6 +14,12 @@ length. A length that is not a multiple of r is padded by repeating the last fra
 next multiple (repeating keeps velocities near zero instead of inventing a jump to zeros);
 `decode(..., length=T)` crops the decoded frames back to T. Without `length` the decoder
 returns r · N frames for N tokens.
+
+A tokenizer trained in two stages also has a root path decoder (`root_path.py`,
+`TokenizerConfig.root_path_width` > 0): after the six part decoders it corrects the root's
+velocity channels from the codes of the root and both legs. Stage 2 trains only decoders,
+so `code_fingerprint()` (config of the codes, normaliser, encoders, codebooks) is what the
+checkpoints trained on the codes record and check; `fingerprint()` covers every weight.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from smoogpt.errors import InputError
 from smoogpt.motion.parts import merge_parts, split_parts
 from smoogpt.motion.representation import Normalizer
 from smoogpt.skeleton import FEATURE_DIM, PART_DIMS, PART_NAMES
+from smoogpt.tokenizer.root_path import ROOT_PATH_PARTS, RootPathDecoder
 from smoogpt.tokenizer.vqvae import PartVQVAEs
 
 FORMAT_NAME = "smoogpt-part-tokenizer"
@@ -58,6 +65,8 @@ class TokenizerConfig:
     beta: float = 0.02             # commitment weight
     ema_decay: float = 0.99        # codebook EMA decay
     dead_code_patience: int = 20   # a code unpicked for this many steps is re-initialised
+    root_path_width: int = 0       # the root path decoder's channels (0: none; see root_path.py)
+    root_path_blocks: int = 7      # its residual blocks
 
     def __post_init__(self) -> None:
         for name in ("codebook_sizes", "code_dims"):
@@ -68,9 +77,11 @@ class TokenizerConfig:
             if any(int(v) <= 0 for v in value.values()):
                 raise InputError(f"TokenizerConfig.{name} values must be positive: {value}")
         if (self.num_down < 0 or self.depth < 1 or self.dilation_growth < 1
-                or self.dead_code_patience < 1 or self.width < 1):
+                or self.dead_code_patience < 1 or self.width < 1 or self.root_path_width < 0
+                or self.root_path_blocks < 1):
             raise InputError("TokenizerConfig needs width >= 1, num_down >= 0, depth >= 1, "
-                             "dilation_growth >= 1, dead_code_patience >= 1")
+                             "dilation_growth >= 1, dead_code_patience >= 1, root_path_width >= 0, "
+                             "root_path_blocks >= 1")
 
     @property
     def downsample(self) -> int:
@@ -79,6 +90,10 @@ class TokenizerConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def code_dict(self) -> dict:
+        """The fields that set what the codes are (the root path decoder only decodes them)."""
+        return {k: v for k, v in self.to_dict().items() if not k.startswith("root_path_")}
 
     @classmethod
     def from_dict(cls, data: dict) -> "TokenizerConfig":
@@ -110,6 +125,8 @@ class PartTokenizer(nn.Module):
             width=config.width, depth=config.depth, dilation_growth=config.dilation_growth,
             num_down=config.num_down, ema_decay=config.ema_decay,
             dead_code_patience=config.dead_code_patience)
+        self.root_path = (RootPathDecoder(config.code_dims, config.root_path_width, config.root_path_blocks,
+                                          config.downsample) if config.root_path_width else None)
         mean_t = torch.zeros(FEATURE_DIM) if mean is None else torch.as_tensor(
             np.asarray(mean, dtype=np.float32))
         std_t = torch.ones(FEATURE_DIM) if std is None else torch.as_tensor(
@@ -236,6 +253,8 @@ class PartTokenizer(nn.Module):
                                  f"{self.config.code_dims[part]}, got {z.shape[-1]}")
             codes[part] = (z if batched else z[None]).transpose(1, 2)
         recon = self.vqvae.decode_latents(codes)
+        if self.root_path is not None:
+            recon["root"] = self.root_path.correct(self._nearest_codes(codes), recon)
         recon_parts = {p: r.transpose(1, 2) for p, r in recon.items()}
         out = self.denormalize(merge_parts(recon_parts))
         if length is not None:
@@ -245,6 +264,20 @@ class PartTokenizer(nn.Module):
             out = out[:, :length]
         return out if batched else out[0]
 
+    def _nearest_codes(self, codes: dict) -> dict:
+        """{part: (B, d, N)} → the nearest codebook vectors of the root path decoder's parts.
+        It learnt on code vectors only; the diffusion head's refined latents lie between codes,
+        and read raw they turned the decoded body (1.65× the error of the codes on the
+        HumanML3D clip's encoder output, against 1.48× snapped and 1.46× without the decoder)."""
+        out = {}
+        for part in ROOT_PATH_PARTS:
+            z = codes[part]
+            b, d, n = z.shape
+            quantizer = self.vqvae.quantizers[part]
+            index = quantizer.nearest(z.permute(0, 2, 1).reshape(-1, d)).reshape(b, n)
+            out[part] = quantizer.lookup(index).permute(0, 2, 1)
+        return out
+
     @torch.no_grad()
     def decode(self, tokens: dict, length: int | None = None) -> torch.Tensor:
         """{part: LongTensor (N,) or (B, N)} → unnormalised features (r·N, 263) or
@@ -252,27 +285,41 @@ class PartTokenizer(nn.Module):
         six streams differ in length or a token is out of range."""
         return self.decode_latents(self.latents(tokens), length=length)
 
-    def fingerprint(self) -> str:
-        """sha256 of the configuration and every weight as stored (fp16): what a checkpoint
-        trained on this tokenizer's codes records, to refuse another tokenizer."""
+    def _digest(self, config: dict, keep) -> str:
         import hashlib
         import json
 
-        digest = hashlib.sha256(json.dumps(self.config.to_dict(), sort_keys=True).encode())
+        digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode())
         for name, value in sorted(self.state_dict().items()):
+            if not keep(name):
+                continue
             digest.update(name.encode())
             digest.update(value.detach().cpu().to(torch.float16 if value.is_floating_point() else value.dtype)
                           .contiguous().numpy().tobytes())
         return digest.hexdigest()
 
+    def fingerprint(self) -> str:
+        """sha256 of the configuration and every weight as stored (fp16): this exact
+        tokenizer, decoders included (what a bench of decoded motion records)."""
+        return self._digest(self.config.to_dict(), lambda name: True)
+
+    def code_fingerprint(self) -> str:
+        """sha256 of what sets the codes: their configuration, the normaliser, the encoders
+        and the codebooks, as stored (fp16). What a checkpoint trained on this tokenizer's
+        codes records (the language model, the diffusion head, the memory), to refuse another
+        tokenizer; a retrained decoder, such as the root path decoder, keeps it."""
+        return self._digest(self.config.code_dict(),
+                            lambda name: name in ("mean", "std") or name.startswith(("vqvae.encoder.",
+                                                                                        "vqvae.quantizers.")))
+
     def check_trained_with(self, what: str, recorded: str | None) -> None:
-        """Raise TokenizerMismatch unless `recorded` (the fingerprint a checkpoint saved
+        """Raise TokenizerMismatch unless `recorded` (the code fingerprint a checkpoint saved
         when it was trained) is this tokenizer's: codes of another tokenizer mean other
         motions, so its language model, diffusion head or memory would be wrong silently."""
         if not recorded:
             raise TokenizerMismatch(f"the {what} records no part-tokenizer fingerprint: it was trained before "
                                     "fingerprints were kept, retrain it with this tokenizer")
-        mine = self.fingerprint()
+        mine = self.code_fingerprint()
         if recorded != mine:
             raise TokenizerMismatch(f"the {what} was trained with another part tokenizer (fingerprint "
                                     f"{recorded[:12]}, this one {mine[:12]}): retrain it, or load the "

@@ -515,7 +515,7 @@ def _train(ctx, model_section, train_cfg, corruption, tokenizer, out_dir, resume
         head.eval()
         last = {s: next((v for v in reversed(val_history) if v["stage"] == s), {}) for s in STAGES}
         final_export = head.save_pretrained(export_dir, dtype=torch.float16,
-                                            extra={"tokenizer_fingerprint": tokenizer.fingerprint()})
+                                            extra={"tokenizer_fingerprint": tokenizer.code_fingerprint()})
         (final_export / TRAINING_FILE).write_text(json.dumps({
             "head_steps": steps["head"], "adapter_steps": steps["adapter"],
             "complete": steps["head"] >= totals["head"] and steps["adapter"] >= totals["adapter"],
