@@ -60,6 +60,7 @@ from smoogpt.motion.io import LoadedMotion, load_motion_array, load_motion_file
 from smoogpt.motion.bvh import rigid_motion
 from smoogpt.motion.representation import features_from_joints, joints_from_features
 from smoogpt.refine.pace import control_pace, feasible_gait_texts
+from smoogpt.refine.tempo import action_tempo, play_at_tempo
 from smoogpt.text.composition import fit_word_limit
 
 log = logging.getLogger(__name__)
@@ -166,7 +167,7 @@ class GenerationConfig:
     temperature: float = GENERATE_TEMPERATURE
     top_k: int = GENERATE_TOP_K           # 0: no top-k cut
     style_guidance: float = DEFAULT_STYLE_GUIDANCE   # the style adapter's strength for a style motion
-    pace_control: bool = True             # match the walk's stride and cadence to the texts
+    pace_control: bool = True             # match the walk's stride and cadence, and an action's tempo, to the texts
     constraints: bool = True              # enforce the texts' poses, graded qualities and events
     composer: str = DEFAULT_COMPOSER      # stylize: "rules" | "model"
     style_prior: bool = True              # stylize: retrieval prefers the named style among ties
@@ -256,7 +257,9 @@ class PartTexts:
 class Generation:
     """One generated motion and what produced it.
 
-    tokens: {part: int64 (N,)}, N = frames / 4; features (T, 263); joints (T, 22, 3).
+    tokens: {part: int64 (N,)}, N = frames / 4 (× the tempo's rate when `tempo` is set: the
+    tokens are the motion before it was played faster or slower); features (T, 263); joints
+    (T, 22, 3).
     """
 
     parts: dict[str, str]
@@ -272,6 +275,7 @@ class Generation:
     generator: str = "lm"
     retrieval: dict | None = None   # smoogpt.memory.Retrieved.to_json(): which takes each part came from
     constraints: dict | None = None  # smoogpt.refine.constraints.ConstraintReport.to_json()
+    tempo: dict | None = None        # smoogpt.refine.tempo.TempoRequest.to_json() when an action's tempo was set
 
 
 @dataclass
@@ -697,9 +701,15 @@ class SMooGPT:
             length = lengths.pop()
             fixed = {p: torch.as_tensor(np.asarray(keep_tokens[p])) for p in sk.PART_NAMES if p not in regenerate}
             regenerated = tuple(p for p in sk.PART_NAMES if p in regenerate)
-            seconds = length * self.frames_per_token / sk.FPS
+        # An action in place asked "quickly" / "slowly" (smoogpt.refine.tempo): rate × as many
+        # tokens are made and played back at the rate. Kept tokens are that motion already.
+        tempo = action_tempo(parts) if pace_control and any(parts.values()) else None
+        if fixed is not None:
+            clip_length = tempo.played_length(length) if tempo else length
+            seconds = clip_length * self.frames_per_token / sk.FPS
         else:
-            length = self.num_tokens(seconds)
+            clip_length = self.num_tokens(seconds)
+            length = tempo.source_length(clip_length) if tempo else clip_length
         style_features = None
         if style_motion is not None:
             style_features = self.load_motion(style_motion).features
@@ -747,6 +757,12 @@ class SMooGPT:
                 features = self.tokenizer.decode_latents(latents).cpu().numpy().astype(np.float32)
         with Timer(timings, "joints"):
             joints = joints_from_features(features)
+        if tempo is not None:
+            with Timer(timings, "tempo"):
+                played = play_at_tempo(joints, tempo.rate, clip_length * self.frames_per_token)
+                edited = features_from_joints(played)        # one frame fewer: repeat the last one
+                features = np.concatenate([edited, edited[-1:]]).astype(np.float32)
+                joints = joints_from_features(features)
         pace = None
         if pace_control and any(parts.values()):
             with Timer(timings, "pace"):
@@ -772,7 +788,10 @@ class SMooGPT:
                     features = np.concatenate([fitted, fitted[-1:]]).astype(np.float32)
                     joints = joints_from_features(features)
         return Generation(parts, tokens, features, joints, float(seconds), int(seed), applied, regenerated, timings,
-                          pace, generator, retrieval, constraint_report)
+                          pace, generator, retrieval, constraint_report,
+                          None if tempo is None else {**tempo.to_json(), "source_tokens": int(length),
+                                                      "clip_tokens": int(clip_length),
+                                                      "source_seconds": length * self.frames_per_token / sk.FPS})
 
     def _rag_tokens(self, parts, references, fixed, temperature, top_k, seed) -> dict[str, np.ndarray]:
         """One "edit the reference <part> motion" prompt per part: its text and the stream

@@ -213,3 +213,23 @@ def test_the_pipeline_composes_a_feasible_gait(pipeline):
     composed = pipeline.compose(walk_texts, style)
     assert "slowly" in composed["root"]
     assert "very short steps" in composed["left_leg"] and "very short steps" in composed["right_leg"]
+
+
+@pytest.mark.parametrize("stride", [0.868, 0.875])
+def test_a_walk_just_inside_its_step_grade_is_moved_to_the_middle_so_both_legs_read_it(walk, stride):
+    """The describer grades each leg's step: a walk whose two legs' mean is just inside the
+    asked grade (one leg out, or the mean near the edge, where later edits push it out)
+    gets its stride moved to the grade's middle, both legs inside."""
+    from smoogpt.motion.gait import scale_stride
+
+    low, high = step_range("short")
+    near_edge = scale_stride(walk, stride)
+    before = measure(near_edge)
+    mean = 0.5 * (before.left_leg.step_length + before.right_leg.step_length)
+    assert low <= mean < low + 0.25 * (high - low)
+    parts = dict(WALK, left_leg="walks, taking short steps", right_leg="walks, taking short steps")
+    controlled, report = control_pace(near_edge, parts)
+    assert report.stride_factor > 1.0
+    after = measure(controlled)
+    for leg in (after.left_leg, after.right_leg):
+        assert low + 0.1 * (high - low) <= leg.step_length < high - 0.1 * (high - low)

@@ -174,6 +174,53 @@ def test_the_part_decoder_phase_lowers_the_error_and_keeps_the_codes(tmp_path):
         "part_decoders": 40, "root_path": 0}
 
 
+def _encoder_latents(tokenizer: PartTokenizer, features: np.ndarray) -> dict:
+    """{part: (1, d_p, N)} the encoder outputs the codes of `features` are quantised from."""
+    from smoogpt.motion.parts import split_parts
+    x = tokenizer.pad_to_multiple(tokenizer.normalize(torch.from_numpy(features)[None]))
+    with torch.no_grad():
+        return tokenizer.vqvae.encoder({p: v.transpose(1, 2) for p, v in split_parts(x).items()})
+
+
+def test_arm_decoders_learn_from_latents_between_codes_and_the_other_parts_stay_bit_identical(tmp_path):
+    """part_decoder_parts trains only the arms; latent_mix decodes windows from points between
+    the code vectors and the encoder outputs, where the diffusion head's latents lie."""
+    torch.set_num_threads(1)
+    arms = np.concatenate([PART_FEATURE_INDEX["left_arm"], PART_FEATURE_INDEX["right_arm"]])
+    walks = _walks(8, seed=4)
+    for k, walk in enumerate(walks):     # arms that swing with the steps, as a walk's do
+        t = np.arange(len(walk))[:, None] / FPS
+        walk[:, arms] += np.sin(2 * np.pi * (0.8 + 0.1 * k) * t + np.linspace(0, np.pi, len(arms))[None])
+    stage_one = _stage_one(seed=0, takes=walks, steps=10)
+    stage_one.save_pretrained(tmp_path / "stage_one")
+    cfg = DecoderTrainConfig(part_decoder_steps=150, part_decoder_batch_size=8, part_decoder_window=32,
+                             part_decoder_lr=3e-3, part_decoder_parts=["left_arm", "right_arm"], latent_mix=0.5,
+                             root_path_steps=0, warmup_steps=2, val_every=150, checkpoint_every=150, log_every=10,
+                             threads=1, device="cpu")
+    result = train_decoders(tmp_path / "stage_one", RootPathModelConfig(width=16, blocks=2), cfg, tmp_path / "run",
+                            export_dir=tmp_path / "export", takes=(walks, walks[:2]))
+    trained = PartTokenizer.from_pretrained(result.export_dir)
+    assert trained.code_fingerprint() == stage_one.code_fingerprint()
+    others = np.setdiff1d(np.arange(walks[0].shape[1]), arms)
+    for features in walks[:3]:
+        z = _encoder_latents(stage_one, features)
+        latents = {p: v[0].T for p, v in z.items()}
+        # The saved checkpoint is fp16: the untouched parts agree with its rounding, bit for bit.
+        reference_model = PartTokenizer.from_pretrained(tmp_path / "stage_one")
+        with torch.no_grad():
+            before, after = stage_one.decode_latents(latents).numpy(), trained.decode_latents(latents).numpy()
+            reference = reference_model.decode_latents(latents).numpy()
+        np.testing.assert_array_equal(after[:, others], reference[:, others])
+        target = np.pad(features, ((0, len(after) - len(features)), (0, 0)), mode="edge")
+        error = lambda decoded: (np.abs(decoded[: len(features), arms] - target[: len(features), arms])
+                                 / stage_one.std.numpy()[arms]).mean()
+        assert error(after) < 0.8 * error(before)
+    with pytest.raises(InputError, match="part_decoder_parts"):
+        DecoderTrainConfig(part_decoder_parts=["left_hand"])
+    with pytest.raises(InputError, match="latent_mix"):
+        DecoderTrainConfig(latent_mix=1.5)
+
+
 def test_the_shipped_recipe_reads_and_bad_windows_are_refused(tmp_path):
     model_cfg, train_cfg = load_recipe(REPO / "configs" / "tokenizer_decoders.json")
     assert train_cfg.root_path_window % 4 == 0 and train_cfg.part_decoder_window % 4 == 0

@@ -459,6 +459,7 @@ class AppHandlers:
             "style_adapter_applied": bool(results[0].used_diffusion and self.has_style_adapter
                                           and session.get("style_motion")),
             "pace_control": results[0].pace,
+            "tempo": results[0].tempo,
             "generator": results[0].generator,
             "retrieval": results[0].retrieval,
             "constraints": results[0].constraints,
@@ -514,6 +515,11 @@ class AppHandlers:
                 f"{value_label(c['quantity'])} {c['value_before']:g} → {c['value_after']:g}" if "value_before" in c
                 else f"{100 * c['before']:.0f}% → {100 * c['after']:.0f}% of frames") for c in enforced)
             rows.append(f"\n*Text constraints enforced* (claims the motion did not meet): {cells}.")
+        if first.tempo:
+            asked = ", ".join(sk.PART_LABELS[p] for p in first.tempo["parts"])
+            rows.append(f"\n*Action tempo* ({asked}: “moves {first.tempo['word']}”): the action is played "
+                        f"{first.tempo['rate']:g}× as fast, from {first.tempo['source_seconds']:.1f} s "
+                        f"of generated motion.")
         pace = first.pace or {}
         if pace.get("stride_factor", 1.0) != 1.0 or pace.get("tempo", 1.0) != 1.0:
             rows.append(f"\n*Pace control* (the texts' pace and step length; the language model ignores those "

@@ -203,6 +203,7 @@ def _generate(args) -> int:
         generation, texts, timings = result.generation, result.texts_json(), dict(result.timings)
     texts["used_diffusion"] = generation.used_diffusion
     texts["pace_control"] = generation.pace
+    texts["tempo"] = generation.tempo
     texts["generator"] = generation.generator
     texts["retrieval"] = generation.retrieval
     texts["constraints"] = generation.constraints

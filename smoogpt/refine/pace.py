@@ -235,13 +235,24 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
         speed_goal = SLOW_MARGIN * thresholds.slow_speed / speed
         why.append(f"root asks slow: {speed:.2f} m/s")
     low, high = step_range(request.steps) if request.steps else (0.0, np.inf)
+    one_leg_only = False      # only a leg is out of the grade: the stride alone moves
     if step > high:
         step_goal = 0.5 * (low + high) / step
         why.append(f"legs ask {request.steps} steps: {step:.2f} m")
+    elif request.steps and np.isfinite(high) and step >= low and (
+            _a_leg_outside(stats, low, high) or not _in_middle_half(step, low, high)):
+        # The two legs' mean is in the grade, but one leg is not (the describer grades each
+        # leg) or the mean is near an edge, where the later edits push it out: the stride goes
+        # to the grade's middle (either way, by the branches below).
+        step_goal, one_leg_only = 0.5 * (low + high) / step, True
+        why.append(f"legs ask {request.steps} steps: {stats.left_leg.step_length:.2f} / "
+                   f"{stats.right_leg.step_length:.2f} m")
     tempo, period = 1.0, 0       # period: frames of the gait cycle repeated when played faster
     if speed_goal < 1.0 or step_goal < 1.0:   # a slow or short request wins over a fast or long one
+        stride_only = one_leg_only and speed_goal == 1.0
         speed_goal = min(speed_goal, step_goal)
-        if stats.left_leg.cadence > CALM_CADENCE:   # a hurried cadence is slowed too, not only the stride
+        if stats.left_leg.cadence > CALM_CADENCE and not stride_only:
+            # a hurried cadence is slowed too, not only the stride
             tempo = max(MIN_TEMPO, CALM_CADENCE / stats.left_leg.cadence, speed_goal)
         factor = max(MAX_SHORTEN, min(step_goal, speed_goal / tempo))
         if request.steps and request.pace == "slow":
@@ -317,7 +328,7 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
         measured = measure(controlled, thresholds)
         after = float(np.mean([measured.left_leg.step_length, measured.right_leg.step_length]))
         margin = STEP_INNER * (high - low) if np.isfinite(low) else 0.0
-        if after > 0 and not low + margin <= after <= high - margin:
+        if after > 0 and (not low + margin <= after <= high - margin or _a_leg_outside(measured, low, high)):
             corrected = float(np.clip(factor * 0.5 * (low + high) / after, MAX_SHORTEN, max_lengthen))
             # ...unless that undoes the pace the root asks for (then the pace wins)
             undoes_slow = request.pace == "slow" and measured.root.speed * corrected / factor >= thresholds.slow_speed
@@ -341,6 +352,16 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
                 break
     done = f"stride × {factor:.2f}" + (f", tempo × {tempo:.2f}" if round(tempo, 2) != 1.0 else "")
     return controlled, report(float(factor), float(tempo), controlled, "; ".join(why) + f" → {done}")
+
+
+def _in_middle_half(step: float, low: float, high: float) -> bool:
+    margin = STEP_INNER * (high - low)
+    return low + margin <= step <= high - margin
+
+
+def _a_leg_outside(stats, low: float, high: float) -> bool:
+    """Whether either leg's measured step lies outside [low, high) metres."""
+    return any(not low <= leg.step_length < high for leg in (stats.left_leg, stats.right_leg))
 
 
 def _apply(joints: np.ndarray, factor: float, tempo: float, period: int = 0) -> np.ndarray:

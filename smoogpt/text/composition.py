@@ -100,6 +100,29 @@ _LEG_PACE = re.compile(r"\b(quickly|slowly|quick|slow)\b")
 _STEP_QUALITY = re.compile(r"\bcross|\bstiff\b")
 
 
+# An action's tempo ("moves quickly" on the arm that punches, the leg that kicks, the back
+# that bows): smoogpt.refine.tempo plays an action in place at it.
+TEMPO_CLAUSE = {"quickly": "moves quickly", "slowly": "moves slowly"}
+_TEMPO = re.compile(r"^moves (quickly|slowly)$")
+
+
+def tempo_clause_of(part: str, text: str | None) -> str | None:
+    """"quickly" / "slowly" when a (non-root) part's text has a tempo clause, else None."""
+    if part == "root":
+        return None
+    for raw in re.split(r",\s*|;\s*", text or ""):
+        match = _TEMPO.match(raw.strip().rstrip(".").strip())
+        if match:
+            return match.group(1)
+    return None
+
+
+def with_tempo_clause(text: str, word: str) -> str:
+    """`text` with its tempo clause set to `word` ("quickly" | "slowly"), added at the end."""
+    kept = [c.strip() for c in re.split(r",\s*", text or "") if c.strip() and not _TEMPO.match(c.strip())]
+    return ", ".join(kept + [TEMPO_CLAUSE[word]])
+
+
 @dataclass(frozen=True)
 class Clause:
     text: str

@@ -46,6 +46,7 @@ from pathlib import Path
 from smoogpt.errors import InputError
 from smoogpt.paths import ASSETS_DIR
 from smoogpt.skeleton import PART_NAMES
+from smoogpt.text.composition import with_tempo_clause
 
 DEFAULT_TEMPLATES = ASSETS_DIR / "lexicon" / "content_templates.json"
 DEFAULT_UNKNOWN_CONTENTS = ASSETS_DIR / "lexicon" / "unknown_contents.json"
@@ -341,8 +342,7 @@ def raise_repeatedly(text: str, n: int) -> str:
     target = match.group(3) or match.group(6)
     if target.endswith("height") and not target.startswith("to "):
         target = f"to {target}"
-    phrase = (f"raises the {side} {limb} {target}, then lowers it" if n == 1 else
-              f"raises the {side} {limb} {target} and lowers it {_count_word(n)}")
+    phrase = f"raises the {side} {limb} {target} and lowers it {_count_word(n)}"
     return text[:match.start()] + phrase + text[match.end():]
 
 
@@ -356,7 +356,20 @@ def set_repeats(text: str, n: int) -> str:
         match = re.search(rf"\b{verb}\b", text)
         if match:
             return text[:match.end()] + f" {word}" + text[match.end():]
-    return text
+    return raise_repeatedly(text, n)     # a raise (a call's, a guide's) is raised and lowered n times
+
+
+def tempo_parts(parts: dict[str, str], content: str) -> list[str]:
+    """The parts that do a content's action in place, which carry its tempo clause: the
+    kicking leg, the back that bows (a bow, a reply's nod), else the gesturing arms, else the
+    back."""
+    if content == "kick":
+        legs = [f"{side}_leg" for side in sorted(_active_sides(parts, "leg", content))]
+        if legs:
+            return legs
+    if content in ("bow", "respond"):
+        return ["backbone"]
+    return [f"{side}_arm" for side in sorted(_active_sides(parts, "arm", content))] or ["backbone"]
 
 
 # --- the reasoner ----------------------------------------------------------------------
@@ -528,6 +541,13 @@ class ContentReasoner:
                     if new != parts[part]:
                         parts[part] = new
                         edits.append(f"{part.replace('_', ' ')}: waves {word}")
+            if mods.speed in ("fast", "slow") and not any(": waves " in e for e in edits):
+                # Any other action in place: a tempo clause on the acting part (smoogpt.refine.tempo
+                # plays the clip that much faster or slower).
+                word = _PACE_WORD[mods.speed]
+                for part in tempo_parts(parts, content):
+                    parts[part] = with_tempo_clause(parts[part], word)
+                    edits.append(f"{part.replace('_', ' ')}: moves {word}")
         return parts, edits
 
     def reason(self, sentence: str) -> ReasonedContent:

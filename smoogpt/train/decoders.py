@@ -81,6 +81,13 @@ class DecoderTrainConfig:
     part_decoder_batch_size: int = 64   # windows per step, over all ranks together
     part_decoder_window: int = 64       # frames per window (a multiple of the downsampling)
     part_decoder_lr: float = 5e-4
+    # Which part decoders learn (the others' weights stay bit-identical: the shared layers are
+    # grouped per part, and an untrained part's outputs pass no gradient back).
+    part_decoder_parts: tuple[str, ...] = PART_NAMES
+    # Share of the windows decoded from a point between each token's code vector and the
+    # encoder output it was quantised from (uniform along the segment): the diffusion head's
+    # refined latents lie there, and decoders trained on code vectors alone decode them badly.
+    latent_mix: float = 0.0
     vel_weight: float = 0.5             # the stage-1 loss terms (TokenizerTrainConfig)
     trajectory_weight: float = 1.0
     joint_weight: float = 4.0
@@ -108,6 +115,13 @@ class DecoderTrainConfig:
                      "val_every", "checkpoint_every", "log_every"):
             if getattr(self, name) <= 0:
                 raise InputError(f"decoder train config {name} must be positive, got {getattr(self, name)}")
+        object.__setattr__(self, "part_decoder_parts", tuple(self.part_decoder_parts))
+        unknown = [p for p in self.part_decoder_parts if p not in PART_NAMES]
+        if unknown or not self.part_decoder_parts:
+            raise InputError(f"decoder train config part_decoder_parts must name some of {list(PART_NAMES)}, "
+                             f"got {list(self.part_decoder_parts)}")
+        if not 0.0 <= self.latent_mix <= 1.0:
+            raise InputError(f"decoder train config latent_mix must be in [0, 1], got {self.latent_mix}")
         if self.part_decoder_steps < 0 or self.root_path_steps < 0:
             raise InputError("decoder train config steps must not be negative")
         if (self.part_decoder_lr <= 0 or self.root_path_lr <= 0 or not 0 <= self.min_lr_ratio <= 1
@@ -133,34 +147,45 @@ def load_recipe(path: str | Path) -> tuple[RootPathModelConfig, DecoderTrainConf
 
 # --- data -------------------------------------------------------------------------------
 class EncodedTakes:
-    """Takes encoded once by the frozen tokenizer: per take its codes (N, 6) and normalised
-    features padded to N·r frames; `windows` draws token-aligned windows of both."""
+    """Takes encoded once by the frozen tokenizer: per take its codes (N, 6), normalised
+    features padded to N·r frames and, with `keep_latents`, the encoder outputs (N, Σ d_p,
+    fp16) the codes were quantised from; `windows` draws token-aligned windows of them."""
 
-    def __init__(self, tokenizer: PartTokenizer, takes: list[np.ndarray], seed: int):
+    def __init__(self, tokenizer: PartTokenizer, takes: list[np.ndarray], seed: int, keep_latents: bool = False):
         if not takes:
             raise InputError("no training takes")
         self.r = tokenizer.downsample
         self.codes, self.features, self.lengths = [], [], []
+        self.latents: list[torch.Tensor] | None = [] if keep_latents else None
         with torch.no_grad():
             for features in takes:
                 x = tokenizer.pad_to_multiple(tokenizer.normalize(
                     torch.as_tensor(np.asarray(features, dtype=np.float32), device=tokenizer.device)[None]))
                 parts = {p: v.transpose(1, 2) for p, v in split_parts(x).items()}
-                codes = tokenizer.vqvae.encode(parts)
+                encoded = tokenizer.vqvae.encoder(parts)
+                codes = {}
+                for p, z in encoded.items():
+                    b, d, n = z.shape
+                    codes[p] = tokenizer.vqvae.quantizers[p].nearest(z.permute(0, 2, 1).reshape(-1, d)).reshape(b, n)
                 self.codes.append(torch.stack([codes[p][0] for p in PART_NAMES], dim=-1).cpu())
+                if self.latents is not None:
+                    self.latents.append(torch.cat([encoded[p][0].T for p in PART_NAMES], dim=-1).half().cpu())
                 self.features.append(x[0].cpu())
                 self.lengths.append(len(features))
         self.tokens = np.array([len(c) for c in self.codes])
         self.prob = self.tokens / self.tokens.sum()
         self.seed = seed
 
-    def windows(self, step: int, rank: int, size: int, window: int, salt: int = 0):
-        """→ (codes (B, W/r, 6) long, normalised features (B, W, 263), mask (B, W)); a pure
-        function of (seed, salt, step, rank). A take shorter than the window repeats its last
-        token and frame, masked."""
+    def windows(self, step: int, rank: int, size: int, window: int, salt: int = 0, with_latents: bool = False):
+        """→ (codes (B, W/r, 6) long, normalised features (B, W, 263), mask (B, W)), and with
+        `with_latents` also the encoder outputs (B, W/r, Σ d_p) float; a pure function of
+        (seed, salt, step, rank). A take shorter than the window repeats its last token and
+        frame, masked."""
+        if with_latents and self.latents is None:
+            raise RuntimeError("these takes were encoded without keep_latents")
         rng = np.random.default_rng([self.seed, salt, step, rank])
         width = window // self.r
-        codes, features, mask = [], [], []
+        codes, features, mask, latents = [], [], [], []
         for take in rng.choice(len(self.tokens), size=size, p=self.prob):
             n = int(self.tokens[take])
             start = int(rng.integers(0, max(n - width, 0) + 1))
@@ -169,7 +194,10 @@ class EncodedTakes:
             codes.append(self.codes[take][token])
             features.append(self.features[take][np.minimum(frames, n * self.r - 1)])
             mask.append(torch.from_numpy(frames < self.lengths[take]))
-        return torch.stack(codes), torch.stack(features), torch.stack(mask)
+            if with_latents:
+                latents.append(self.latents[take][token].float())
+        out = (torch.stack(codes), torch.stack(features), torch.stack(mask))
+        return out + (torch.stack(latents),) if with_latents else out
 
 
 def part_decode(tokenizer: PartTokenizer, codes: torch.Tensor, decode: bool = True) -> tuple[dict, dict | None]:
@@ -178,6 +206,25 @@ def part_decode(tokenizer: PartTokenizer, codes: torch.Tensor, decode: bool = Tr
     latents = tokenizer.latents({p: codes[..., k] for k, p in enumerate(PART_NAMES)})
     vectors = {p: z.transpose(1, 2) for p, z in latents.items()}
     return vectors, tokenizer.vqvae.decode_latents(vectors) if decode else None
+
+
+def mixed_latents(tokenizer: PartTokenizer, vectors: dict, encoded: torch.Tensor, share: float,
+                  generator: torch.Generator) -> dict:
+    """vectors {part: (B, d_p, N)} code vectors, encoded (B, N, Σ d_p) the encoder outputs they
+    were quantised from → the same with a `share` of the windows moved to q + u·(e − q),
+    u ~ U(0, 1) per window and token (the segment the diffusion head's refined latents lie on)."""
+    if share <= 0:
+        return vectors
+    b, n = encoded.shape[:2]
+    chosen = (torch.rand(b, 1, 1, generator=generator) < share).to(encoded.dtype)
+    u = torch.rand(b, 1, n, generator=generator) * chosen
+    out, offset = {}, 0
+    for part in PART_NAMES:
+        d = tokenizer.config.code_dims[part]
+        e = encoded[..., offset:offset + d].transpose(1, 2).to(vectors[part].device)
+        offset += d
+        out[part] = vectors[part] + u.to(e.device) * (e - vectors[part])
+    return out
 
 
 # --- losses and validation --------------------------------------------------------------
@@ -289,7 +336,12 @@ def _train(ctx, base, stage_one, model_cfg, train_cfg, out_dir, resume, export_d
     model = model.to(ctx.device).eval()
     for parameter in model.parameters():
         parameter.requires_grad_(False)
-    trainable = {"part_decoders": list(model.vqvae.decoder.parameters()),
+    decoder = model.vqvae.decoder
+    trained_parts = train_cfg.part_decoder_parts
+    # The middle layers are grouped convolutions, one group per part: an untrained part's
+    # slice gets zero gradient (its outputs are detached below), so Adam leaves it unchanged.
+    trainable = {"part_decoders": list(decoder.middle.parameters())
+                 + [q for p in trained_parts for q in (*decoder.inputs[p].parameters(), *decoder.outputs[p].parameters())],
                  "root_path": list(model.root_path.parameters())}
 
     if takes is not None:
@@ -297,7 +349,8 @@ def _train(ctx, base, stage_one, model_cfg, train_cfg, out_dir, resume, export_d
     else:
         train_raw, variants_raw, val_raw = _load_takes(cache_dir, synthetic_takes, train_cfg.seed,
                                                        train_cfg.gait_variants)
-    data = EncodedTakes(model, train_raw, train_cfg.seed)
+    data = EncodedTakes(model, train_raw, train_cfg.seed,
+                        keep_latents=train_cfg.latent_mix > 0 and train_cfg.part_decoder_steps > 0)
     log.info("tokenizer decoders: %d train takes (%d frames) and %d gait variants, %d val takes; %d process(es) "
              "on %s", len(train_raw), int(sum(data.lengths)), len(variants_raw), len(val_raw), ctx.world_size,
              ctx.device)
@@ -327,10 +380,17 @@ def _train(ctx, base, stage_one, model_cfg, train_cfg, out_dir, resume, export_d
         return metrics
 
     def part_decoder_step(step: int):
-        codes, x, mask = data.windows(step, ctx.rank, train_cfg.part_decoder_batch_size // ctx.world_size,
-                                      train_cfg.part_decoder_window, salt=0)
+        mixing = train_cfg.latent_mix > 0
+        batch = data.windows(step, ctx.rank, train_cfg.part_decoder_batch_size // ctx.world_size,
+                             train_cfg.part_decoder_window, salt=0, with_latents=mixing)
+        codes, x, mask = batch[:3]
         vectors, _ = part_decode(model, codes.to(ctx.device), decode=False)
+        if mixing:
+            generator = torch.Generator().manual_seed(int(np.random.default_rng(
+                [train_cfg.seed, 2, step, ctx.rank]).integers(2 ** 62)))
+            vectors = mixed_latents(model, vectors, batch[3], train_cfg.latent_mix, generator)
         decoded = nets["part_decoders"](vectors)          # through DDP, so the gradients are all-reduced
+        decoded = {p: r if p in trained_parts else r.detach() for p, r in decoded.items()}
         recon = merge_parts({p: r.transpose(1, 2) for p, r in decoded.items()})
         out = SimpleNamespace(recon=recon, commit_loss=torch.zeros((), device=ctx.device))
         loss, terms = training_loss(model, out, x.to(ctx.device), mask.to(ctx.device), stage_one_loss)
