@@ -246,6 +246,21 @@ def test_the_texts_used_say_what_pace_control_did(pipeline, tmp_path):
     assert handlers.texts_json(session, [slowed])["pace_control"]["stride_factor"] == 0.5
 
 
+def test_the_texts_used_say_what_the_action_tempo_did(pipeline, tmp_path):
+    handlers = AppHandlers(pipeline, Workspace(tmp_path / "ws"))
+    session = new_session()
+    handlers.reason(session, "text", "a person bows slowly", None, "text", "normal", None, 0)
+    parts = {"root": "stays in place", "backbone": "bows forward then straightens, moves slowly",
+             "left_arm": "hangs relaxed at the side", "right_arm": "hangs relaxed at the side",
+             "left_leg": "stands still", "right_leg": "stands still"}
+    slow = pipeline.generate(parts, seconds=2.0, seed=0)
+    text = handlers.texts_markdown(session, [slow])
+    assert "*Action tempo* (Backbone: “moves slowly”)" in text and "0.6× as fast" in text
+    assert handlers.texts_json(session, [slow])["tempo"]["rate"] == 0.6
+    plain = pipeline.generate(dict(parts, backbone="bows forward then straightens"), seconds=2.0, seed=0)
+    assert "Action tempo" not in handlers.texts_markdown(session, [plain])
+
+
 def test_the_texts_used_say_what_the_constraints_enforced(pipeline, tmp_path):
     from dataclasses import replace
 

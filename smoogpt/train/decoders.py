@@ -11,13 +11,15 @@ The stage-1 tokenizer's encoders and codebooks are frozen, so the codes and ever
 trained on them keep their meaning (the code fingerprint is checked unchanged before the
 export). Every train take is encoded once; two phases follow, each resumable:
 
-1. part_decoders (`part_decoder_steps`): the six part decoders learn again from the frozen
-   codes, with the stage-1 loss less its commitment (`smoogpt.train.tokenizer.training_loss`:
-   normalised features and their frame differences, the integrated root path and heading,
-   the root-relative joint positions), on token-aligned windows of `part_decoder_window`
-   frames. With the codes fixed, the decoders no longer chase a moving codebook. Off in the
-   shipped recipe: trained on code vectors only, the decoders then decoded off-codebook
-   latents (the diffusion head's) twice as badly (docs/tokenizer.md).
+1. part_decoders (`part_decoder_steps`): the part decoders (`part_decoder_parts`; in the
+   shipped recipe the arms) learn again from the frozen codes, with the stage-1 loss less
+   its commitment (`smoogpt.train.tokenizer.training_loss`: normalised features and their
+   frame differences, the integrated root path and heading, the root-relative joint
+   positions), on token-aligned windows of `part_decoder_window` frames. With the codes
+   fixed, the decoders no longer chase a moving codebook. Trained on code vectors only they
+   decoded off-codebook latents (the diffusion head's) twice as badly (docs/tokenizer.md),
+   so `latent_mix` decodes a share of the windows from points between the code vectors and
+   the encoder outputs they were quantised from.
 2. root_path (`root_path_steps`): the root path decoder (`smoogpt.tokenizer.root_path`)
    learns to correct the part decoders' root velocity channels from the codes and decodes
    of the root and both legs, on crops of `root_path_window` frames of the train takes and
