@@ -125,7 +125,8 @@ def _integrated_path_error(tokenizer: PartTokenizer, walks: list[np.ndarray]) ->
     return float(np.concatenate(errors).mean())
 
 
-def test_root_path_training_brings_a_straight_walks_path_back(tmp_path):
+@pytest.mark.parametrize("decode_once", [False, True])
+def test_root_path_training_brings_a_straight_walks_path_back(tmp_path, decode_once):
     torch.set_num_threads(1)
     walks = _walks(12, seed=0)
     stage_one = _stage_one(seed=0, takes=walks)
@@ -136,7 +137,7 @@ def test_root_path_training_brings_a_straight_walks_path_back(tmp_path):
     assert before > 0.15
     cfg = DecoderTrainConfig(part_decoder_steps=0, root_path_steps=300, root_path_batch_size=8, root_path_window=96,
                              root_path_lr=1e-2, warmup_steps=10, val_every=300, checkpoint_every=300, log_every=25,
-                             threads=1, device="cpu")
+                             threads=1, device="cpu", root_path_decode_once=decode_once)
     result = train_decoders(tmp_path / "stage_one", RootPathModelConfig(width=32, blocks=3), cfg, tmp_path / "run",
                             export_dir=tmp_path / "export", takes=(walks, walks[:2]))
     trained = PartTokenizer.from_pretrained(result.export_dir)
@@ -219,6 +220,28 @@ def test_arm_decoders_learn_from_latents_between_codes_and_the_other_parts_stay_
         DecoderTrainConfig(part_decoder_parts=["left_hand"])
     with pytest.raises(InputError, match="latent_mix"):
         DecoderTrainConfig(latent_mix=1.5)
+
+
+def test_crops_sliced_from_one_decode_match_the_crops_decoded_alone_away_from_their_edges():
+    """decode_once: the same windows as `windows` draws, their codes' vectors exactly, and the
+    decode equal to the crop's own decode except near the crop's edges (the decoders'
+    receptive field sees past them)."""
+    from smoogpt.train.decoders import EncodedTakes, part_decode
+    from smoogpt.tokenizer.root_path import ROOT_PATH_PARTS
+
+    torch.set_num_threads(1)
+    walks = _walks(4, frames=160, seed=2)
+    model = _stage_one(seed=0, takes=walks, steps=5)
+    data = EncodedTakes(model, walks, seed=0)
+    data.decode_once(model, ROOT_PATH_PARTS)
+    codes, x, mask = data.windows(3, 0, 4, 96, salt=1)
+    vectors, decoded, x_once, mask_once = data.decoded_windows(3, 0, 4, 96, salt=1)
+    assert torch.equal(x, x_once) and torch.equal(mask, mask_once)
+    with torch.no_grad():
+        crop_vectors, crop_decoded = part_decode(model, codes)
+    for part in ROOT_PATH_PARTS:
+        assert torch.equal(vectors[part], crop_vectors[part])
+        torch.testing.assert_close(decoded[part][..., 32:-32], crop_decoded[part][..., 32:-32], atol=1e-4, rtol=1e-4)
 
 
 def test_the_shipped_recipe_reads_and_bad_windows_are_refused(tmp_path):

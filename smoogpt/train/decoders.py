@@ -26,7 +26,9 @@ export). Every train take is encoded once; two phases follow, each resumable:
    of the gait variants of the train walks (`smoogpt.data.gait_variant_takes`: slower,
    shorter-stepped walks, as the held-out old and elderly styles walk). Loss: the integrated
    root path error over the crop (metres), the integrated heading error (radians), and
-   smooth-L1 on the three normalised channels.
+   smooth-L1 on the three normalised channels. With `root_path_decode_once` the frozen part
+   decoders decode every whole take once when the phase starts, and the crops are slices of
+   that decode (a step then runs the root path decoder alone; off in the shipped recipe).
 
 Validation: root-aligned and global MPJPE (mm) of the val takes. Checkpoint, resume,
 log.json and the curve as every trainer (`smoogpt.train.loop`); the export is the whole
@@ -52,7 +54,7 @@ from smoogpt.motion.parts import merge_parts, split_parts
 from smoogpt.motion.representation import joints_from_features
 from smoogpt.skeleton import PART_NAMES
 from smoogpt.tokenizer.model import PartTokenizer
-from smoogpt.tokenizer.root_path import CORRECTED_CHANNELS
+from smoogpt.tokenizer.root_path import CORRECTED_CHANNELS, ROOT_PATH_PARTS
 from smoogpt.train import distributed as ddp
 from smoogpt.train import loop
 from smoogpt.train.data import synthetic_features
@@ -101,6 +103,10 @@ class DecoderTrainConfig:
     heading_weight: float = 1.0         # integrated heading error (radians), both phases
     frame_weight: float = 1.0           # smooth-L1 of the three normalised root channels
     gait_variants: bool = True          # root path: add the slower / shorter-stepped train walks
+    # Root path: decode every whole take once and slice the crops from that decode, instead of
+    # decoding each crop again (several times faster a step; at a crop's edges the decode is
+    # the whole take's, as at inference). Off in the shipped recipe, which was trained without.
+    root_path_decode_once: bool = False
     min_lr_ratio: float = 0.05
     warmup_steps: int = 50
     weight_decay: float = 0.0
@@ -185,21 +191,50 @@ class EncodedTakes:
         frame, masked."""
         if with_latents and self.latents is None:
             raise RuntimeError("these takes were encoded without keep_latents")
-        rng = np.random.default_rng([self.seed, salt, step, rank])
-        width = window // self.r
         codes, features, mask, latents = [], [], [], []
-        for take in rng.choice(len(self.tokens), size=size, p=self.prob):
-            n = int(self.tokens[take])
-            start = int(rng.integers(0, max(n - width, 0) + 1))
-            token = np.minimum(np.arange(start, start + width), n - 1)
-            frames = np.arange(start * self.r, (start + width) * self.r)
+        for take, token, frames in self._draw(step, rank, size, window, salt):
             codes.append(self.codes[take][token])
-            features.append(self.features[take][np.minimum(frames, n * self.r - 1)])
+            features.append(self.features[take][np.minimum(frames, len(self.features[take]) - 1)])
             mask.append(torch.from_numpy(frames < self.lengths[take]))
             if with_latents:
                 latents.append(self.latents[take][token].float())
         out = (torch.stack(codes), torch.stack(features), torch.stack(mask))
         return out + (torch.stack(latents),) if with_latents else out
+
+    def _draw(self, step: int, rank: int, size: int, window: int, salt: int):
+        """(take, token indices, frame indices) of `size` windows; a pure function of the seed."""
+        rng = np.random.default_rng([self.seed, salt, step, rank])
+        width = window // self.r
+        for take in rng.choice(len(self.tokens), size=size, p=self.prob):
+            n = int(self.tokens[take])
+            start = int(rng.integers(0, max(n - width, 0) + 1))
+            yield (int(take), np.minimum(np.arange(start, start + width), n - 1),
+                   np.arange(start * self.r, (start + width) * self.r))
+
+    @torch.no_grad()
+    def decode_once(self, tokenizer: PartTokenizer, parts: tuple[str, ...]) -> None:
+        """Decode every whole take once with the frozen part decoders, keeping `parts`' code
+        vectors and decoded output, for `decoded_windows`."""
+        self.vectors, self.decoded = [], []
+        for codes in self.codes:
+            vectors, decoded = part_decode(tokenizer, codes[None].to(tokenizer.device))
+            self.vectors.append({p: vectors[p][0].cpu() for p in parts})
+            self.decoded.append({p: decoded[p][0].cpu() for p in parts})
+
+    def decoded_windows(self, step: int, rank: int, size: int, window: int, salt: int = 0):
+        """The windows `windows` draws for the same arguments, as (code vectors {part: (B, d,
+        W/r)}, decoded {part: (B, dim, W)}, normalised features (B, W, 263), mask (B, W)),
+        sliced from `decode_once`."""
+        vectors, decoded, features, mask = {p: [] for p in self.vectors[0]}, {p: [] for p in self.decoded[0]}, [], []
+        for take, token, frames in self._draw(step, rank, size, window, salt):
+            clipped = np.minimum(frames, len(self.features[take]) - 1)
+            for part in vectors:
+                vectors[part].append(self.vectors[take][part][:, token])
+                decoded[part].append(self.decoded[take][part][:, clipped])
+            features.append(self.features[take][clipped])
+            mask.append(torch.from_numpy(frames < self.lengths[take]))
+        return ({p: torch.stack(v) for p, v in vectors.items()}, {p: torch.stack(v) for p, v in decoded.items()},
+                torch.stack(features), torch.stack(mask))
 
 
 def part_decode(tokenizer: PartTokenizer, codes: torch.Tensor, decode: bool = True) -> tuple[dict, dict | None]:
@@ -399,10 +434,16 @@ def _train(ctx, base, stage_one, model_cfg, train_cfg, out_dir, resume, export_d
         return loss, _log(terms)
 
     def root_path_step(step: int):
-        codes, x, mask = root_data[0].windows(step, ctx.rank, train_cfg.root_path_batch_size // ctx.world_size,
-                                              train_cfg.root_path_window, salt=1)
-        with torch.no_grad():
-            vectors, decoded = part_decode(model, codes.to(ctx.device))
+        size = train_cfg.root_path_batch_size // ctx.world_size
+        if train_cfg.root_path_decode_once:
+            vectors, decoded, x, mask = root_data[0].decoded_windows(step, ctx.rank, size, train_cfg.root_path_window,
+                                                                     salt=1)
+            vectors = {p: v.to(ctx.device) for p, v in vectors.items()}
+            decoded = {p: v.to(ctx.device) for p, v in decoded.items()}
+        else:
+            codes, x, mask = root_data[0].windows(step, ctx.rank, size, train_cfg.root_path_window, salt=1)
+            with torch.no_grad():
+                vectors, decoded = part_decode(model, codes.to(ctx.device))
         delta = nets["root_path"](vectors, decoded)
         loss, terms = root_path_loss(model, delta, decoded["root"], x[..., :CORRECTED_CHANNELS].to(ctx.device),
                                      mask.to(ctx.device), train_cfg)
@@ -425,6 +466,8 @@ def _train(ctx, base, stage_one, model_cfg, train_cfg, out_dir, resume, export_d
             continue
         if phase == "root_path":
             root_data.append(EncodedTakes(model, train_raw + variants_raw, train_cfg.seed))
+            if train_cfg.root_path_decode_once:
+                root_data[0].decode_once(model, ROOT_PATH_PARTS)
         for p in trainable[phase]:
             p.requires_grad_(True)
         nets[phase] = ddp.wrap_ddp(model.vqvae.decoder if phase == "part_decoders" else model.root_path, ctx)
