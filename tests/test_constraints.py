@@ -32,7 +32,8 @@ def test_claims_are_read_from_the_describer_vocabulary():
                            "right_arm": "extended forward, hand at chest height", "left_leg": "walks",
                            "right_leg": "walks"})
     kinds = {(c.part, c.quantity) for c in claims}
-    assert kinds == {("backbone", "lean_deg"), ("backbone", "grade:head_pitch_deg"), ("left_arm", "above_head"),
+    assert kinds == {("root", "travel:forward"), ("backbone", "lean_deg"), ("backbone", "grade:head_pitch_deg"),
+                     ("left_arm", "above_head"),
                      ("left_arm", "stat:speed"), ("right_arm", "reach_forward"), ("right_arm", "hand_level")}
     lean = next(c for c in claims if c.quantity == "lean_deg")
     assert (lean.low, lean.high) == (25.0, 37.0)
@@ -43,7 +44,8 @@ def test_a_walks_lean_is_moved_into_the_asked_range(walk):
     parts = {**describe(walk)["parts"], "backbone": "leans forward strongly (about 30 degrees)"}
     assert measure(walk).backbone.lean_deg < 10
     out, report = enforce_claims(walk, parts)
-    assert "backbone" in report.enforced and report.claims[0]["before"] < 0.5 <= report.claims[0]["after"]
+    lean = next(row for row in report.claims if row["quantity"] == "lean_deg")
+    assert "backbone" in report.enforced and lean["before"] < 0.5 <= lean["after"]
     # Turning the upper body changes how the arms swing; their graded claims are met again.
     assert all(row["after"] >= row["share"] for row in report.claims)
     assert 25 <= measure(out).backbone.lean_deg <= 37
@@ -371,3 +373,73 @@ def test_a_turn_of_a_named_size_is_scaled_into_the_describers_band(walk):
     right = {**parts, "root": "moves forward at a moderate pace, turns right by about 90 degrees"}
     same, report = enforce_claims(turning, right)
     assert measure(same).root.turns[0] > 0 and "root" not in report.enforced
+
+
+def test_a_torso_twisted_on_the_hips_is_turned_back_so_a_forward_walk_reads_forward(walk):
+    """A backbone taken from another take can sit turned on the hips; the facing (hips and
+    shoulders) then points off the path and the describer reads "forward and to the right"."""
+    from smoogpt.refine.constraints import UPPER_BODY
+    from scipy.spatial.transform import Rotation
+
+    pelvis = walk[:, :1]
+    twisted = walk.copy()
+    twisted[:, UPPER_BODY] = pelvis + Rotation.from_rotvec([0.0, np.radians(-40.0), 0.0]).apply(
+        (walk[:, UPPER_BODY] - pelvis).reshape(-1, 3)).reshape(len(walk), -1, 3)
+    assert "to the left" in describe(twisted, canonical=True)["parts"]["root"]
+    parts = {**describe(walk, canonical=True)["parts"], "root": "moves forward at a moderate pace"}
+    out, report = enforce_claims(twisted, parts)
+    row = next(r for r in report.claims if r["quantity"] == "travel:forward")
+    assert (row["before"], row["after"], row["enforced"]) == (0.0, 1.0, True)
+    read = describe(out, canonical=True)["parts"]
+    assert read["root"].startswith("moves forward at") and "to the" not in read["left_leg"], read
+    assert abs(measure(out).backbone.twist_deg) < 2.0 <= 30.0 < abs(measure(twisted).backbone.twist_deg)
+    assert np.abs(_bones(out) - _bones(twisted)).max() < 1e-4
+    assert np.abs(out[:, LEGS] - twisted[:, LEGS]).max() < 1e-5          # the legs and feet do not move
+    # a twist the backbone asks for is left alone, and so is a walk asked to go diagonally
+    asked = dict(parts, backbone="upright, twists to the right")
+    assert not any(c.quantity.startswith("travel:") for c in parse_claims(asked))
+    diagonal = dict(parts, root="moves forward and to the left at a moderate pace")
+    assert not any(c.quantity.startswith("travel:") for c in parse_claims(diagonal))
+
+
+def test_straight_legs_where_the_most_stretched_frame_leaves_no_room_to_rise(walk):
+    """A walk whose body sank except where a leg is already at full stretch: one rise for
+    every frame is capped there, at 0; rising frame by frame as far as the legs reach
+    straightens the planted knees ("leg straight") with the feet unmoved."""
+    from scipy.ndimage import gaussian_filter1d
+    from smoogpt.refine.graded import _highest_raise, _lower_body, _raise_room, _shift_body, move_to_grade
+
+    sink = np.zeros((len(walk), 3))
+    sink[:, 1] = -0.05 * gaussian_filter1d(np.clip(_raise_room(walk) / 0.02, 0.0, 1.0), 2.0)
+    sunk = _shift_body(walk, sink)
+    assert "knee bent" in describe(sunk, canonical=True)["parts"]["left_leg"]
+    claim = next(c for c in parse_claims({"left_leg": "walks with long steps, leg straight"})
+                 if c.quantity == "grade:knee_flexion_deg")
+    one_rise = _lower_body(sunk, -_highest_raise(sunk))
+    assert claim_shares([claim], one_rise)[0] < claim.share           # the old edit's reach
+    out = move_to_grade(sunk, claim)
+    assert claim_shares([claim], out)[0] >= claim.share
+    assert "leg straight" in describe(out, canonical=True)["parts"]["left_leg"]
+    feet = [sk.JOINT_INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("ankle", "foot")]
+    assert np.abs(out[:, feet] - sunk[:, feet]).max() < 1e-6
+    assert np.abs(_bones(out) - _bones(sunk)).max() < 1e-4
+
+
+def test_a_pose_asked_without_a_gesture_does_not_keep_the_sources_raise(bandai_files):
+    """The movement an unheld pose keeps around its wrist is the source's: a recorded
+    raise of the right hand posed "extended to the side, hand at shoulder height" would still
+    rise and fall ("raises the right hand ... and lowers it"); the pose is held instead."""
+    from smoogpt.motion.retarget import load_motion_joints
+    from smoogpt.refine.graded import gesturing
+
+    raising = load_motion_joints(bandai_files["dataset-2_raise-up-right-hand_normal_001"])
+    before = describe(raising, canonical=True, max_clauses=None)["parts"]["right_arm"]
+    assert "raises the right hand" in before
+    parts = {**describe(raising, canonical=True)["parts"],
+             "right_arm": "extended to the side, elbow straight, hand at shoulder height"}
+    out, report = enforce_claims(raising, parts)
+    assert "right_arm" in report.enforced
+    after = describe(out, canonical=True, max_clauses=None)["parts"]["right_arm"]
+    assert "raises" not in after and "lowers" not in after, after
+    assert "extended to the side" in after and "shoulder height" in after, after
+    assert np.abs(_bones(out) - _bones(raising)).max() < 1e-4

@@ -24,6 +24,7 @@ range in the describer's own terms and thresholds (`smoogpt.motion.kinematics.Th
 | pelvis held low, crouched (root) | pelvis height / standing pelvis height | < 0.88 |
 | kicks forward / to the side [twice, ...], high / low (leg) | the describer's kicks (of that height) | at least the count |
 | punches forward [twice, ...] (arm) | the describer's punches | at least the count |
+| moves forward / backward, straight (root; the backbone asks no twist) | the describer's main travel direction against the facing (hips and shoulders) | "forward" / "backward": the upper body's twist on the hips is turned back |
 | turns left / right by about N degrees (root) | the describer's one turn of the facing | its rounding band of N (15° steps below 90, 45° from there): the heading change is scaled, the path bending with it |
 | waves (side to side) [quickly / slowly, large / small] (arm) | share of the clip the describer finds waving | ≥ 0.3: the forearm swung about the elbow wherever the hand is up |
 
@@ -175,7 +176,16 @@ def parse_claims(parts: dict[str, str]) -> list[Claim]:
         low, high = turn_band(degrees)
         sign = 1.0 if side == "left" else -1.0
         claims.append(Claim("root", turns[0], "turn", *sorted((sign * low, sign * high)), 1.0))
-    for clause in split_clauses("backbone", parts.get("backbone") or ""):
+    travel = [c.text for c in root_clauses if c.slot == "travel"]
+    straight = _straight_travel(travel[0]) if len(travel) == 1 and "then" not in travel[0] else None
+    backbone_text = parts.get("backbone") or ""
+    if straight is not None and not re.search(r"\btwists\b|\bturns the shoulders\b", backbone_text):
+        # Travel straight ahead (or back) reads so only while the facing (hips and shoulders)
+        # points along the path; a torso twisted on the hips, which a backbone taken from
+        # another take can bring, turns the facing and the describer reads "forward and to
+        # the right". Checked as the describer's main direction; enforced by untwisting.
+        claims.append(Claim("root", travel[0], f"travel:{straight}", 1.0, np.inf, 1.0))
+    for clause in split_clauses("backbone", backbone_text):
         # "then leans forward" is a later segment's posture, not the whole clip's: unchecked.
         lean = None if clause.text.startswith("then ") else _lean_claim(clause.text)
         if lean is not None:
@@ -228,6 +238,15 @@ _COUNT_WORDS = "|".join(COUNTS)
 _PUNCH = re.compile(rf"\b(?:punches forward|throws a punch forward)(?: ({_COUNT_WORDS}))?\b")
 _KICK = re.compile(rf"\bkicks (forward|to the side)(?: ({_COUNT_WORDS}))?\b")
 _WAVES = re.compile(r"\bwaves\b")
+
+
+def _straight_travel(text: str) -> str | None:
+    """"forward" or "backward" for a travel clause straight ahead or back, else None."""
+    if re.search(r"\bto the (?:left|right)\b|\bsideways\b|\b(?:left|right)ward", text):
+        return None
+    if re.search(r"\bbackward", text):
+        return "backward"
+    return "forward" if re.search(r"\b(?:forward|ahead)\b", text) else None
 
 
 def _kick_wish(text: str) -> tuple[str, str]:
@@ -289,6 +308,8 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
         return np.full(len(joints), float(_event_count(joints, claim)))
     if claim.quantity == "waves":     # the share of the clip the describer finds waving
         return np.full(len(joints), _wave_share(joints, claim.part))
+    if claim.quantity.startswith("travel:"):   # 1 where the main travel direction is the asked one
+        return np.full(len(joints), float(_main_direction(joints) == claim.quantity.split(":", 1)[1]))
     if claim.quantity == "turn":      # the describer's one turn (degrees, + = left); 0 for none or several
         turns = measure(np.asarray(joints, dtype=np.float32)).root.turns
         return np.full(len(joints), float(turns[0]) if len(turns) == 1 else 0.0)
@@ -315,6 +336,13 @@ def quantity(claim: Claim, joints: np.ndarray, frame: _Frame | None = None) -> n
     if claim.quantity == "reach_forward":
         return (reach * frame.forward).sum(-1) / arm
     return (reach * outward).sum(-1) / arm
+
+
+def _main_direction(joints: np.ndarray) -> str:
+    """The label of the longest moving root phase ("forward", "forward_left", ...), as the
+    describer names a travel's direction; "still" where nothing moves."""
+    phases = [p for p in measure(np.asarray(joints, dtype=np.float32)).root.phases if p.label != "still"]
+    return max(phases, key=lambda p: p.frames).label if phases else "still"
 
 
 def _event_count(joints: np.ndarray, claim: Claim) -> int:
@@ -373,7 +401,8 @@ def _graded(claim: Claim) -> bool:
 
 def _whole_clip(claim: Claim) -> bool:
     """A claim on one value of the whole clip (a grade, a count of events), not on frames."""
-    return _graded(claim) or claim.quantity in ("kicks", "punches", "waves", "turn")
+    return _graded(claim) or claim.quantity in ("kicks", "punches", "waves", "turn") \
+        or claim.quantity.startswith("travel:")
 
 
 # What a whole-clip claim's value is, for people reading the report.
@@ -385,6 +414,8 @@ VALUE_LABELS = {"bounce": "bounce (m)", "sway": "sway (m)", "knee_flexion_deg": 
 
 
 def value_label(quantity_name: str) -> str:
+    if quantity_name.startswith("travel:"):
+        return f"travels {quantity_name.split(':', 1)[1]} (1 yes, 0 no)"
     return VALUE_LABELS.get(quantity_name.split(":", 1)[-1], quantity_name)
 
 
@@ -698,7 +729,7 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
     """Joints (T, 22, 3) that meet the texts' claims, and a report of every claim with its
     share of frames in range before and after. The input comes back unchanged (the same
     array) when every claim already holds."""
-    from smoogpt.refine.graded import target_value
+    from smoogpt.refine.graded import gesturing, target_value
 
     claims = parse_claims(parts)
     before = claim_shares(claims, joints)
@@ -719,7 +750,18 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
             if claim_shares([claim], turned)[0] >= claim.share:
                 out = turned
                 enforced.append(claim)
-        trunk = [c for c in claims if c.part in ("root", "backbone") and c.quantity != "turn"]
+        for claim in (c for c in failing if c.quantity.startswith("travel:")):
+            # The upper body turned about the pelvis's vertical by minus its mean twist on the
+            # hips (a rigid turn; the legs, and so the planted feet, do not move; the walk's
+            # shoulder counter-rotation about that mean stays).
+            from smoogpt.refine.graded import _scale_upper_body
+
+            untwisted = _scale_upper_body(out, "twist", 1.0, recentre=True)
+            if claim_shares([claim], untwisted)[0] >= claim.share:
+                out = untwisted
+                enforced.append(claim)
+        trunk = [c for c in claims if c.part in ("root", "backbone") and c.quantity != "turn"
+                 and not c.quantity.startswith("travel:")]
         order = ("pelvis_ratio", "grade:bounce", "grade:sway", "stat:hunch_deg", "grade:hunch_deg", "lean_deg",
                  "grade:twist_range_deg", "grade:roll_range_deg", "grade:head_pitch_deg")
         for claim in sorted(trunk, key=lambda c: order.index(c.quantity)):
@@ -744,6 +786,11 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
                               and c.quantity in ("grade:elbow_deg", "grade:peak_elbow_deg")), None)
                 aim = None if elbow is None else target_value(elbow, out)
                 posed = _pose_arm(out, arm_claims, _frame(out), held, aim)
+                if not held and not gesturing(text) and _reads_as_gesture(posed, part):
+                    # The movement kept around the posed wrist is a raise or a wave of the source
+                    # (a dance's arms under "extended to the side, hand at shoulder height"):
+                    # a pose the text names without a gesture is held instead.
+                    posed = _pose_arm(out, arm_claims, _frame(out), True, aim)
                 # Keep the edit only when it brings the arm's claims closer to holding and
                 # leaves a wave the text names still waving.
                 better = np.mean(claim_shares(arm_claims, posed)) > np.mean(claim_shares(arm_claims, out))

@@ -37,6 +37,7 @@ import re
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+from scipy.ndimage import gaussian_filter1d
 
 from smoogpt import skeleton as sk
 from smoogpt.motion.kinematics import THRESHOLDS, MotionStats, measure
@@ -337,6 +338,8 @@ def _scale_upper_body(joints: np.ndarray, axis: str, factor: float, recentre: bo
 
 
 MAX_DROP, MAX_RAISE = 0.15, 0.05      # m the body above the knees may go down / up
+RAISE_SMOOTHING_FRAMES = 2.0          # σ of a frame-by-frame rise (frames at 20 fps)
+STIFF_MAX_RAISE = 0.12                # m a stiff-legged walk's body may rise over bent planted knees
 REACH_SLACK = 0.002                   # m a raised leg stays short of straight
 PLANTED_PERCENTILE = 5                # a joint's planted height: this percentile of its heights
 KEEP_STEPS_LIMITS = (0.8, 1.25)       # how far _keep_steps may rescale a stride
@@ -385,9 +388,10 @@ def _shift_body(joints: np.ndarray, shift: np.ndarray) -> np.ndarray:
     return out
 
 
-def _highest_raise(joints: np.ndarray) -> float:
-    """How far (m) the body above the knees can go up before a leg would have to stretch."""
-    room = np.inf
+def _raise_room(joints: np.ndarray, limit: float = MAX_RAISE) -> np.ndarray:
+    """(T,) how far (m) the body above the knees can go up in each frame before a leg would
+    have to stretch (at most `limit`, never below 0)."""
+    room = np.full(len(joints), limit)
     for side in ("left", "right"):
         hip, knee, ankle = (joints[:, J[f"{side}_{n}"]] for n in ("hip", "knee", "ankle"))
         length = np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1) - REACH_SLACK
@@ -395,8 +399,24 @@ def _highest_raise(joints: np.ndarray) -> float:
         horizontal = np.hypot(span[:, 0], span[:, 2])
         # the hip may rise while its distance to the ankle stays within the leg's length
         top = np.sqrt(np.clip(length ** 2 - horizontal ** 2, 0.0, None)) - span[:, 1]
-        room = min(room, float(top.min()))
-    return max(0.0, min(room, MAX_RAISE))
+        room = np.minimum(room, top)
+    return np.clip(room, 0.0, limit)
+
+
+def _highest_raise(joints: np.ndarray) -> float:
+    """How far (m) the body above the knees can go up, the same in every frame."""
+    return float(_raise_room(joints).min())
+
+
+def _raise_by_frame(joints: np.ndarray, rise: float) -> np.ndarray:
+    """Everything above the knees up by `rise` m where the legs reach that far, less where
+    they do not (a leg straight at the heel strike), smoothed over RAISE_SMOOTHING_FRAMES;
+    the knees by two-bone IK between the raised hips and the unmoved ankles."""
+    room = _raise_room(joints, max(rise, MAX_RAISE))
+    lift = np.minimum(gaussian_filter1d(np.minimum(room, rise), RAISE_SMOOTHING_FRAMES, mode="nearest"), room)
+    shift = np.zeros((len(joints), 3))
+    shift[:, 1] = lift
+    return _shift_body(joints, shift)
 
 
 def _flexion_drop(joints: np.ndarray, wanted_change_deg: float, side: str) -> float:
@@ -554,6 +574,15 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
             out = _turn_elbow(out, side, target - value)
         elif statistic == "knee_flexion_deg":
             drop = _flexion_drop(out, target - value, side)
+            if drop < 0 and -drop > _highest_raise(out) + 1e-4:
+                # Straightening past what the most stretched frame allows: the body rises
+                # frame by frame as far as the legs reach there (the measure is the median
+                # bend of the planted foot, which the frames with room carry).
+                raised = _raise_by_frame(out, min(-drop, MAX_RAISE))
+                if np.abs(raised - out).max() < 1e-4:
+                    break           # the legs cannot straighten any further
+                out = raised
+                continue
             drop = float(np.clip(drop, -_highest_raise(out), MAX_DROP))
             if abs(drop) < 1e-4:
                 break               # the legs cannot straighten any further
@@ -561,6 +590,13 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
         elif statistic in ("bounce", "sway") and value > 1e-3:
             out = _scale_oscillation(out, statistic, float(np.clip(target / value, *SWING_FACTOR_LIMITS)))
         elif statistic == "knee_peak_deg":
+            if round_index == 0 and value > high:
+                # The swing edit leaves planted feet alone, so a knee bent while the foot is
+                # down keeps the percentile up: first the body rises frame by frame as far as
+                # the legs reach, which straightens the planted knees.
+                rise = -_flexion_drop(out, target - value, side)
+                if rise > 0:
+                    out = _raise_by_frame(out, min(rise, STIFF_MAX_RAISE))
             # each round straightens a little further: the 95th percentile lags the cap
             out = _stiffen_knee(out, side, target - (value - target) * round_index)
         elif statistic in ("clearance", "clearance_ratio") and value > 1e-3:
