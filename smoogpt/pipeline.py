@@ -234,7 +234,8 @@ def check_seconds(seconds) -> float:
 class PartTexts:
     """A global sentence and six body-part texts, with where they came from.
 
-    source: "lexicon" (a style entry), "model" (the reasoner), "grounded" (a content
+    source: "lexicon" (a style entry), "phrases" (a style text read phrase by phrase,
+    smoogpt.text.style_reasoning), "model" (the reasoner), "grounded" (a content
     template of real takes, smoogpt.text.reasoning), "describer" (measured from a motion
     without the model) or "user". understanding: how the input was read, in words
     (smoogpt.text.reasoning.Understanding.to_json()), shown in the app and parts.json.
@@ -531,12 +532,21 @@ class SMooGPT:
         text = check_text(text, "the content text")
         return None if self.content_grounder is None else self.content_grounder.ground(text)
 
-    def reason_style(self, text: str, seed: int = 0) -> PartTexts:
-        """A style text → part texts: lexicon when it names (or lands close to) an entry,
-        else the model's reasoner; the grounding matches are always attached."""
+    def reason_style(self, text: str, seed: int = 0, read_phrases: bool = True) -> PartTexts:
+        """A style text → part texts: the lexicon entry it names; else, where its phrases
+        state body-part qualities or name two styles, read phrase by phrase
+        (smoogpt.text.style_reasoning: "proudly, with the chin up" → Proud with "head up";
+        read_phrases=False skips this and grounds the text whole); else the entry it lands close
+        to; else the model's reasoner. The grounding matches are always attached."""
+        from smoogpt.text.style_reasoning import read_style_phrases
+
         text = check_text(text, "the style text")
         grounding = self.ground_style(text)
         matches = tuple(grounding.matches) if grounding is not None else ()
+        if read_phrases and (grounding is None or not grounding.exact):
+            read = read_style_phrases(text, self.ground_style, self.style_lexicon, LEXICON_ANSWER_SCORE)
+            if read is not None:
+                return PartTexts(text, read.parts, "phrases", matches, read.grounded_to, read.understanding)
         if grounding is not None and grounding.known and (grounding.exact or grounding.best_score >= LEXICON_ANSWER_SCORE):
             entry = self.style_lexicon.get(grounding.best)
             return PartTexts(text, dict(entry.parts), "lexicon", matches, entry.name)

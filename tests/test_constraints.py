@@ -443,3 +443,21 @@ def test_a_pose_asked_without_a_gesture_does_not_keep_the_sources_raise(bandai_f
     assert "raises" not in after and "lowers" not in after, after
     assert "extended to the side" in after and "shoulder height" in after, after
     assert np.abs(_bones(out) - _bones(raising)).max() < 1e-4
+
+
+def test_superman_arms_forward_at_head_height_land_inside_the_head_band(walk):
+    # "hand at head height" is measured on the shoulder → head rise (0.5–1.0 of it); a fixed
+    # elevation posed the straight arm's wrist above the head, and the pose was thrown away.
+    superman = "extended forward, hand at head height, elbow straight"
+    asked = {**describe(walk)["parts"], "left_arm": superman, "right_arm": superman}
+    out, report = enforce_claims(walk, asked)
+    rows = [r for r in report.claims if r["clause"] == "hand at head height"]
+    assert len(rows) == 2 and all(r["after"] >= r["share"] and r["enforced"] for r in rows)
+    head = out[:, sk.JOINT_INDEX["head"], 1]
+    for side in ("left", "right"):
+        wrist, shoulder = out[:, sk.JOINT_INDEX[f"{side}_wrist"]], out[:, sk.JOINT_INDEX[f"{side}_shoulder"]]
+        assert np.median(wrist[:, 1] - shoulder[:, 1]) > 0.0 and np.median(wrist[:, 1] - head) < 0.0
+    np.testing.assert_allclose(_bones(out), _bones(walk), atol=1e-4)
+    np.testing.assert_allclose(out[:, LEGS], walk[:, LEGS], atol=1e-6)
+    read = describe(out)["parts"]
+    assert "head height" in read["left_arm"] and "head height" in read["right_arm"]

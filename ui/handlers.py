@@ -161,6 +161,8 @@ def describe_reasoning(content: dict, style: dict) -> str:
         grounded = f" Grounded to: {_matches_text(matches)}." if matches else " Not close to any lexicon style."
         if style.get("source") == "lexicon":
             how = f"part texts taken from the lexicon style **{style['grounded_to']}**."
+        elif style.get("source") == "phrases":
+            how = _understood(style)
         else:
             how = (f"no lexicon style scored {LEXICON_ANSWER_SCORE:.2f} or more, so the model's reasoner wrote "
                    f"the part texts.")

@@ -70,6 +70,10 @@ REACH_MAX = 0.999          # a straight arm's wrist, short of the singular fully
 ABOVE_HEAD_DIRECTION = (0.15, 1.0, 0.1)
 # (wrist − shoulder) height / arm length an arm is put at for each height it is asked for.
 HEIGHTS = {"chest": -0.28, "shoulder": 0.05, "head": 0.5}
+# "hand at head height" is measured on the shoulder → head rise (0.5–1.0 of it): the posed
+# wrist aims at this share of the arm's own rise, as a fixed elevation overshot it (a
+# superman's reach at head height came out above the head).
+HEAD_LEVEL_AIM = 0.75
 ABOVE_HEAD_LEVEL = 1.0     # head_level's share of the shoulder → head rise: 1 is the head joint
 ARM_MOTION_KEPT = 0.6      # share of an arm's own movement kept around a posed (not held) wrist
 CROUCH_TARGET = 0.84       # pelvis height / standing height a "crouched" claim is brought to
@@ -452,8 +456,10 @@ def _crouch(joints: np.ndarray, claim: Claim) -> np.ndarray:
     return out
 
 
-def _arm_direction(claims: list[Claim], joints: np.ndarray, frame: _Frame, side: str) -> np.ndarray:
-    """(T, 3) unit direction from the shoulder to where the arm's claims put the wrist."""
+def _arm_direction(claims: list[Claim], joints: np.ndarray, frame: _Frame, side: str,
+                   reach: float | None = None) -> np.ndarray:
+    """(T, 3) unit direction from the shoulder to where the arm's claims put the wrist
+    (`reach`: the shoulder–wrist distance it will be posed at, metres)."""
     kinds = {c.quantity for c in claims}
     shoulder, wrist = joints[:, J[f"{side}_shoulder"]], joints[:, J[f"{side}_wrist"]]
     outward = frame.left if side == "left" else -frame.left
@@ -465,6 +471,9 @@ def _arm_direction(claims: list[Claim], joints: np.ndarray, frame: _Frame, side:
     else:   # only a height: the wrist's own horizontal direction
         flat = _unit((wrist - shoulder) * np.array([1.0, 0.0, 1.0]))
     height = next((HEIGHTS[h] for q, h in (("head_level", "head"), ("hand_level", None)) if q in kinds and h), None)
+    if "head_level" in kinds and reach:
+        rise = float(np.median(joints[:, J["head"], 1] - shoulder[:, 1]))
+        height = float(np.clip(HEAD_LEVEL_AIM * rise / reach, -0.95, 0.95))
     level = next((c for c in claims if c.quantity == "hand_level"), None)
     if height is None and level is not None:
         height = HEIGHTS["chest"] if level.high <= THRESHOLDS.level_shoulder else HEIGHTS["shoulder"]
@@ -510,7 +519,7 @@ def _pose_arm(joints: np.ndarray, claims: list[Claim], frame: _Frame, held: bool
         target = joints[:, s] + local[0] * frame.forward + local[1] * frame.up + local[2] * frame.left
         bend = outward - 0.5 * frame.forward          # the elbow points out and back
     else:
-        target = joints[:, s] + reach_share * arm * _arm_direction(claims, joints, frame, side)
+        target = joints[:, s] + reach_share * arm * _arm_direction(claims, joints, frame, side, reach_share * arm)
         bend = -frame.up + 0.3 * frame.forward
     if not held:   # keep part of the arm's own movement (a wave, a swing) around the new place
         relative = joints[:, w] - joints[:, s]
@@ -775,7 +784,10 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
         for part in ("left_arm", "right_arm"):
             arm_claims = [c for c in claims if c.part == part and c.quantity not in ("punches", "waves")
                           and not _graded(c)]
-            if any(c in failing for c in arm_claims):
+            # checked now: the trunk's edits move the shoulders and the head the arm's claims
+            # are measured from (a superman's right hand at head height held before the lean)
+            arm_failing = [c for c, share in zip(arm_claims, claim_shares(arm_claims, out)) if share < c.share]
+            if arm_failing:
                 text = parts.get(part) or ""
                 # A hand held up that also waves or punches keeps moving: posing it still
                 # would erase the action the text names.
@@ -797,7 +809,7 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
                 if better and (not re.search(r"\bwaves\b", text)
                                or _wave_share(posed, part) >= 0.5 * _wave_share(out, part)):
                     out = posed
-                    enforced += [c for c in arm_claims if c in failing]
+                    enforced += arm_failing
         # The knees (everything above them shifts down or up, the arms' poses with it), then
         # the elbow and the swing over the arm's place; then events, over the poses they start
         # from, each kept only where it adds events.

@@ -22,6 +22,10 @@ language model's reasoner as shipped before grounding, `reason_content(grounded=
   when the annotation lists it as an acceptable nearest one.
 Motion reading: on real test takes, the describer and the model's motion reasoner, scored
 by the same content checks, and how often both legs name the same gait.
+Free style texts (`assets/bench/style_phrases.json`, tune and frozen heldback splits): the
+body-part clauses each states are in its part texts, the clauses it negates are not, and the
+style it names is the one used — the phrase reading (`reason_style`, default) against
+grounding the whole text (`reason_style(read_phrases=False)`).
 """
 
 from __future__ import annotations
@@ -41,6 +45,8 @@ from smoogpt.eval.bench.report import write_report
 from smoogpt.text.describer import says_direction, says_raised, says_turning, says_waving
 
 DEFAULT_SENTENCES = ASSETS_DIR / "bench" / "reason_sentences.json"
+DEFAULT_STYLE_PHRASES = ASSETS_DIR / "bench" / "style_phrases.json"
+STYLE_READERS = ("phrases", "whole")
 SPLITS = ("tune", "heldback")
 REASONERS = ("grounded", "model")
 TARGETS = {"content_checks": 0.95, "modifier_accuracy": 0.98, "grounding_top1": 0.95}
@@ -199,14 +205,65 @@ def motion_reading(pipeline, takes, per_content: int = MOTION_TAKES_PER_CONTENT,
     return out
 
 
+def load_style_phrases(path: str | Path | None = None) -> list[dict]:
+    return json.loads(Path(path or DEFAULT_STYLE_PHRASES).read_text())["texts"]
+
+
+def _has_clause(parts: dict, part: str, clause: str) -> list[bool]:
+    """One check per side of "arms" / "legs", else one: the part's text contains `clause`."""
+    names = {"arms": ("left_arm", "right_arm"), "legs": ("left_leg", "right_leg")}.get(part, (part,))
+    return [clause in (parts.get(name) or "") for name in names]
+
+
+def score_style_phrases(pipeline, entries: list[dict], reader: str, progress: bool = True) -> dict:
+    """One style reader on free style texts: `phrases` (`reason_style`, the default) or
+    `whole` (`reason_style(read_phrases=False)`: the whole text grounded, else the model)."""
+    stated, negated, styles, seconds, rows, crashes = [], [], [], [], [], 0
+    for entry in tqdm(entries, desc=f"style phrases ({reader})", disable=not progress, dynamic_ncols=True):
+        start = time.perf_counter()
+        try:
+            texts = pipeline.reason_style(entry["text"], read_phrases=(reader == "phrases"))
+        except Exception as error:   # a crash is a result here: counted and reported
+            crashes += 1
+            rows.append({"text": entry["text"], "error": f"{type(error).__name__}: {error}"})
+            continue
+        seconds.append(time.perf_counter() - start)
+        row = {"text": entry["text"], "source": texts.source, "grounded_to": texts.grounded_to,
+               "parts": dict(texts.parts), "missed": [], "negated_found": []}
+        for want in entry["expect"]:
+            found = _has_clause(texts.parts, want["part"], want["clause"])
+            stated += found
+            if not all(found):
+                row["missed"].append(f"{want['part']}: {want['clause']}")
+        for unwanted in entry["absent"]:
+            found = _has_clause(texts.parts, unwanted["part"], unwanted["clause"])
+            negated += [not f for f in found]
+            if any(found):
+                row["negated_found"].append(f"{unwanted['part']}: {unwanted['clause']}")
+        if entry.get("style"):
+            styles.append(texts.grounded_to == entry["style"])
+        rows.append(row)
+    return {"texts": len(entries), "stated_clauses": _share(stated), "stated_checks": len(stated),
+            "negated_absent": _share(negated), "negated_checks": len(negated),
+            "style_named": _share(styles), "style_checks": len(styles), "crashes": crashes,
+            "seconds_per_text": round(float(np.mean(seconds)), 4) if seconds else None, "rows": rows}
+
+
 def run_reason_bench(pipeline, takes=None, sentences: list[dict] | None = None, progress: bool = True,
-                     reasoners: tuple[str, ...] = REASONERS) -> dict:
+                     reasoners: tuple[str, ...] = REASONERS, style_phrases: list[dict] | None = None) -> dict:
     sentences = sentences if sentences is not None else load_sentences()
+    style_phrases = style_phrases if style_phrases is not None else load_style_phrases()
     results = {"targets": TARGETS, "sentences_file": str(DEFAULT_SENTENCES.relative_to(ASSETS_DIR.parent)),
-               "splits": {}}
+               "style_phrases_file": str(DEFAULT_STYLE_PHRASES.relative_to(ASSETS_DIR.parent)),
+               "splits": {}, "style_phrases": {}}
     for split in SPLITS:
         entries = [e for e in sentences if e["split"] == split]
         results["splits"][split] = {r: score_sentences(pipeline, entries, r, progress) for r in reasoners}
+    for split in SPLITS:
+        entries = [e for e in style_phrases if e["split"] == split]
+        if entries:
+            results["style_phrases"][split] = {r: score_style_phrases(pipeline, entries, r, progress)
+                                               for r in STYLE_READERS}
     if takes:
         results["motion_reading"] = motion_reading(pipeline, takes, progress=progress)
     return results
@@ -240,6 +297,32 @@ def reason_markdown(results: dict) -> str:
     lines += ["", "Modifier cells: share (number of checks). Out-of-data honest: the share of sentences outside the "
               "data that were not claimed as a known content, or were claimed as one the annotation accepts as "
               "the nearest."]
+    if results.get("style_phrases"):
+        lines += ["", "## Free style texts, read phrase by phrase", "",
+                  f"Texts: `{results['style_phrases_file']}` (hand-written; the tune split was written after the "
+                  "phrase rules of `smoogpt/text/style_reasoning.py` and measures their coverage, the heldback "
+                  "split before its first run, frozen). `phrases` is `reason_style` as shipped; `whole` grounds the "
+                  "whole text (a lexicon style at 0.60 or more, else the model's reasoner), as before the phrase "
+                  "reading. Stated clauses: the part's text contains each clause the text states (arms and legs: "
+                  "both sides); negated: a clause the text negates is absent; style named: the lexicon style the "
+                  "text names is the one used.", "",
+                  "| split | reader | texts | stated clauses | negated absent | style named | crashes | s / text |",
+                  "|---|---|---:|---:|---:|---:|---:|---:|"]
+        for split, by_reader in results["style_phrases"].items():
+            for reader, r in by_reader.items():
+                lines.append(f"| {split} | {reader} | {r['texts']} | {_fmt(r['stated_clauses'])} "
+                             f"({r['stated_checks']}) | {_fmt(r['negated_absent'])} ({r['negated_checks']}) | "
+                             f"{_fmt(r['style_named'])} ({r['style_checks']}) | {r['crashes']} | "
+                             f"{_fmt(r['seconds_per_text'])} |")
+        for split, by_reader in results["style_phrases"].items():
+            misses = [row for row in by_reader.get("phrases", {}).get("rows", [])
+                      if row.get("missed") or row.get("negated_found") or "error" in row]
+            if misses:
+                lines += ["", f"Misses of the phrase reading ({split}):", ""]
+                lines += [f"- “{row['text']}”: " + "; ".join(
+                    [f"missing {m}" for m in row.get("missed", [])] + [f"negated but present {m}"
+                                                                      for m in row.get("negated_found", [])]
+                    + ([row["error"]] if "error" in row else [])) for row in misses]
     if "motion_reading" in results:
         lines += ["", "## Reading real motion (test takes)", "",
                   "| reader | takes | content checks | both legs name the same gait | s / take |", "|---|---:|---:|---:|---:|"]
@@ -266,5 +349,6 @@ def write_reason_report(results: dict, json_path: Path | None, markdown_path: Pa
     return write_report(results, json_path, reason_markdown(results) if markdown_path else None, markdown_path)
 
 
-__all__ = ["load_sentences", "sentence_checks", "score_sentences", "motion_reading",
+__all__ = ["load_sentences", "load_style_phrases", "sentence_checks", "score_sentences", "score_style_phrases",
+           "motion_reading",
            "run_reason_bench", "reason_markdown", "write_reason_report"]
