@@ -267,3 +267,37 @@ def test_the_root_path_decoder_reads_the_nearest_codes_of_latents_between_codes(
     snapped = model._nearest_codes(nudged)
     for part, z in snapped.items():
         assert torch.equal(z, exact[part]), part
+
+
+def test_a_four_channel_root_path_decoder_brings_the_root_height_back(tmp_path):
+    # Root-aligned joints are measured from the decoded pelvis: its height error is in every
+    # joint's. Walks whose root height goes with what the legs' channels say (as the decoded
+    # hips do): the fourth channel learns it, the three velocity channels alone cannot.
+    torch.set_num_threads(1)
+    walks = _walks(12, seed=0)
+    for k, features in enumerate(walks):
+        features[:, 3] = 0.80 + 0.2 * k / (len(walks) - 1)
+    stage_one = _stage_one(seed=0, takes=walks)
+    stage_one.save_pretrained(tmp_path / "stage_one")
+    (tmp_path / "stage_one" / "training.json").write_text(json.dumps({"step": 0}))
+
+    def height_error(tokenizer):
+        return float(np.mean([np.abs(tokenizer.reconstruct(w).cpu().numpy()[:, 3] - w[:, 3]).mean() for w in walks]))
+
+    cfg = DecoderTrainConfig(part_decoder_steps=0, root_path_steps=300, root_path_batch_size=8, root_path_window=96,
+                             root_path_lr=1e-2, warmup_steps=10, val_every=300, checkpoint_every=300, log_every=25,
+                             threads=1, device="cpu", root_path_decode_once=True)
+    errors = {}
+    for channels in (3, 4):
+        result = train_decoders(tmp_path / "stage_one", RootPathModelConfig(width=32, blocks=3, channels=channels),
+                                cfg, tmp_path / f"run{channels}", export_dir=tmp_path / f"export{channels}",
+                                takes=(walks, walks[:2]))
+        trained = PartTokenizer.from_pretrained(result.export_dir)
+        assert trained.config.root_path_channels == channels and trained.root_path.channels == channels
+        assert trained.code_fingerprint() == stage_one.code_fingerprint()
+        errors[channels] = height_error(trained)
+    before = height_error(stage_one)
+    assert errors[3] == pytest.approx(before, rel=1e-4)        # the velocities' decoder leaves the height
+    assert errors[4] < 0.8 * before, (before, errors)          # 12 → 7.6 mm measured
+    with pytest.raises(InputError, match="root_path_channels"):
+        replace(stage_one.config, root_path_width=16, root_path_channels=5)

@@ -67,6 +67,7 @@ class TokenizerConfig:
     dead_code_patience: int = 20   # a code unpicked for this many steps is re-initialised
     root_path_width: int = 0       # the root path decoder's channels (0: none; see root_path.py)
     root_path_blocks: int = 7      # its residual blocks
+    root_path_channels: int = 3    # the root channels it corrects: 3 velocities, 4 with the height
 
     def __post_init__(self) -> None:
         for name in ("codebook_sizes", "code_dims"):
@@ -78,10 +79,10 @@ class TokenizerConfig:
                 raise InputError(f"TokenizerConfig.{name} values must be positive: {value}")
         if (self.num_down < 0 or self.depth < 1 or self.dilation_growth < 1
                 or self.dead_code_patience < 1 or self.width < 1 or self.root_path_width < 0
-                or self.root_path_blocks < 1):
+                or self.root_path_blocks < 1 or self.root_path_channels not in (3, 4)):
             raise InputError("TokenizerConfig needs width >= 1, num_down >= 0, depth >= 1, "
                              "dilation_growth >= 1, dead_code_patience >= 1, root_path_width >= 0, "
-                             "root_path_blocks >= 1")
+                             "root_path_blocks >= 1, root_path_channels 3 or 4")
 
     @property
     def downsample(self) -> int:
@@ -126,7 +127,8 @@ class PartTokenizer(nn.Module):
             num_down=config.num_down, ema_decay=config.ema_decay,
             dead_code_patience=config.dead_code_patience)
         self.root_path = (RootPathDecoder(config.code_dims, config.root_path_width, config.root_path_blocks,
-                                          config.downsample) if config.root_path_width else None)
+                                          config.downsample, config.root_path_channels)
+                          if config.root_path_width else None)
         mean_t = torch.zeros(FEATURE_DIM) if mean is None else torch.as_tensor(
             np.asarray(mean, dtype=np.float32))
         std_t = torch.ones(FEATURE_DIM) if std is None else torch.as_tensor(

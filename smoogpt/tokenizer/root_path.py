@@ -10,7 +10,9 @@ a small bias in the decoded speed that integrates into decimetres of drift over 
 second decoder reads the code vectors of the root and both legs together with the part
 decoders' root and leg output, and corrects the three channels the trajectory is integrated
 from (rotation velocity, linear velocity x and z; features 0–2, the first channels of the
-root part). Its last layer starts at zero, so an untrained one changes nothing. It is trained
+root part), and optionally the root height (feature 3, `channels` = 4: root-aligned joints
+are measured from the decoded pelvis, so its height error is in every joint's). Its last
+layer starts at zero, so an untrained one changes nothing. It is trained
 with the codes frozen (`smoogpt.train.root_path`): the encoder and codebooks, and so the
 meaning of every code, stay what the language model, the diffusion head and the memory
 were trained on (`PartTokenizer.code_fingerprint`).
@@ -29,6 +31,9 @@ from smoogpt.skeleton import PART_DIMS
 
 ROOT_PATH_PARTS = ("root", "left_leg", "right_leg")
 CORRECTED_CHANNELS = 3        # root rotation velocity, linear velocity x, z (normalised)
+# With the root height as well (feature 3): root-aligned joints are measured from the decoded
+# pelvis, whose height the root part decodes on its own; the legs' decoded hips say where it is.
+CHANNEL_CHOICES = (CORRECTED_CHANNELS, CORRECTED_CHANNELS + 1)
 
 
 class _Block(nn.Module):
@@ -48,26 +53,31 @@ class RootPathDecoder(nn.Module):
 
     Dilations cycle 1, 3, 9, 27: seven blocks see about 100 frames (5 s), a few gait cycles."""
 
-    def __init__(self, code_dims: dict[str, int], width: int, blocks: int, downsample: int):
+    def __init__(self, code_dims: dict[str, int], width: int, blocks: int, downsample: int,
+                 channels: int = CORRECTED_CHANNELS):
         super().__init__()
+        if channels not in CHANNEL_CHOICES:
+            raise ValueError(f"the root path decoder corrects {CHANNEL_CHOICES} channels, got {channels}")
         self.downsample = downsample
+        self.channels = channels
         in_channels = sum(code_dims[p] + PART_DIMS[p] for p in ROOT_PATH_PARTS)
         self.input = nn.Conv1d(in_channels, width, 3, padding=1)
         self.blocks = nn.Sequential(*(_Block(width, 3 ** (i % 4)) for i in range(blocks)))
-        self.output = nn.Conv1d(width, CORRECTED_CHANNELS, 1)
+        self.output = nn.Conv1d(width, channels, 1)
         nn.init.zeros_(self.output.weight)
         nn.init.zeros_(self.output.bias)
 
     def forward(self, codes: dict[str, torch.Tensor], decoded: dict[str, torch.Tensor]) -> torch.Tensor:
         """codes {part: (B, d_p, N)} code vectors; decoded {part: (B, dim_p, N·r)} the part
-        decoders' normalised output → (B, 3, N·r) correction of the root's channels 0–2."""
+        decoders' normalised output → (B, C, N·r) correction of the root's channels 0…C−1
+        (C = `channels`: the three velocities, and the root height when 4)."""
         frames = decoded[ROOT_PATH_PARTS[0]].shape[-1]
         x = torch.cat([codes[p].repeat_interleave(self.downsample, dim=-1)[..., :frames]
                        for p in ROOT_PATH_PARTS] + [decoded[p] for p in ROOT_PATH_PARTS], dim=1)
         return self.output(F.gelu(self.blocks(self.input(x))))
 
     def correct(self, codes: dict[str, torch.Tensor], decoded: dict[str, torch.Tensor]) -> torch.Tensor:
-        """The root part's decode (B, 7, N·r) with its first three channels corrected."""
+        """The root part's decode (B, 7, N·r) with its first `channels` channels corrected."""
         root = decoded["root"]
         delta = self(codes, decoded)
-        return torch.cat([root[:, :CORRECTED_CHANNELS] + delta, root[:, CORRECTED_CHANNELS:]], dim=1)
+        return torch.cat([root[:, :self.channels] + delta, root[:, self.channels:]], dim=1)

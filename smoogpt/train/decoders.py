@@ -26,7 +26,8 @@ export). Every train take is encoded once; two phases follow, each resumable:
    of the gait variants of the train walks (`smoogpt.data.gait_variant_takes`: slower,
    shorter-stepped walks, as the held-out old and elderly styles walk). Loss: the integrated
    root path error over the crop (metres), the integrated heading error (radians), and
-   smooth-L1 on the three normalised channels. With `root_path_decode_once` the frozen part
+   smooth-L1 on the corrected normalised channels (the three velocities; with
+   `RootPathModelConfig.channels` 4, as shipped, the root height too). With `root_path_decode_once` the frozen part
    decoders decode every whole take once when the phase starts, and the crops are slices of
    that decode (a step then runs the root path decoder alone; off in the shipped recipe).
 
@@ -67,10 +68,11 @@ PHASES = ("part_decoders", "root_path")
 
 @dataclass(frozen=True)
 class RootPathModelConfig:
-    """Size of the root path decoder (TokenizerConfig.root_path_width / root_path_blocks)."""
+    """Size of the root path decoder (TokenizerConfig.root_path_width / _blocks / _channels)."""
 
     width: int = 128
     blocks: int = 7
+    channels: int = 3       # 4: the root height corrected as well (smoogpt.tokenizer.root_path)
 
     @classmethod
     def from_dict(cls, data: dict) -> "RootPathModelConfig":
@@ -268,12 +270,16 @@ def mixed_latents(tokenizer: PartTokenizer, vectors: dict, encoded: torch.Tensor
 def root_path_loss(tokenizer: PartTokenizer, delta: torch.Tensor, decoded_root: torch.Tensor,
                    target: torch.Tensor, mask: torch.Tensor, cfg: DecoderTrainConfig
                    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """delta (B, 3, W) the root path decoder's correction; decoded_root (B, 7, W) the root
-    decoder's normalised output; target (B, W, 3) normalised; mask (B, W) → (loss, terms)."""
-    predicted = (decoded_root[:, :CORRECTED_CHANNELS] + delta).transpose(1, 2)       # (B, W, 3)
+    """delta (B, C, W) the root path decoder's correction of the root's first C channels;
+    decoded_root (B, 7, W) the root decoder's normalised output; target (B, W, ≥ C)
+    normalised; mask (B, W) → (loss, terms). The path and heading come from the three
+    velocities; the smooth-L1 frame term covers all C channels (the height too when C = 4)."""
+    channels = delta.shape[1]
+    predicted = (decoded_root[:, :channels] + delta).transpose(1, 2)                  # (B, W, C)
+    target = target[..., :channels]
     mean, std = tokenizer.mean[:CORRECTED_CHANNELS], tokenizer.std[:CORRECTED_CHANNELS]
-    heading_p, path_p = integrated_root_path(predicted * std + mean, mask)
-    heading_t, path_t = integrated_root_path(target * std + mean, mask)
+    heading_p, path_p = integrated_root_path(predicted[..., :CORRECTED_CHANNELS] * std + mean, mask)
+    heading_t, path_t = integrated_root_path(target[..., :CORRECTED_CHANNELS] * std + mean, mask)
     w = mask.to(predicted.dtype)
     denominator = w.sum().clamp_min(1.0)
     path = (torch.sqrt(((path_p - path_t) ** 2).sum(-1) + 1e-8) * w).sum() / denominator
@@ -361,7 +367,8 @@ def _train(ctx, base, stage_one, model_cfg, train_cfg, out_dir, resume, export_d
     ddp.quiet_non_main_ranks(ctx)
     ddp.seed_everything(train_cfg.seed, ctx.rank)
 
-    config = replace(base.config, root_path_width=model_cfg.width, root_path_blocks=model_cfg.blocks)
+    config = replace(base.config, root_path_width=model_cfg.width, root_path_blocks=model_cfg.blocks,
+                     root_path_channels=model_cfg.channels)
     model = PartTokenizer(config, base.mean, base.std)
     stage_one_state = {k: v for k, v in base.state_dict().items() if not k.startswith("root_path.")}
     missing, unexpected = model.load_state_dict(stage_one_state, strict=False)
@@ -445,7 +452,7 @@ def _train(ctx, base, stage_one, model_cfg, train_cfg, out_dir, resume, export_d
             with torch.no_grad():
                 vectors, decoded = part_decode(model, codes.to(ctx.device))
         delta = nets["root_path"](vectors, decoded)
-        loss, terms = root_path_loss(model, delta, decoded["root"], x[..., :CORRECTED_CHANNELS].to(ctx.device),
+        loss, terms = root_path_loss(model, delta, decoded["root"], x[..., :model_cfg.channels].to(ctx.device),
                                      mask.to(ctx.device), train_cfg)
         return loss, _log(terms)
 
