@@ -461,3 +461,32 @@ def test_superman_arms_forward_at_head_height_land_inside_the_head_band(walk):
     np.testing.assert_allclose(out[:, LEGS], walk[:, LEGS], atol=1e-6)
     read = describe(out)["parts"]
     assert "head height" in read["left_arm"] and "head height" in read["right_arm"]
+
+
+def test_a_hand_the_describer_reads_as_held_up_is_not_posed_anew(bandai_files):
+    """A real raise, cut to the stretch where the hand stays up: the describer reads "holds the
+    right hand raised above the head" with the wrist above the head in about 60 % of frames.
+    That claim (HOLD_SHARES, 0.5) is met and nothing moves; "held still" (0.8) asks more and
+    poses the wrist above the head; "raises" (0.2) asks less."""
+    from smoogpt.motion.retarget import load_motion_joints
+    from smoogpt.refine.constraints import HELD_SHARE, HOLD_SHARES, RAISE_SHARE
+
+    held_up = load_motion_joints(bandai_files["dataset-2_raise-up-right-hand_normal_001"])[12:31]
+    parts = describe(held_up, canonical=True)["parts"]
+    assert parts["right_arm"].startswith("holds the right hand raised above the head")
+    share = {c.clause: c.share for c in parse_claims(parts) if c.quantity == "above_head"}
+    assert share == {"holds the right hand raised above the head": HOLD_SHARES["above_head"]}
+    out, report = enforce_claims(held_up, parts)
+    assert "right_arm" not in report.enforced
+    assert np.abs(out[:, sk.JOINT_INDEX["right_wrist"]] - held_up[:, sk.JOINT_INDEX["right_wrist"]]).max() < 1e-6
+    still = {**parts, "right_arm": "raised above the head, held still"}
+    claim = next(c for c in parse_claims(still) if c.quantity == "above_head")
+    assert claim.share == HELD_SHARE
+    before = claim_shares([claim], held_up)[0]
+    assert RAISE_SHARE < HOLD_SHARES["above_head"] <= before < HELD_SHARE
+    posed, report = enforce_claims(held_up, still)
+    assert "right_arm" in report.enforced and claim_shares([claim], posed)[0] >= HELD_SHARE
+    assert np.abs(_bones(posed) - _bones(held_up)).max() < 1e-4
+    raises = next(c for c in parse_claims({**parts, "right_arm": "raises the right hand above the head"})
+                  if c.quantity == "above_head")
+    assert raises.share == RAISE_SHARE

@@ -201,6 +201,34 @@ def test_the_style_prior_keeps_the_gait_the_legs_name(style_takes, tokenizer, en
         {"dataset-1_walk_normal_001"}
 
 
+def test_the_grounded_content_wins_within_the_content_margin_after_the_style(takes, shifted_walk, tokenizer,
+                                                                             encoder, monkeypatch):
+    """The walk and its twin relabelled as another content ("stroll") and style score alike:
+    asked for a content, its take answers whatever the seed; a content the memory does not
+    hold changes nothing; the asked style comes before the content. The same walk two tokens
+    later scores 1.8 lower for the first window's texts: its content wins only with a margin
+    that wide."""
+    import smoogpt.memory.retrieval as retrieval
+
+    walk = next(t for t in takes if t.content == "walk")
+    twin = replace(walk, take_id="dataset-1_walk_normal_001-twin", content="stroll", style="happy")
+    retriever = Retriever(PartMemory.build([walk, twin], tokenizer, encoder, progress=False), encoder, tokenizer)
+    texts = _texts(retriever.memory, "walk")
+    body = lambda seed, **kw: retriever.retrieve(texts, length=12, seed=seed, **kw).sources["root"]["take"]
+    seeds = range(6)
+    assert {body(s, content="stroll") for s in seeds} == {twin.take_id}
+    assert {body(s, content="walk") for s in seeds} == {walk.take_id}
+    assert [body(s, content="jump") for s in seeds] == [body(s) for s in seeds]
+    assert {body(s, content="stroll", style="normal") for s in seeds} == {walk.take_id}
+
+    later = replace(shifted_walk, content="stroll")
+    retriever = Retriever(PartMemory.build([walk, later], tokenizer, encoder, progress=False), encoder, tokenizer)
+    texts = _texts(retriever.memory, "walk")
+    assert body(0, content="stroll") == walk.take_id
+    monkeypatch.setattr(retrieval, "CONTENT_MARGIN", 2.5)
+    assert body(0, content="stroll") == later.take_id
+
+
 def test_a_swinging_arm_is_phase_aligned_to_the_legs(takes, shifted_walk, tokenizer, encoder):
     walk = next(t for t in takes if t.content == "walk")
     memory = PartMemory.build([walk, shifted_walk], tokenizer, encoder, progress=False)

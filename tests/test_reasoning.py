@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from smoogpt.eval.bench.reason import load_sentences, sentence_checks
+from smoogpt.eval.bench.reason import SPLITS, load_sentences, sentence_checks
 from smoogpt.skeleton import PART_NAMES
 from smoogpt.text.describer import describe, says_direction, says_turning, says_waving
 from smoogpt.text.lexicon import load_content_lexicon
@@ -137,14 +137,35 @@ def test_sentences_outside_the_data_are_not_claimed_as_known(reasoner, sentence)
     assert answer.understanding.note.startswith("Not a known content")
 
 
+def test_every_known_contents_own_aliases_still_ground_to_it(reasoner):
+    """The unknown-motion lexicon (100 everyday motions the data does not hold) leaves out
+    what the data does hold: no known content's name or alias is claimed by it, and each of
+    them is still reasoned from its own content, asked in the words of its definition (a
+    sentence, not an alias: an alias is matched exactly and never weighed against the
+    unknown motions)."""
+    known = load_content_lexicon()
+    unknown = load_content_lexicon(DEFAULT_UNKNOWN_CONTENTS)
+    unknown_words = {w.lower() for e in unknown for w in (e.name, *e.aliases)}
+    assert len(unknown) >= 100
+    for entry in known:
+        assert not unknown_words & {w.lower() for w in (entry.name, *entry.aliases)}
+        answer = reasoner.reason(entry.definition)
+        assert answer.understanding.known and answer.understanding.content == entry.name, \
+            (entry.name, answer.understanding.note)
+
+
 def test_benchmark_sentences_are_annotated_and_split():
     sentences = load_sentences()
     assert len(sentences) >= 150
     known = [s for s in sentences if s["known"]]
     assert len(sentences) - len(known) >= 30
     assert {s["content"] for s in known} >= {e.name for e in load_content_lexicon()}
-    heldback = sum(s["split"] == "heldback" for s in sentences)
-    assert abs(heldback / len(sentences) - 1 / 3) < 0.03
+    assert {s["split"] for s in sentences} == set(SPLITS)
+    first = [s for s in sentences if s["split"] in ("tune", "heldback")]     # the first set: a third frozen
+    assert abs(sum(s["split"] == "heldback" for s in first) / len(first) - 1 / 3) < 0.03
+    for split in ("heldback-2", "heldback-3"):                              # written later, out of data only
+        later = [s for s in sentences if s["split"] == split]
+        assert len(later) >= 20 and not any(s["known"] for s in later)
 
 
 def test_sentence_checks_fail_on_contradicting_texts():

@@ -282,3 +282,12 @@ def test_bench_all_command_is_registered():
                                       "--no-pretrain-lm", "runs/lm2"])
     assert args.quick and args.json == Path("x.json") and args.no_pretrain_lm == Path("runs/lm2")
     assert args.func.__name__ == "run_bench_all"
+
+
+def test_every_method_gets_a_bar_of_its_own_colour(tmp_path):
+    """A figure per table with every method the suite knows (eleven: more than tab10's colours)."""
+    rows = [{"method": m, "protocol": p, **{k: 0.5 for k in suite.TABLE_METRICS},
+             **{f"{k}_ci": 0.1 for k in suite.TABLE_METRICS}} for m in suite.METHODS for p in protocols.PROTOCOLS]
+    figures = suite_report.plot_tables({"rows": rows, "quick": False}, tmp_path, "results")
+    assert set(figures) == {t.name for t in suite.TABLES} and all(p.stat().st_size > 0 for p in figures.values())
+    assert len(suite.METHODS) > 10

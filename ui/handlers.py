@@ -357,7 +357,9 @@ class AppHandlers:
             progress(0.05 + 0.5 * i / variations, desc=f"Generating motion {i + 1} of {variations}")
             generation = self.pipeline.generate(parts, seconds=seconds, seed=seed + i,
                                                 style_motion=self._style_reference(session),
-                                                style_hint=self._style_hint(session), config=config)
+                                                style_hint=self._style_hint(session),
+                                                content_hint=(session.get("content") or {}).get("grounded_to"),
+                                                config=config)
             for name, value in generation.timings.items():
                 timings[name] = round(timings.get(name, 0.0) + value, 3)
             results.append(generation)
@@ -391,7 +393,9 @@ class AppHandlers:
                      desc=f"Regenerating {', '.join(sk.PART_LABELS[p] for p in changed)}")
             generation = self.pipeline.generate(parts, seed=previous["seed"], keep_tokens=previous["tokens"],
                                                 regenerate=changed, style_motion=self._style_reference(session),
-                                                style_hint=self._style_hint(session), config=config)
+                                                style_hint=self._style_hint(session),
+                                                content_hint=(session.get("content") or {}).get("grounded_to"),
+                                                config=config)
             for name, value in generation.timings.items():
                 timings[name] = round(timings.get(name, 0.0) + value, 3)
             results.append(generation)

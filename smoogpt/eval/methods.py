@@ -9,9 +9,11 @@ Names (kept stable: the results tables and study files use them):
   retrieval from the part-motion memory when it is shipped — → diffusion head, pace
   control, text constraints).
 - `smoogpt-lm`: the same chain with the language model as the generator.
-- `smoogpt-no-style-prior`: the default chain without the style prior of retrieval (ties
-  between equally matching windows are broken by the seed alone, not by the named style):
-  what the body-part text space does by itself.
+- `smoogpt-no-style-prior`: the default chain without retrieval's label priors (ties
+  between equally matching windows are broken by the seed alone, not by the named style nor
+  by the content the sentence was grounded to): what the body-part text space does by itself.
+- `smoogpt-no-content-prior`: the default chain with the style prior but not the content
+  prior: what preferring the grounded content's own windows adds.
 - `smoogpt-no-upload-windows`: the default chain with a style motion, its own windows kept
   out of retrieval's candidates (only the memory's train takes answer): what copying the
   upload's parts adds.
@@ -94,7 +96,8 @@ def _named(name: str, fn: MethodFn) -> MethodFn:
 METHODS: dict[str, MethodFn] = {name: _named(name, fn) for name, fn in {
     "smoogpt": _stylize(GenerationConfig()), "smoogpt-no-diffusion": _stylize(GenerationConfig(use_diffusion=False)),
     "smoogpt-lm": _stylize(GenerationConfig(generator="lm")),
-    "smoogpt-no-style-prior": _stylize(GenerationConfig(style_prior=False)),
+    "smoogpt-no-style-prior": _stylize(GenerationConfig(style_prior=False, content_prior=False)),
+    "smoogpt-no-content-prior": _stylize(GenerationConfig(content_prior=False)),
     "smoogpt-no-upload-windows": _stylize(GenerationConfig(upload_candidates=False)),
     "smoogpt-no-compose": _no_compose, "global-text": _global_text,
     "retrieval": retrieval_method}.items()}

@@ -26,7 +26,11 @@ texts gave recognisable styles 0.83 of the time, each part from its own best mat
    `TIE_MARGIN` of the best are ties, and the seed picks; when the request names a style the
    memory records (`style`), its best windows within `STYLE_MARGIN` of the best win instead:
    the part texts of a composed "feminine walk" fit many normal walks as well as the
-   feminine ones, and a real feminine walk is what was asked for.
+   feminine ones, and a real feminine walk is what was asked for. Among those, the windows
+   of the content the request was grounded to (`content`, when the memory records it) win
+   while they score within `CONTENT_MARGIN` of that best: the six texts of a held-out
+   style's "guide" fit a bow as well as a guide's own takes, and the content is what the
+   sentence asked for.
 3. **Parts that contradict it** (recall below 1 where another window does better for that
    part: an edited arm, a style's arm pose) come from the best window for that part alone;
    arms and legs that swing with the steps are phase-aligned to the body's foot contacts.
@@ -64,6 +68,10 @@ TIE_MARGIN = 0.05               # of a whole-body score (six parts, at most ~1.3
 # whole-body score's range): measured on bench all's text-seen prompts, SRA-L 0.27 at 0.05, 0.60
 # at 2, 0.80 at 4, with bench fidelity's prompt suite (0.90) and read-back (0.50 → 0.49) unchanged.
 STYLE_MARGIN = 4.0
+# The grounded content's windows are taken while they score this close to the best (style
+# first): about one arm's or the backbone's whole score, parts that are replaced anyway where
+# the content's window contradicts them; the root (weight 3) and legs (1.5 each) still decide.
+CONTENT_MARGIN = 1.0
 REPLACE_GAIN = 0.34             # a part is replaced when another window's recall beats it by this
 PHASE_SEARCH = 4                # tokens either way when aligning an arm to the legs' steps
 # A window clause that does something the request does not name (a turn, a stop, a gesture,
@@ -184,6 +192,7 @@ class Retriever:
                                                 shape=(memory.num_windows, size))
             self._counts[p] = np.maximum(np.diff(offsets), 1).astype(np.float32)
         self._take_styles = memory.take_styles[memory.window_take]
+        self._take_contents = memory.take_contents[memory.window_take]
         self._take_latents = {}
         self._clause_vectors: dict[str, np.ndarray] = {}
         self._signatures: list[frozenset] | None = None
@@ -270,31 +279,43 @@ class Retriever:
         return matched if matched.any() else None
 
     # -- choosing ---------------------------------------------------------------------------------
-    def _pick(self, scores: np.ndarray, rng: np.random.Generator, styles: tuple[str, ...]) -> int:
+    def _pick(self, scores: np.ndarray, rng: np.random.Generator, styles: tuple[str, ...],
+              contents: tuple[str, ...] = ()) -> int:
+        """The window to use: the preferred style's best within STYLE_MARGIN of the best, then
+        the preferred content's best within CONTENT_MARGIN of that, then the seed among ties."""
         best = float(scores.max())
         if not np.isfinite(best):
             raise InputError("no memory window is left to retrieve from")
+        allowed = np.isfinite(scores)
         for style in styles:   # in order of preference
-            styled = np.flatnonzero((scores >= best - STYLE_MARGIN) & (self._take_styles == style))
-            if len(styled):    # the style's best windows are the ties
-                ties = styled[scores[styled] >= float(scores[styled].max()) - TIE_MARGIN]
-                return int(rng.choice(ties))
-        return int(rng.choice(np.flatnonzero(scores >= best - TIE_MARGIN)))
+            styled = allowed & (scores >= best - STYLE_MARGIN) & (self._take_styles == style)
+            if styled.any():   # the style's best windows are the ties
+                allowed, best = styled, float(scores[styled].max())
+                break
+        for content in contents:
+            mine = allowed & (scores >= best - CONTENT_MARGIN) & (self._take_contents == content)
+            if mine.any():
+                allowed, best = mine, float(scores[mine].max())
+                break
+        return int(rng.choice(np.flatnonzero(allowed & (scores >= best - TIE_MARGIN))))
 
     def retrieve(self, parts: dict[str, str], length: int, seed: int = 0,
                  style: str | tuple[str, ...] | None = None, only: tuple[str, ...] | None = None,
-                 exclude_take: str | None = None) -> Retrieved:
+                 exclude_take: str | None = None, content: str | tuple[str, ...] | None = None) -> Retrieved:
         """Six token streams of `length` tokens for six part texts (see the module docstring).
         style: a memory style label preferred within STYLE_MARGIN of the best, or several in
         order of preference (an upload's own windows, then the style it is nearest to); None:
-        no prior. only: retrieve just these parts, each from its own best window (partial
-        regeneration). exclude_take: a take id none of whose windows may be used (the
+        no prior. content: a memory content label (or several, in order) preferred among
+        windows within CONTENT_MARGIN, after the style; None: no prior. only: retrieve just
+        these parts, each from its own best window (partial regeneration). exclude_take: a take id none of whose windows may be used (the
         language model's training references come from other takes than their target)."""
         if length < 1:
             raise InputError(f"length must be at least one token, got {length}")
         rng = np.random.default_rng(seed)
         wanted = (style,) if isinstance(style, str) else tuple(style or ())
         styles = tuple(s for s in wanted if s in self.memory.styles)
+        contents = tuple(c for c in ((content,) if isinstance(content, str) else tuple(content or ()))
+                         if c in self._take_contents)
         totals, recalls = self.score(parts)
         if exclude_take is not None:
             banned = self.memory.take_ids[self.memory.window_take] == exclude_take
@@ -308,7 +329,8 @@ class Retriever:
         if only is not None:
             tokens, sources = {}, {}
             for p in only:
-                w = self._pick(self._best_for(p, totals, recalls, locomotion, self.action_windows(p, parts[p])), rng, styles)
+                w = self._pick(self._best_for(p, totals, recalls, locomotion, self.action_windows(p, parts[p])), rng, styles,
+                               contents)
                 tokens[p] = self._read_streams(w, length, body=body)[p]
                 sources[p] = self._source(w, totals[p][w], recalls[p][w], "best window for this part")
             return Retrieved(tokens, sources, float(np.mean([totals[p].max() for p in only])))
@@ -318,7 +340,7 @@ class Retriever:
             # a bow is done by the whole body (hips back, knees): the body comes from a bowing window
             kept = np.where(actions["backbone"], scores, -np.inf)
             scores = kept if np.isfinite(kept).any() else scores
-        w = self._pick(scores, rng, styles)
+        w = self._pick(scores, rng, styles, contents)
         tokens = self._read_streams(w, length, body=body)
         sources = {p: self._source(w, totals[p][w], recalls[p][w], "whole-body window") for p in sk.PART_NAMES}
         for p in REPLACEABLE:
@@ -332,7 +354,7 @@ class Retriever:
                 if candidates is None:
                     continue
                 why = f"the asked style's own, fitting the text as well as the body's \"{body_text}\""
-            other = self._pick(candidates, rng, styles)
+            other = self._pick(candidates, rng, styles, contents)
             shift = self._phase_shift(w, other, length) if p.endswith("_arm") else 0
             tokens[p] = self._read_streams(other, length, shift, body=body)[p]
             sources[p] = self._source(other, totals[p][other], recalls[p][other],

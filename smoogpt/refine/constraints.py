@@ -29,8 +29,10 @@ range in the describer's own terms and thresholds (`smoogpt.motion.kinematics.Th
 | waves (side to side) [quickly / slowly, large / small] (arm) | share of the clip the describer finds waving | ≥ 0.3: the forearm swung about the elbow wherever the hand is up |
 
 A claim holds when its quantity lies in range on at least `share` of the frames (0.5 for
-the trunk's median lean, 0.6 for an arm's pose, 0.8 where the text says it is held, 0.2
-for a hand that "raises" or "lifts" there, a movement).
+the trunk's median lean, 0.6 for an arm's pose, 0.8 where the text says it is held still,
+0.5 for a hand it "holds" or "keeps" above the head or at a height (0.2 at head height:
+`HOLD_SHARES`, measured on real takes the describer reads so), 0.2 for a hand that "raises"
+or "lifts" there, a movement).
 Enforcement, per failing claim:
 - the trunk: the upper body (spine and everything above it, arms included) turns about the
   pelvis around the body's lateral axis, frame by frame, by what brings the pitch into the
@@ -61,6 +63,13 @@ from smoogpt import skeleton as sk
 from smoogpt.motion.kinematics import THRESHOLDS, measure
 
 HELD_SHARE, DEFAULT_SHARE, RAISE_SHARE = 0.8, 0.6, 0.2
+# A gesture the describer reads as "holds / keeps the hand raised above the head / at
+# shoulder / head height" (not "held still") is a hand kept up, not a pose for 80 % of the
+# clip: the describer says it from the arm's phases (up all along, its peak there). Measured
+# on the `train` takes it reads so (scripts/claim_shares.py: 1005 / 123 / 50 arms), the
+# first quartile of the share of frames in range is 0.53 / 0.50 / 0.09; asking 0.8 posed
+# three real takes in four anew. The head level's share is floored at a raise's.
+HOLD_SHARES = {"above_head": 0.5, "hand_level": 0.5, "head_level": RAISE_SHARE}
 ABOVE_HEAD_MARGIN = 0.02
 LEAN_SMOOTHING_FRAMES = 3.0
 # Poses an arm claim puts the wrist in: direction from the shoulder in the body frame
@@ -196,21 +205,31 @@ def parse_claims(parts: dict[str, str]) -> list[Claim]:
             claims.append(Claim("backbone", clause.text, "lean_deg", lean[0], lean[1], 0.5))
     for part in ("left_arm", "right_arm"):
         text = parts.get(part) or ""
-        held = bool(re.search(r"\b(held still|holds|keeps|does not move)\b", text))
+        still = bool(re.search(r"\b(held still|does not move)\b", text))
+        held = still or bool(re.search(r"\b(holds|keeps)\b", text))
         held_share = HELD_SHARE if held else DEFAULT_SHARE
+
+        def share_of(quantity: str, clause: str) -> float:
+            # "raises the hand above the head (, then lowers it)" is a movement: up for a while.
+            if re.search(r"\b(?:raises|lifts)\b", clause):
+                return RAISE_SHARE
+            if held and not still and quantity in HOLD_SHARES:
+                return HOLD_SHARES[quantity]
+            return held_share
+
         for clause in split_clauses(part, text):
             t = clause.text
-            # "raises the hand above the head (, then lowers it)" is a movement: up for a while.
-            share = RAISE_SHARE if re.search(r"\b(?:raises|lifts)\b", t) else held_share
+            share = held_share if not re.search(r"\b(?:raises|lifts)\b", t) else RAISE_SHARE
             if re.search(r"\braised above the head\b|\b(?:holds|keeps|raises|lifts) the \w+ (?:hand|arm) "
                          r"(?:raised )?above the head\b|^above the head$", t):
-                claims.append(Claim(part, t, "above_head", ABOVE_HEAD_MARGIN, np.inf, share))
+                claims.append(Claim(part, t, "above_head", ABOVE_HEAD_MARGIN, np.inf, share_of("above_head", t)))
             elif re.search(r"\b(?:at|raised to|to) chest height\b", t):
-                claims.append(Claim(part, t, "hand_level", th.level_chest, th.level_shoulder, share))
+                claims.append(Claim(part, t, "hand_level", th.level_chest, th.level_shoulder, share_of("hand_level", t)))
             elif re.search(r"\b(?:at|raised to|to) shoulder height\b", t):
-                claims.append(Claim(part, t, "hand_level", th.level_shoulder, 0.35, share))
+                claims.append(Claim(part, t, "hand_level", th.level_shoulder, 0.35, share_of("hand_level", t)))
             elif re.search(r"\b(?:at|raised to|to) head height\b", t):
-                claims.append(Claim(part, t, "head_level", th.head_level_share, ABOVE_HEAD_LEVEL, share))
+                claims.append(Claim(part, t, "head_level", th.head_level_share, ABOVE_HEAD_LEVEL,
+                                    share_of("head_level", t)))
             if re.search(r"\bhands? on the hips?\b", t):
                 claims.append(Claim(part, t, "on_hip", -np.inf, th.hip_hand_distance, held_share))
             elif re.search(r"\bfolded across the chest\b|\barms? folded\b", t):

@@ -657,12 +657,16 @@ def default_generator(pipeline) -> str | None:
 
 
 def _style_hint(pipeline, stylization) -> dict:
-    """{"style_hint": ...} for a generate call after an edit, as stylize would pass it (the
-    memory style of the reasoned style), when generate takes one; else {}."""
+    """{"style_hint": ..., "content_hint": ...} for a generate call after an edit, as stylize
+    would pass them (the memory style of the reasoned style, the grounded content), when
+    generate takes them; else {}."""
     if "style_hint" not in inspect.signature(pipeline.generate).parameters or not hasattr(pipeline, "memory_style"):
         return {}
     grounded = getattr(stylization.style, "grounded_to", None)
-    return {"style_hint": pipeline.memory_style(grounded) if grounded is not None else None}
+    hints = {"style_hint": pipeline.memory_style(grounded) if grounded is not None else None}
+    if "content_hint" in inspect.signature(pipeline.generate).parameters:
+        hints["content_hint"] = getattr(stylization.content, "grounded_to", None)
+    return hints
 
 
 def _generate(pipeline, prompt: dict, generator: str, keyword: bool, seconds: float, seed: int):

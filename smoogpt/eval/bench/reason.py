@@ -3,11 +3,17 @@
     results = run_reason_bench(pipeline, takes)        # takes: test takes for motion reading
     write_reason_report(results, "docs/reason.json", "docs/reason.md")
 
-The sentences are `assets/bench/reason_sentences.json`: 184 hand-written sentences (every
+The sentences are `assets/bench/reason_sentences.json`: 208 hand-written sentences (every
 content in six phrasings of the developers' own, ten locomotion + gesture combinations and
-30 sentences outside the data), each annotated with what it states — content, travel
-direction, turn side, limb side, gait, speed, repeats. A third is the frozen `heldback`
-split: no rule, threshold or lexicon entry was tuned on it, and it is reported apart.
+54 sentences outside the data), each annotated with what it states — content, travel
+direction, turn side, limb side, gait, speed, repeats. A third of the first 184 is the
+frozen `heldback` split: no rule, threshold or lexicon entry was tuned on it, and it is
+reported apart. `heldback-2` (24 out-of-data sentences) was written later, after one
+heldback answer was known to be wrong and before the unknown-motion lexicon was widened; its
+one blind run, with the old lexicon, found 21 of 24 honest. The widening then took in the
+three motions it missed as well, so neither split measures the widened lexicon blind;
+`heldback-3` (20 more) was written after the widening and before any run on it: blind to
+its results, though not to the lexicon (the same developer wrote both).
 
 Per split and reasoner (`grounded`: `SMooGPT.reason_content`, the default; `model`: the
 language model's reasoner as shipped before grounding, `reason_content(grounded=False)`):
@@ -47,7 +53,10 @@ from smoogpt.text.describer import says_direction, says_raised, says_turning, sa
 DEFAULT_SENTENCES = ASSETS_DIR / "bench" / "reason_sentences.json"
 DEFAULT_STYLE_PHRASES = ASSETS_DIR / "bench" / "style_phrases.json"
 STYLE_READERS = ("phrases", "whole")
-SPLITS = ("tune", "heldback")
+# heldback-2: out-of-data sentences written later, before the unknown-motion lexicon was widened (once
+# run blind with the old lexicon: 21 of 24 honest)
+# heldback-3: out-of-data sentences written after the widening, before any run on them
+SPLITS = ("tune", "heldback", "heldback-2", "heldback-3")
 REASONERS = ("grounded", "model")
 TARGETS = {"content_checks": 0.95, "modifier_accuracy": 0.98, "grounding_top1": 0.95}
 MOTION_TAKES_PER_CONTENT = 3
@@ -277,7 +286,13 @@ def reason_markdown(results: dict) -> str:
     t = results["targets"]
     lines = ["# Content reasoning (`bench reason`)", "",
              f"Sentences: `{results['sentences_file']}` (hand-written; the `heldback` split is frozen — no rule, "
-             "threshold or lexicon entry was tuned on it). `grounded` is the default reasoner "
+             "threshold or lexicon entry was tuned on it; `heldback-2`, 24 sentences outside the data, was written "
+             "after the heldback split's one dishonest answer (\"salutes\") was known and before the unknown-motion "
+             "lexicon was widened: its one blind run, with the old lexicon, found 21 of 24 honest, and the widening "
+             "then took in the three motions it missed too, so neither split measures the widened lexicon blind; "
+             "`heldback-3`, 20 more, was written after the widening and before any run on it: blind to its "
+             "results, not to the lexicon). "
+             "`grounded` is the default reasoner "
              "(`SMooGPT.reason_content`: real takes' texts of the nearest known content, the sentence's "
              "modifiers written in); `model` is the language model's reasoner as shipped before it "
              "(`reason_content(grounded=False)`, six sampled candidates per part, reranked). Measured on this "
@@ -296,7 +311,8 @@ def reason_markdown(results: dict) -> str:
                          f"{_fmt(o['honest'])} of {o['sentences']} | {o['crashes']} | {_fmt(r['seconds_per_sentence'])} |")
     lines += ["", "Modifier cells: share (number of checks). Out-of-data honest: the share of sentences outside the "
               "data that were not claimed as a known content, or were claimed as one the annotation accepts as "
-              "the nearest."]
+              "the nearest. A sentence outside the data goes to the language model's reasoner, which takes about "
+              "a second: heldback-2, out-of-data sentences only, reports that time."]
     if results.get("style_phrases"):
         lines += ["", "## Free style texts, read phrase by phrase", "",
                   f"Texts: `{results['style_phrases_file']}` (hand-written; the tune split was written after the "

@@ -103,7 +103,7 @@ def discussion(results: dict) -> list[str]:
         if sentence:
             lines.append(sentence)
     for protocol in PROTOCOLS:
-        for other in ("smoogpt-lm", "smoogpt-no-style-prior", "smoogpt-no-upload-windows", "smoogpt-no-pretrain",
+        for other in ("smoogpt-lm", "smoogpt-no-style-prior", "smoogpt-no-content-prior", "smoogpt-no-upload-windows", "smoogpt-no-pretrain",
                       "smoogpt-no-diffusion", "smoogpt-no-compose"):
             sentence = _verdict_sentence(results, protocol, other)
             if sentence:
@@ -229,7 +229,8 @@ def plot_tables(results: dict, directory: str | Path, stem: str = "results") -> 
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    colours = dict(zip(METHODS, plt.get_cmap("tab10").colors))
+    palette = plt.get_cmap("tab20").colors            # more methods than tab10 has colours
+    colours = {m: palette[i % len(palette)] for i, m in enumerate(METHODS)}
     out = {}
     for table in TABLES:
         rows = _rows_of(results, table)
@@ -255,9 +256,11 @@ def plot_tables(results: dict, directory: str | Path, stem: str = "results") -> 
             ax.set_title(f"{METRICS[key][0]} {'↑' if METRICS[key][1] else '↓'}", fontsize=10)
             ax.grid(axis="y", alpha=0.3)
         handles, labels = axes.flat[0].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="lower center", ncol=len(methods), fontsize=9)
+        columns = min(len(methods), 5)      # more methods wrap onto a second legend row
+        fig.legend(handles, labels, loc="lower center", ncol=columns, fontsize=9)
         fig.suptitle(f"{table.title}{' (quick run)' if results['quick'] else ''}")
-        fig.tight_layout(rect=(0, 0.06, 1, 0.96))
+        rows_of_legend = -(-len(methods) // columns)
+        fig.tight_layout(rect=(0, 0.035 + 0.035 * rows_of_legend, 1, 0.96))
         path = directory / f"{stem}_{table.name}.png"
         fig.savefig(path, dpi=100)
         plt.close(fig)
@@ -271,6 +274,8 @@ def write_outputs(results: dict, json_path: str | Path | None = None, markdown_p
     `figure_dir` says otherwise; none when neither is given). → {what: path}."""
     written: dict[str, Path] = {}
     figures: dict[str, str] = {}
+    if json_path is not None:      # first: an hour of generation must outlive a failing figure
+        written["json"], = write_report(results, json_path)
     if markdown_path is not None or figure_dir is not None:
         markdown_dir = Path(markdown_path).parent if markdown_path is not None else None
         target = Path(figure_dir) if figure_dir is not None else markdown_dir
@@ -280,8 +285,6 @@ def write_outputs(results: dict, json_path: str | Path | None = None, markdown_p
             figures[name] = (str(Path(path).resolve().relative_to(markdown_dir.resolve()))
                              if markdown_dir is not None and Path(path).resolve().is_relative_to(markdown_dir.resolve())
                              else str(path))
-    if json_path is not None:
-        written["json"], = write_report(results, json_path)
     if markdown_path is not None:
         written["markdown"], = write_report(markdown=results_markdown(results, figures), markdown_path=markdown_path)
     return written
