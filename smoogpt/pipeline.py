@@ -171,7 +171,7 @@ class GenerationConfig:
     constraints: bool = True              # enforce the texts' poses, graded qualities and events
     composer: str = DEFAULT_COMPOSER      # stylize: "rules" | "model"
     style_prior: bool = True              # stylize: retrieval prefers the named style among ties
-    content_prior: bool = True            # stylize: ...then the content the sentence was grounded to
+    content_prior: bool = False           # retrieval: ...then the grounded content (measured: no gain; off)
     upload_candidates: bool = True        # retrieval: a style motion's own windows join the memory's
 
     def __post_init__(self) -> None:
@@ -679,7 +679,8 @@ class SMooGPT:
         runs. style_motion: the style adapter's reference (with config.style_guidance > 0), and with
         retrieval its own windows join the candidates (config.upload_candidates; they win ties);
         style_hint: a memory style preferred among equally matching windows (`memory_style`);
-        content_hint: a memory content preferred after it (the content a sentence was grounded to).
+        content_hint: a memory content preferred after it (the content a sentence was grounded
+        to), with config.content_prior on.
         The settings (GenerationConfig): generator "retrieval" (real part motion from the
         memory, default when one is loaded) or "lm" (the language model); pace_control
         rescales the decoded walk's stride (and a hurried cadence) to the pace and step length
@@ -743,7 +744,8 @@ class SMooGPT:
                         # then the memory style it is nearest to, for the parts the upload does not give
                         retriever = with_upload
                         style_hint = (UPLOAD_STYLE,) + ((style_hint,) if isinstance(style_hint, str) else ())
-                found = retriever.retrieve(parts, length, seed=seed or 0, style=style_hint, content=content_hint,
+                found = retriever.retrieve(parts, length, seed=seed or 0, style=style_hint,
+                                           content=content_hint if config.content_prior else None,
                                            only=None if fixed is None else todo)
                 tokens = {p: (fixed[p].cpu().numpy().astype(np.int64) if fixed is not None and p in fixed
                               else np.asarray(found.tokens[p], dtype=np.int64)) for p in sk.PART_NAMES}
@@ -863,7 +865,7 @@ class SMooGPT:
             composed = self.compose(content_texts.parts, style_texts.parts, seed=seed, composer=config.composer)
         generation = self.generate(composed, seconds=seconds, seed=seed, style_motion=style_motion,
                                    style_hint=self._style_hint(style_texts) if config.style_prior else None,
-                                   content_hint=content_texts.grounded_to if config.content_prior else None,
+                                   content_hint=content_texts.grounded_to,
                                    config=config)
         timings.update(generation.timings)
         timings["total"] = round(sum(v for k, v in timings.items() if k != "total"), 4)

@@ -12,8 +12,8 @@ Names (kept stable: the results tables and study files use them):
 - `smoogpt-no-style-prior`: the default chain without retrieval's label priors (ties
   between equally matching windows are broken by the seed alone, not by the named style nor
   by the content the sentence was grounded to): what the body-part text space does by itself.
-- `smoogpt-no-content-prior`: the default chain with the style prior but not the content
-  prior: what preferring the grounded content's own windows adds.
+- `smoogpt-content-prior`: the default chain with retrieval's content prior on (the grounded
+  content's windows preferred after the style; off by default, as it measured no gain).
 - `smoogpt-no-upload-windows`: the default chain with a style motion, its own windows kept
   out of retrieval's candidates (only the memory's train takes answer): what copying the
   upload's parts adds.
@@ -97,7 +97,7 @@ METHODS: dict[str, MethodFn] = {name: _named(name, fn) for name, fn in {
     "smoogpt": _stylize(GenerationConfig()), "smoogpt-no-diffusion": _stylize(GenerationConfig(use_diffusion=False)),
     "smoogpt-lm": _stylize(GenerationConfig(generator="lm")),
     "smoogpt-no-style-prior": _stylize(GenerationConfig(style_prior=False, content_prior=False)),
-    "smoogpt-no-content-prior": _stylize(GenerationConfig(content_prior=False)),
+    "smoogpt-content-prior": _stylize(GenerationConfig(content_prior=True)),
     "smoogpt-no-upload-windows": _stylize(GenerationConfig(upload_candidates=False)),
     "smoogpt-no-compose": _no_compose, "global-text": _global_text,
     "retrieval": retrieval_method}.items()}

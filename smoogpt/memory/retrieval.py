@@ -30,7 +30,8 @@ texts gave recognisable styles 0.83 of the time, each part from its own best mat
    of the content the request was grounded to (`content`, when the memory records it) win
    while they score within `CONTENT_MARGIN` of that best: the six texts of a held-out
    style's "guide" fit a bow as well as a guide's own takes, and the content is what the
-   sentence asked for.
+   sentence asked for. (The pipeline asks for it only with `GenerationConfig.content_prior`,
+   off by default: bench all measured no gain from it.)
 3. **Parts that contradict it** (recall below 1 where another window does better for that
    part: an edited arm, a style's arm pose) come from the best window for that part alone;
    arms and legs that swing with the steps are phase-aligned to the body's foot contacts.

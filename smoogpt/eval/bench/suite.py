@@ -61,7 +61,7 @@ from smoogpt.eval.protocols import PROTOCOLS, Prompt, build_prompts, reference_m
 
 log = logging.getLogger(__name__)
 
-METHODS = ("real", "smoogpt", "smoogpt-no-style-prior", "smoogpt-no-content-prior", "smoogpt-no-upload-windows",
+METHODS = ("real", "smoogpt", "smoogpt-no-style-prior", "smoogpt-content-prior", "smoogpt-no-upload-windows",
            "smoogpt-lm", "global-text", "retrieval", "smoogpt-no-pretrain", "smoogpt-no-diffusion", "smoogpt-no-compose")
 TEXT_ONLY_METHODS = ("global-text", "retrieval")
 # metric key → (column title, higher is better)
@@ -107,12 +107,12 @@ TABLES = (
           "Content sentence + a reference take of the style (another content where one exists). "
           "motion-heldout is zero-shot: no generator saw those styles."),
     Table("ablations", "Table 3: ablations", PROTOCOLS,
-          ("smoogpt", "smoogpt-lm", "smoogpt-no-style-prior", "smoogpt-no-content-prior",
+          ("smoogpt", "smoogpt-lm", "smoogpt-no-style-prior", "smoogpt-content-prior",
            "smoogpt-no-upload-windows", "smoogpt-no-pretrain", "smoogpt-no-diffusion", "smoogpt-no-compose",
            "global-text"),
           "the language model as the generator instead of retrieval, retrieval without its label priors "
-          "(neither the named style nor the grounded content breaks ties: the text space alone), without the "
-          "content prior only, without an upload's own windows, w/o pre-training (stage 2 only), w/o "
+          "(neither the named style nor the grounded content breaks ties: the text space alone), with the "
+          "content prior on, without an upload's own windows, w/o pre-training (stage 2 only), w/o "
           "diffusion head, w/o composition (content and style part texts concatenated), and global-text, "
           "which is also the paper's \"w/o body-part space\"."),
 )
@@ -297,14 +297,14 @@ def _method_plan(pipeline, no_pretrain_pipeline) -> tuple[list[str], list[dict]]
     """The methods to run and the rows that cannot be (with why)."""
     run, missing = ["smoogpt"], []
     if getattr(pipeline, "retriever", None) is not None:
-        run += ["smoogpt-no-style-prior", "smoogpt-no-content-prior", "smoogpt-no-upload-windows", "smoogpt-lm"]
+        run += ["smoogpt-no-style-prior", "smoogpt-content-prior", "smoogpt-no-upload-windows", "smoogpt-lm"]
         missing.append({"method": "smoogpt-no-upload-windows", "protocols": [p for p in PROTOCOLS if p.startswith("text")],
                         "reason": "a text protocol has no style motion: the row would repeat smoogpt"})
     else:
         missing += [{"method": m, "protocols": list(PROTOCOLS),
                      "reason": "no part-motion memory is loaded (assets/memory): the smoogpt row already "
                                "runs the language model"}
-                    for m in ("smoogpt-no-style-prior", "smoogpt-no-content-prior", "smoogpt-no-upload-windows",
+                    for m in ("smoogpt-no-style-prior", "smoogpt-content-prior", "smoogpt-no-upload-windows",
                               "smoogpt-lm")]
     if getattr(pipeline, "diffusion", None) is not None:
         run.append("smoogpt-no-diffusion")

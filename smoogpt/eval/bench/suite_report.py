@@ -103,7 +103,7 @@ def discussion(results: dict) -> list[str]:
         if sentence:
             lines.append(sentence)
     for protocol in PROTOCOLS:
-        for other in ("smoogpt-lm", "smoogpt-no-style-prior", "smoogpt-no-content-prior", "smoogpt-no-upload-windows", "smoogpt-no-pretrain",
+        for other in ("smoogpt-lm", "smoogpt-no-style-prior", "smoogpt-content-prior", "smoogpt-no-upload-windows", "smoogpt-no-pretrain",
                       "smoogpt-no-diffusion", "smoogpt-no-compose"):
             sentence = _verdict_sentence(results, protocol, other)
             if sentence:
