@@ -31,9 +31,10 @@ vectors harmonised by the diffusion head. Every model call is part-wise (reasoni
 six-part answer formats exist in smoogpt.lm.prompts, but the shipped model was not
 trained on them (configs/lm.json says why). After decoding: pace control
 (smoogpt.refine.pace) rescales a walk's stride where the root and leg texts ask for a pace
-or step length the motion does not have; the motion is fitted to one rigid skeleton; and
-the text constraints (smoogpt.refine.constraints) enforce the posture and arm claims it
-does not meet. docs/generation.md measures all of it.
+or step length the motion does not have; then `finalise_motion`, the last step: the motion
+is fitted to one rigid skeleton, the text constraints (smoogpt.refine.constraints) enforce
+the posture and arm claims it does not meet, and the result is fitted again, the one fit
+every output is written from. docs/generation.md measures all of it.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ import hashlib
 import logging
 import math
 import numbers
+import os
 import re
 import threading
 from collections import OrderedDict
@@ -59,9 +61,11 @@ from smoogpt.memory.store import UPLOAD_STYLE
 from smoogpt.motion.io import LoadedMotion, load_motion_array, load_motion_file
 from smoogpt.motion.bvh import rigid_motion
 from smoogpt.motion.representation import features_from_joints, joints_from_features
+from smoogpt.refine.composed import COMPOSED_CONTENTS
 from smoogpt.refine.pace import control_pace, feasible_gait_texts
 from smoogpt.refine.tempo import action_tempo, play_at_tempo
 from smoogpt.text.composition import fit_word_limit
+from smoogpt.text.reasoning import shard_templates_path
 
 log = logging.getLogger(__name__)
 
@@ -92,6 +96,8 @@ GENERATORS = ("lm", "retrieval", "rag")
 RETRIEVING = ("retrieval", "rag")
 DEFAULT_GENERATOR = "retrieval"
 MEMORY_DIR = "memory"
+MEMORY_SHARDS = ("open", "hdm05")      # assets/memory-<shard>: the open sources' memory shards
+OPEN_TOKENIZER_DIR = "tokenizer-open"  # the tokenizer of those shards' codes (else assets/tokenizer)
 UPLOAD_RETRIEVERS_KEPT = 4      # uploads whose windows stay ready (a few MB each with the memory)
 # Who reads an uploaded motion: the kinematic describer (exact by construction: it measures
 # the motion) or the model's motion reasoner (bench reason compares them on real takes).
@@ -198,6 +204,90 @@ class GenerationConfig:
 DEFAULT_GENERATION = GenerationConfig()
 
 
+# The style qualities a calm idle keeps, per part group (composition's slot names): how the
+# body stands and holds itself, never an action, a travel or a hand lifted.
+IDLE_KEPT_SLOTS = {"root": ("sway", "pelvis"), "backbone": ("posture", "side_lean", "chest", "head", "stiff", "sway"),
+                   "arm": ("elbow", "carry"), "leg": ("knee", "stance", "toes")}
+
+
+def available_shards(root: Path | None = None) -> tuple[str, ...]:
+    """The memory shards present under `root` (with their templates), HDM05 left out when
+    $SMOOGPT_NO_HDM05 is set (its CC BY-SA licence is one a user may not want)."""
+    root = Path(root) if root is not None else DEFAULT_ASSETS
+    skip = {"hdm05"} if os.environ.get("SMOOGPT_NO_HDM05") else set()
+    return tuple(s for s in MEMORY_SHARDS if s not in skip and (root / f"{MEMORY_DIR}-{s}").is_dir()
+                 and shard_templates_path(s).is_file())
+
+
+def reasoning_templates(shards: tuple[str, ...] = ()) -> tuple[dict, dict[str, str]]:
+    """The content templates the reasoner grounds to: the Bandai ones, the shards' (with the
+    contents their decoding loses, `undecodable`), and the contents composed from parts
+    (smoogpt.refine.composed) whose body content is there → (templates, undecodable)."""
+    from smoogpt.text.reasoning import ContentTemplate, load_all_content_templates
+
+    templates, undecodable = load_all_content_templates(shards)
+    for name, composer in COMPOSED_CONTENTS.items():
+        body = composer.body_content
+        if body is None or body in templates:
+            templates.setdefault(name, ContentTemplate(name, dict(composer.parts), f"a person does {name}",
+                                                       f"composed:{name}", 0, {p: 1.0 for p in sk.PART_NAMES}))
+            if body in undecodable:
+                undecodable.setdefault(name, undecodable[body])
+    return templates, undecodable
+
+
+# Contents whose action is the whole body's posture (lying, crawling, going upside down, reaching
+# the floor, kneeling): a style's posture clauses ("leans forward about 15 degrees", "leg
+# straight") would stand the body up, so these parts keep the content's own texts and the style
+# shows in the others. Measured on bench content: crawl × old lay flat only without it.
+ACTION_BODY_PARTS = {
+    **{c: ("backbone", "left_arm", "right_arm", "left_leg", "right_leg")
+       for c in ("crawl", "cartwheel", "flip", "roll", "get up", "lie down")},
+    "kneel": ("left_leg", "right_leg"), "hop": ("left_leg", "right_leg"), "clap": ("left_arm", "right_arm"),
+}
+
+
+def keep_the_action(composed: dict[str, str], content: dict[str, str], name: str | None) -> dict[str, str]:
+    """The composed set with the parts that carry a whole-body action kept as the content says
+    (`ACTION_BODY_PARTS`); any other content's set is returned as it is."""
+    parts = ACTION_BODY_PARTS.get(name or "")
+    if not parts:
+        return composed
+    return {p: (content[p] if p in parts else t) for p, t in composed.items()}
+
+
+def added_clauses(parts: dict[str, str], content: dict[str, str]) -> dict[str, str]:
+    """Each part's clauses that its content's own text does not have ("" where none); the Root
+    keeps all of its clauses: a spin's turn or a jump's stay is the path the content must take,
+    which decoding can lose."""
+    from smoogpt.text.composition import split_clauses
+
+    out = {"root": parts.get("root") or ""} if "root" in parts else {}
+    for part, text in parts.items():
+        if part == "root":
+            continue
+        own = {c.text for c in split_clauses(part, content.get(part) or "")}
+        out[part] = ", ".join(c.text for c in split_clauses(part, text or "") if c.text not in own)
+    return out
+
+
+def calm_idle(composed: dict[str, str], idle: dict[str, str]) -> dict[str, str]:
+    """A composed set for a content outside the data: the idle's texts with the style's posture
+    qualities (a stoop, bent knees, arms held close) and none of its actions (a gesture, a bow,
+    a step): the motion must be a calm standing idle, whatever the style's entry does."""
+    from smoogpt.memory.store import part_group
+    from smoogpt.text.composition import split_clauses
+
+    out = {}
+    for part, text in composed.items():
+        kept = IDLE_KEPT_SLOTS[part_group(part)]
+        qualities = [c for c in split_clauses(part, text) if c.slot in kept]
+        overridden = {c.slot for c in qualities}     # the style's "knee bent" replaces the idle's "leg straight"
+        own = [c.text for c in split_clauses(part, idle[part]) if c.slot not in overridden]
+        out[part] = ", ".join(own + [c.text for c in qualities if c.text not in own])
+    return out
+
+
 def check_text(text, what: str, limit: int = MAX_TEXT_CHARS) -> str:
     """Strip and validate a user text: non-empty, at most `limit` characters."""
     if not isinstance(text, str):
@@ -278,6 +368,8 @@ class Generation:
     retrieval: dict | None = None   # smoogpt.memory.Retrieved.to_json(): which takes each part came from
     constraints: dict | None = None  # smoogpt.refine.constraints.ConstraintReport.to_json()
     tempo: dict | None = None        # smoogpt.refine.tempo.TempoRequest.to_json() when an action's tempo was set
+    path: dict | None = None         # smoogpt.refine.paths.PathReport.to_json() when the Root text names a path
+    composed: dict | None = None     # smoogpt.refine.composed: which parts were made and from what (a clap, a hop)
 
 
 @dataclass
@@ -307,12 +399,80 @@ def _upload_words(details: dict) -> str:
     return words + (f" ({', '.join(fixes)})" if fixes else "")
 
 
+# Rounds of "enforce the claims, fit one rigid skeleton" at most, when a fit undoes an edit.
+FINAL_FIT_ROUNDS = 3
+
+
+def finalise_motion(joints: np.ndarray, parts: dict | None = None,
+                    timings: dict | None = None) -> tuple[np.ndarray, np.ndarray, dict | None]:
+    """The motion that is shipped: (features (T, 263), joints (T, 22, 3), constraint report
+    (ConstraintReport.to_json()) or None), from the motion so far, joints (T, 22, 3).
+
+    Every step that changes a motion runs before this one, and this one ends in the single
+    rigid fit (`rigid_motion`) that the video, filmstrip, joints.npy, features, BVH and the
+    app's viewer are all written from: the BVH writer fits a skeleton of constant offsets, so
+    a motion that one skeleton cannot hold came out of a BVH different from its npy (a lean
+    turns the spine about the pelvis, away from the hips: up to 22 mm, the legs shifted).
+
+    parts: the part texts whose claims are enforced (smoogpt.refine.constraints); None or no
+    text: the fit alone. The claims are measured on a rigid motion, enforced, and the edit is
+    fitted; the report's after-values are measured on the fitted motion, and a claim the fit
+    undid is enforced again on it and fitted again (FINAL_FIT_ROUNDS rounds at most; a later round
+    is kept only where it leaves no fewer claims holding). timings: "rigid_fit" and
+    "constraints" are added to it."""
+    timings = {} if timings is None else timings
+    with Timer(timings, "rigid_fit"):
+        features, joints = rigid_motion(joints)
+    claimed = {p: t for p, t in (parts or {}).items() if t}
+    if not claimed:
+        return features, joints, None
+    from smoogpt.refine.constraints import enforce_claims, recheck
+
+    report = None          # of the motion fitted last
+    for _ in range(FINAL_FIT_ROUNDS):
+        with Timer(timings, "constraints"):
+            edited, enforced = enforce_claims(joints, claimed)
+        if edited is joints:      # every claim holds (or none could be met): nothing to fit
+            report = report or enforced.to_json()
+            break
+        with Timer(timings, "rigid_fit"):
+            fitted_features, fitted = rigid_motion(edited)
+        with Timer(timings, "constraints"):
+            # the user's "before" is the first round's; what this round enforced is added
+            edit_report = enforced.to_json() if report is None else _merged_reports(report, enforced.to_json())
+            fitted_report, broken = recheck(edit_report, fitted, claimed)
+        if report is not None and _claims_held(fitted_report) < _claims_held(report):
+            break                 # a later round that loses claims is not kept
+        features, joints, report = fitted_features, fitted, fitted_report
+        if not broken:
+            break
+    return features, joints, report
+
+
+def _claims_held(report: dict) -> int:
+    return sum(row["after"] >= row["share"] for row in report["claims"])
+
+
+def _merged_reports(first: dict, later: dict) -> dict:
+    """A later round's report (claims measured on the fitted motion) under the first round's
+    before-values: enforced where either round enforced, after-values of the later round."""
+    rows = []
+    for a, b in zip(first["claims"], later["claims"]):
+        row = {**b, "before": a["before"], "enforced": a.get("enforced", False) or b.get("enforced", False)}
+        if "value_before" in a:
+            row["value_before"] = a["value_before"]
+        rows.append(row)
+    parts = set(first["enforced_parts"]) | set(later["enforced_parts"])
+    return {**later, "claims": rows, "enforced_parts": [p for p in sk.PART_NAMES if p in parts]}
+
+
 class SMooGPT:
     """The whole system, loaded once and kept in memory; thread-safe for concurrent calls
     because nothing it holds is mutated by a request (torch modules run in eval mode)."""
 
     def __init__(self, lm, tokenizer, style_lexicon, style_grounder=None, content_grounder=None,
-                 diffusion=None, content_reasoner=None, style_classifier=None, memory=None):
+                 diffusion=None, content_reasoner=None, style_classifier=None, memory=None, open_memory=None,
+                 open_tokenizer=None):
         self.lm = lm
         self.tokenizer = tokenizer
         self.style_lexicon = style_lexicon
@@ -335,6 +495,13 @@ class SMooGPT:
                 raise InputError("the part-motion memory needs the sentence encoder (grounding=True)")
             memory.check_tokenizer(tokenizer)
             self.retriever = Retriever(memory, encoder, tokenizer)
+        # The open sources' shards (CMU, DeepMimic, HDM05), with the tokenizer their codes come from
+        # (assets/tokenizer-open: the shipped one fine-tuned on Bandai + CMU + DeepMimic): a request
+        # grounded to a content only they hold (a jump, a squat) is retrieved and decoded there.
+        self.open_retriever, self.open_tokenizer = None, open_tokenizer or tokenizer
+        if open_memory is not None and self.retriever is not None:
+            open_memory.check_tokenizer(self.open_tokenizer)
+            self.open_retriever = Retriever(open_memory, self.retriever.encoder, self.open_tokenizer)
         # Retrievers over the memory plus one uploaded style motion's windows, by the upload's
         # digest: a user generates many times from one upload (a lock: requests run concurrently).
         self._upload_retrievers: OrderedDict[str, object] = OrderedDict()
@@ -350,9 +517,14 @@ class SMooGPT:
     # --- loading ------------------------------------------------------------------------
     @classmethod
     def from_pretrained(cls, path: str | Path | None = None, device: str = "cpu",
-                        grounding: bool = True) -> "SMooGPT":
+                        grounding: bool = True, shards: tuple[str, ...] | None = None) -> "SMooGPT":
         """Load the shipped models from `path` (default: the project's assets/ folder):
-        lm/, tokenizer/ and, when present, diffusion/. The lexicon comes from assets/lexicon."""
+        lm/, tokenizer/ and, when present, diffusion/. The lexicon comes from assets/lexicon.
+
+        shards: the memory shards of the open sources to add to the Bandai memory (`memory-open`:
+        CMU + DeepMimic; `memory-hdm05`: HDM05, CC BY-SA 3.0), each with its content templates;
+        default every shard present, without "hdm05" when $SMOOGPT_NO_HDM05 is set. A content
+        whose shard is left out is not known (its sentences get the honest fallback)."""
         from smoogpt.lm.model import SMooGPTLanguageModel
         from smoogpt.text.lexicon import load_style_lexicon
         from smoogpt.tokenizer.model import PartTokenizer
@@ -375,12 +547,15 @@ class SMooGPT:
         if grounding:
             from smoogpt.text.grounding import ContentGrounder, SentenceEncoder, StyleGrounder
             from smoogpt.text.lexicon import load_content_lexicon
-            from smoogpt.text.reasoning import DEFAULT_UNKNOWN_CONTENTS, ContentReasoner, load_content_templates
+            from smoogpt.text.reasoning import DEFAULT_UNKNOWN_CONTENTS, ContentReasoner, known_contents
             encoder = SentenceEncoder()
             style_grounder = StyleGrounder(lexicon, encoder)
-            content_grounder = ContentGrounder(load_content_lexicon(), encoder)
             unknown_grounder = ContentGrounder(load_content_lexicon(DEFAULT_UNKNOWN_CONTENTS), encoder)
-            reasoner = ContentReasoner(load_content_templates(), content_grounder, unknown_grounder)
+            shards = available_shards(root) if shards is None else tuple(shards)
+            templates, undecodable = reasoning_templates(shards)
+            contents = known_contents(load_content_lexicon(), templates)
+            content_grounder = ContentGrounder(contents, encoder)
+            reasoner = ContentReasoner(templates, content_grounder, unknown_grounder, undecodable=undecodable)
         classifier = None
         if (root / STYLE_CLASSIFIER_DIR).is_dir():
             from smoogpt.evaluators.style_classifier import StyleClassifier
@@ -389,7 +564,15 @@ class SMooGPT:
         if grounding and (root / MEMORY_DIR).is_dir():
             from smoogpt.memory import PartMemory
             memory = PartMemory.load(root / MEMORY_DIR, tokenizer)
-        return cls(lm, tokenizer, lexicon, style_grounder, content_grounder, diffusion, reasoner, classifier, memory)
+        open_memory = open_tokenizer = None
+        if memory is not None and shards:
+            open_tokenizer = (PartTokenizer.from_pretrained(root / OPEN_TOKENIZER_DIR, device=device).eval()
+                              if (root / OPEN_TOKENIZER_DIR).is_dir() else tokenizer)
+            for shard in shards:
+                loaded = PartMemory.load(root / f"{MEMORY_DIR}-{shard}", open_tokenizer)
+                open_memory = loaded if open_memory is None else open_memory.merged(loaded)
+        return cls(lm, tokenizer, lexicon, style_grounder, content_grounder, diffusion, reasoner, classifier, memory,
+                   open_memory, open_tokenizer)
 
     # --- motion inputs ------------------------------------------------------------------
     @staticmethod
@@ -408,33 +591,43 @@ class SMooGPT:
         return {p: t.cpu().numpy().astype(np.int64) for p, t in tokens.items()}
 
     # --- step 1: reason -----------------------------------------------------------------
-    def reason(self, text: str | None = None, motion=None, seed: int = 0,
-               temperature: float = 0.0, candidates: int = 1,
-               reasoner: str = DEFAULT_MOTION_REASONER) -> PartTexts:
-        """Text or motion → six part texts.
+    def reason(self, text: str | None = None, motion=None, seed: int = 0, role: str = "content",
+               reasoner: str = DEFAULT_MOTION_REASONER, temperature: float = 0.0) -> PartTexts:
+        """Text or motion → six part texts, on the path a user means.
 
-        text: a global sentence, read by the model's reasoner (six part-wise prompts
-        "reason out the <part> text"; for content sentences, `reason_content` grounds them
-        in real takes first). motion: a path, array or LoadedMotion; reasoner="describer"
-        (default) measures it with the kinematic describer, the whole clip; "model" reads
-        its part token streams with the model's motion reasoner (six "describe the <part>
-        motion" prompts), at most the first MAX_REASON_TOKENS tokens (the longest windows
-        the model was trained on). Either way the result says how the upload was read
+        text: read in its `role`: "content" (default) grounds the sentence in real takes
+        (`reason_content`: a known content's texts with the sentence's modifiers written in; a
+        content outside the data is said to be so and gets a calm standing idle), "style" reads it
+        as a style (`reason_style`: the lexicon entry, or its phrases). The raw language model is
+        `reason_with_model`. motion: a path, array or LoadedMotion; reasoner="describer" (default)
+        measures it with the kinematic describer, the whole clip; "model" reads its part token
+        streams with the model's motion reasoner. Either way the result says how the upload was read
         (rig, frame rate, units, length, nearest known style).
-
-        With a sentence encoder loaded and candidates > 1, a text input gets `candidates`
-        answers per part (the greedy one and samples at REASON_SAMPLE_TEMPERATURE) and each
-        part keeps the answer whose embedding is closest to the sentence's (the shipped
-        reasoner, decoded greedily, wrote "runs, taking long strides" for "a person walks
-        forward"; its samples held "walks with normal steps", and the encoder picks it).
         """
-        from smoogpt.lm.decoding import generate_text
-        from smoogpt.lm.prompts import reason_part_prompt
-
         if (text is None) == (motion is None):
             raise InputError("reason needs exactly one of text or motion")
         if motion is not None:
             return self.reason_motion(motion, seed=seed, temperature=temperature, reasoner=reasoner)
+        if role == "content":
+            return self.reason_content(text, seed=seed)
+        if role == "style":
+            return self.reason_style(text, seed=seed)
+        raise InputError(f"role must be 'content' or 'style', got {role!r} (the raw language model is "
+                         f"reason_with_model)")
+
+    def reason_with_model(self, text: str, seed: int = 0, temperature: float = 0.0,
+                          candidates: int = 1) -> PartTexts:
+        """A global sentence → six part texts written by the language model's reasoner alone (six
+        part-wise prompts "reason out the <part> text"), with no grounding.
+
+        With a sentence encoder loaded and candidates > 1, each part gets `candidates` answers
+        (the greedy one and samples at REASON_SAMPLE_TEMPERATURE) and keeps the one whose
+        embedding is closest to the sentence's (the shipped reasoner, decoded greedily, wrote
+        "runs, taking long strides" for "a person walks forward"; its samples held "walks with
+        normal steps", and the encoder picks it)."""
+        from smoogpt.lm.decoding import generate_text
+        from smoogpt.lm.prompts import reason_part_prompt
+
         text = check_text(text, "the text")
         prompts = [reason_part_prompt(text, p) for p in sk.PART_NAMES]
         answers = generate_text(self.lm, prompts, max_tokens=MAX_PART_TOKENS, temperature=temperature, seed=seed)
@@ -551,25 +744,26 @@ class SMooGPT:
         if grounding is not None and grounding.known and (grounding.exact or grounding.best_score >= LEXICON_ANSWER_SCORE):
             entry = self.style_lexicon.get(grounding.best)
             return PartTexts(text, dict(entry.parts), "lexicon", matches, entry.name)
-        reasoned = self.reason(text=text, seed=seed)
+        reasoned = self.reason_with_model(text, seed=seed)
         return PartTexts(text, reasoned.parts, "model", matches, None)
 
     def reason_content(self, text: str, seed: int = 0, grounded: bool = True) -> PartTexts:
         """A content sentence → part texts. Grounded first (smoogpt.text.reasoning): a
         sentence near a known content gets the texts of real takes of it, with the
-        sentence's modifiers (direction, turn, side, speed, repeats) written in; anything
-        else (or grounded=False) goes to the model's reasoner, with its nearest known
-        content and a "not a known content" note attached."""
+        sentence's modifiers (direction, turn, side, speed, repeats) written in; a sentence
+        outside the data gets a calm standing idle (source "idle") with a "not a known content"
+        note naming the nearest known contents; grounded=False asks the model's reasoner."""
         text = check_text(text, "the content text")
         answer = None
         if grounded and self.content_reasoner is not None:
             answer = self.content_reasoner.reason(text)
             if answer.parts is not None:
                 u = answer.understanding
-                # Modifiers written in may add clauses.
-                return PartTexts(text, fit_word_limit(answer.parts), "grounded", u.nearest, u.content, u.to_json())
+                # Modifiers written in may add clauses. A content outside the data ("idle") stands calmly.
+                return PartTexts(text, fit_word_limit(answer.parts), "grounded" if u.known else "idle", u.nearest,
+                                 u.content, u.to_json())
         grounding = self.ground_content(text)
-        reasoned = self.reason(text=text, seed=seed, candidates=REASON_CANDIDATES)
+        reasoned = self.reason_with_model(text, seed=seed, candidates=REASON_CANDIDATES)
         matches = tuple(grounding.matches) if grounding is not None else ()
         understanding = answer.understanding.to_json() if answer is not None else {
             "method": "model", "note": "The language model wrote these texts (grounded reasoning is off).",
@@ -627,6 +821,13 @@ class SMooGPT:
             return ("the rag generator needs a language model trained on the edit task (configs/lm_rag.json, "
                     "`python -m smoogpt memory pairs`); this one was not (docs/lm.md says why the shipped one is not)")
         return None
+
+    def open_content(self, content: str | None) -> str | None:
+        """`content` when only the open shards hold it (retrieved and decoded there), else None."""
+        if content is None or self.open_retriever is None:
+            return None
+        bandai = self.retriever.memory.take_contents if self.retriever is not None else ()
+        return content if content in self.open_retriever.memory.take_contents and content not in bandai else None
 
     def memory_style(self, style_name: str | None) -> str | None:
         """The memory's style label for a lexicon style name ("Feminine" → "feminine"), or None."""
@@ -734,18 +935,29 @@ class SMooGPT:
         if generator in RETRIEVING and any(parts[p] is None for p in sk.PART_NAMES):
             generator = "lm"    # a global sentence alone has no part texts to retrieve by
         retrieval = None
+        # A content composed from parts (smoogpt.refine.composed): its body is retrieved by the
+        # body's texts (the calm idle, a jump), and the composed parts are made after decoding.
+        composer = COMPOSED_CONTENTS.get(content_hint) if generator in RETRIEVING and fixed is None else None
+        retrieval_parts = parts if composer is None else composer.body_texts(parts)
+        # A content only the open shards hold: every part from its windows, decoded by their tokenizer.
+        locked = (self.open_content(composer.body_content if composer is not None else content_hint)
+                  if generator in RETRIEVING else None)
+        codec = self.open_tokenizer if locked is not None else self.tokenizer
         with Timer(timings, "generate_tokens"):
             if generator in RETRIEVING:
                 todo = tuple(p for p in sk.PART_NAMES if fixed is None or p not in fixed)
                 retriever = self.retriever
-                if style_features is not None and config.upload_candidates:
+                if locked is not None:
+                    retriever = self.open_retriever
+                elif style_features is not None and config.upload_candidates:
                     with_upload = self.upload_retriever(style_features)
                     if with_upload is not None:   # the upload's windows win ties: it is the style asked for
                         # then the memory style it is nearest to, for the parts the upload does not give
                         retriever = with_upload
                         style_hint = (UPLOAD_STYLE,) + ((style_hint,) if isinstance(style_hint, str) else ())
-                found = retriever.retrieve(parts, length, seed=seed or 0, style=style_hint,
+                found = retriever.retrieve(retrieval_parts, length, seed=seed or 0, style=style_hint,
                                            content=content_hint if config.content_prior else None,
+                                           require_content=locked,
                                            only=None if fixed is None else todo)
                 tokens = {p: (fixed[p].cpu().numpy().astype(np.int64) if fixed is not None and p in fixed
                               else np.asarray(found.tokens[p], dtype=np.int64)) for p in sk.PART_NAMES}
@@ -756,7 +968,7 @@ class SMooGPT:
                 tokens = self._lm_tokens(parts, global_text, length, fixed, temperature, top_k, seed)
         with torch.no_grad():
             with Timer(timings, "latents"):
-                latents = self.tokenizer.latents({p: torch.from_numpy(t) for p, t in tokens.items()})
+                latents = codec.latents({p: torch.from_numpy(t) for p, t in tokens.items()})
             applied = False
             # The head was trained on the language model's corrupted tokens. On retrieved tokens it
             # does not help (bench fidelity: prompt suite 0.863 with it, 0.871 without; read-back
@@ -768,7 +980,7 @@ class SMooGPT:
                                                     guidance=style_guidance)
                 applied = True
             with Timer(timings, "decode"):
-                features = self.tokenizer.decode_latents(latents).cpu().numpy().astype(np.float32)
+                features = codec.decode_latents(latents).cpu().numpy().astype(np.float32)
         with Timer(timings, "joints"):
             joints = joints_from_features(features)
         if tempo is not None:
@@ -786,26 +998,41 @@ class SMooGPT:
                     features = np.concatenate([edited, edited[-1:]]).astype(np.float32)
                     joints = joints_from_features(features)
                 pace = report.to_json()
-        # One rigid skeleton first, then the constraints, whose edits keep every bone's length:
-        # the result stays rigid, and the claims are checked on the motion that is shipped.
-        with Timer(timings, "rigid_fit"):
-            features, joints = rigid_motion(joints)
-        constraint_report = None
-        if constraints and any(parts.values()):
-            from smoogpt.refine.constraints import enforce_claims
+        # The path the Root text names (a circle, steps or a turn on the spot, side-steps), which
+        # no take in the memory walks, imposed on the gait it gave (smoogpt.refine.paths); a
+        # Root text without one leaves the joints as they are.
+        path = None
+        if parts.get("root"):
+            from smoogpt.refine.paths import hold_in_place, impose_path
 
-            with Timer(timings, "constraints"):
-                edited, enforced = enforce_claims(joints, {p: t for p, t in parts.items() if t})
-                constraint_report = enforced.to_json()
-                if edited is not joints:
-                    fitted = features_from_joints(edited)      # one frame fewer: repeat the last one
-                    features = np.concatenate([fitted, fitted[-1:]]).astype(np.float32)
+            with Timer(timings, "path"):
+                walked, path_report = impose_path(joints, parts["root"])
+                held = None
+                if path_report is None:     # a root that stays, drifting away (a decoded squat): held where it began
+                    walked, held = hold_in_place(walked, parts["root"])
+                if walked is not joints:
+                    edited = features_from_joints(walked)      # one frame fewer: repeat the last one
+                    features = np.concatenate([edited, edited[-1:]]).astype(np.float32)
                     joints = joints_from_features(features)
+                path = held if path_report is None else path_report.to_json()
+        # A content composed from parts (a clap on the calm idle, a hop from a jump): its parts made here.
+        composed = None
+        if composer is not None:
+            with Timer(timings, "composed_parts"):
+                joints, composed = composer.apply(joints)
+        # The last step: the text constraints, then the one rigid fit every output is written from.
+        # A real window of an open content already does what its content's texts say (they describe
+        # one of its segments): only the clauses the style or the user added are claims to enforce.
+        claimed = parts
+        if locked is not None and self.content_reasoner is not None and content_hint in self.content_reasoner.templates:
+            claimed = added_clauses(parts, self.content_reasoner.templates[content_hint].parts)
+        features, joints, constraint_report = finalise_motion(joints, claimed if constraints else None, timings)
         return Generation(parts, tokens, features, joints, float(seconds), int(seed), applied, regenerated, timings,
                           pace, generator, retrieval, constraint_report,
                           None if tempo is None else {**tempo.to_json(), "source_tokens": int(length),
                                                       "clip_tokens": int(clip_length),
-                                                      "source_seconds": length * self.frames_per_token / sk.FPS})
+                                                      "source_seconds": length * self.frames_per_token / sk.FPS},
+                          path=path, composed=composed)
 
     def _rag_tokens(self, parts, references, fixed, temperature, top_k, seed) -> dict[str, np.ndarray]:
         """One "edit the reference <part> motion" prompt per part: its text and the stream
@@ -863,6 +1090,9 @@ class SMooGPT:
                            else self.reason_motion(style_motion, seed=seed))
         with Timer(timings, "compose"):
             composed = self.compose(content_texts.parts, style_texts.parts, seed=seed, composer=config.composer)
+            if content_texts.source == "idle":
+                composed = calm_idle(composed, content_texts.parts)
+            composed = keep_the_action(composed, content_texts.parts, content_texts.grounded_to)
         generation = self.generate(composed, seconds=seconds, seed=seed, style_motion=style_motion,
                                    style_hint=self._style_hint(style_texts) if config.style_prior else None,
                                    content_hint=content_texts.grounded_to,

@@ -129,6 +129,38 @@ def test_step_by_step_and_regenerate_keeps_other_parts(url):
     assert "motion kept" in second[3] and "Left Arm" in second[3]
 
 
+def test_text_only_calls_need_no_motion_inputs(url, pipeline):
+    """The obvious call names only the texts (and the length): the motion files a text mode
+    does not read are optional, and so are the composed texts Compose reads only where kept."""
+    from smoogpt.motion.bvh import read_bvh
+
+    c = client(url)
+    api = c.view_api(return_format="dict", print_info=False)["named_endpoints"]
+    for endpoint in ("/reason", "/do_it_all", "/stylize"):
+        required = [p["parameter_name"] for p in api[endpoint]["parameters"] if not p["parameter_has_default"]]
+        assert required == [], (endpoint, required)
+    compose_required = [p["parameter_name"] for p in api["/compose"]["parameters"] if not p["parameter_has_default"]]
+    assert compose_required == [f"content_{p}" for p in PARTS] + [f"style_{p}" for p in PARTS]
+
+    video, bvh, texts = c.predict(content_text="a person walks forward", style_text="old", seconds=1.0,
+                                  api_name="/stylize")
+    assert_h264_mp4(video_path(video), frames_for(1.0, pipeline))
+    assert texts["style"]["grounded_to"] == "Old" and load_motion_file(bvh).kind == "bvh"
+    reasoned = c.predict(content_text="a person walks forward", style_text="zombie", api_name="/reason")
+    assert all(reasoned[1:13]) and "Zombie" in reasoned[13]
+    composed = c.predict(*reasoned[1:13], api_name="/compose")[:6]
+    assert all(composed)
+    done = c.predict(content_text="a person waves the right hand", style_text="old", seconds=1.0,
+                     api_name="/do_it_all")
+    # (reason's 14 outputs, six composed texts, six keep boxes, then the result: video, filmstrip, downloads)
+    files = done[1 + 2 * len(PARTS) + 1 + 2 * len(PARTS) + 2]
+    # the downloads are one motion: the BVH read back is the joints.npy beside it
+    motion = read_bvh(next(f for f in files if f.endswith(".bvh")))
+    joints = np.load(next(f for f in files if f.endswith("_joints.npy")))
+    back = motion.world_positions()[:, [motion.names.index(n) for n in sk.JOINT_NAMES]] / 100.0
+    assert np.abs(back - joints).max() <= 1e-5
+
+
 def test_compose_keeps_ticked_parts(url):
     c = client(url)
     parts = ["moves as the content needs"] * 6

@@ -518,7 +518,7 @@ def test_cli_describe_npy(tmp_path, capsys):
 
 @pytest.mark.parametrize("name, content, message", [
     ("bad.npy", np.zeros((10, 21, 3)), "expected"), ("flat.npy", np.zeros(263), "expected"),
-    ("take.txt", None, "expected a .bvh or .npy"), ("missing.npy", None, "no such file")])
+    ("take.txt", None, "not a motion file: expected a .bvh"), ("missing.npy", None, "no such file")])
 def test_cli_describe_rejects_bad_files(tmp_path, capsys, name, content, message):
     from smoogpt.cli import main
 

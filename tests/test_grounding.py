@@ -41,9 +41,9 @@ STYLE_PARAPHRASES = [
 ]
 CONTENT_PARAPHRASES = [
     ("someone walks down the street", {"walk"}),
-    ("someone goes for a jog", {"run"}),
+    ("someone goes for a jog", {"run", "jog"}),
     ("the man backs away slowly", {"walk-back"}),
-    ("a soccer player kicks the ball", {"kick"}),
+    ("a soccer player kicks the ball", {"kick", "soccer"}),
     ("a samurai swings his katana", {"slash"}),
     ("someone waves hello using their left hand", {"wave-left-hand"}),
     ("a person waves with their right hand at a friend", {"wave-right-hand"}),

@@ -31,7 +31,7 @@ BANDAI_CONTENTS = [
     "raise-up-left-hand", "raise-up-right-hand",
 ]
 LOCOMOTION = {"walk", "run", "dash", "walk-back", "walk-left", "walk-right", "walk-turn-left",
-              "walk-turn-right"}
+              "walk-turn-right", "jog", "sneak"}
 STYLE100 = """Aeroplane Akimbo Angry ArmsAboveHead ArmsBehindBack ArmsBySide ArmsFolded Balance
 BeatChest BentForward BentKnees BigSteps BouncyLeft BouncyRight Cat Chicken CrossOver Crouched
 CrowdAvoidance Depressed Dinosaur DragLeftLeg DragRightLeg Drunk DuckFoot Elated FairySteps
@@ -94,7 +94,9 @@ def test_shipped_files_validate_and_are_large_enough(styles, contents):
     validate_lexicon(json.loads(DEFAULT_CONTENT_LEXICON.read_text(encoding="utf-8")), kind="content")
     assert len(styles) >= 130
     assert len(set(styles.names())) == len(styles)
-    assert sorted(contents.names()) == sorted(BANDAI_CONTENTS)
+    assert set(BANDAI_CONTENTS) <= set(contents.names())
+    for entry in contents:      # besides the Bandai contents: the open sources' and those made from parts
+        assert entry.name in BANDAI_CONTENTS or not any(s.startswith("bandai") for s in entry.sources), entry.name
 
 
 @pytest.mark.parametrize("dataset", sorted(BANDAI_STYLES))
@@ -269,7 +271,8 @@ def test_lexicon_container_behaviour(styles, contents):
         styles.get("Nope")
     with pytest.raises(KeyError, match="unknown source"):
         styles.by_source("bandai-3")
-    assert contents.locomotion_names() == [n for n in BANDAI_CONTENTS if n in LOCOMOTION]
+    assert [n for n in contents.locomotion_names() if n in BANDAI_CONTENTS] == [n for n in BANDAI_CONTENTS
+                                                                                 if n in LOCOMOTION]
     entry = styles.get("Zombie")
     with pytest.raises(dataclasses.FrozenInstanceError):
         entry.name = "Other"

@@ -9,8 +9,9 @@ from smoogpt.eval.bench.reason import SPLITS, load_sentences, sentence_checks
 from smoogpt.skeleton import PART_NAMES
 from smoogpt.text.describer import describe, says_direction, says_turning, says_waving
 from smoogpt.text.lexicon import load_content_lexicon
-from smoogpt.text.reasoning import (DEFAULT_UNKNOWN_CONTENTS, ContentReasoner, hold_in_place,
-                                    load_content_templates, mirror_parts, parse_modifiers,
+from smoogpt.pipeline import MEMORY_SHARDS as SHARDS, reasoning_templates
+from smoogpt.text.reasoning import (DEFAULT_UNKNOWN_CONTENTS, ContentReasoner, hold_in_place, known_contents,
+                                    load_all_content_templates, load_content_templates, mirror_parts, parse_modifiers,
                                     raise_repeatedly, set_direction, set_pace, set_turn)
 
 
@@ -19,8 +20,10 @@ def reasoner():
     from smoogpt.text.grounding import ContentGrounder, SentenceEncoder
 
     encoder = SentenceEncoder()
-    return ContentReasoner(load_content_templates(), ContentGrounder(load_content_lexicon(), encoder),
-                           ContentGrounder(load_content_lexicon(DEFAULT_UNKNOWN_CONTENTS), encoder))
+    templates, undecodable = reasoning_templates(SHARDS)
+    return ContentReasoner(templates, ContentGrounder(known_contents(load_content_lexicon(), templates), encoder),
+                           ContentGrounder(load_content_lexicon(DEFAULT_UNKNOWN_CONTENTS), encoder),
+                           undecodable=undecodable)
 
 
 @pytest.mark.parametrize("sentence, expected", [
@@ -44,11 +47,19 @@ def test_modifiers_read_from_the_sentence(sentence, expected):
 
 
 def test_templates_are_real_takes_of_every_known_content():
+    """Every lexicon content has a template of a real normal take: a Bandai take for the Bandai
+    contents, an open-source segment ("<source>/<clip>@<first>-<end>") for the shards' contents."""
     templates = load_content_templates()
-    assert {e.name for e in load_content_lexicon()} <= set(templates)
+    everything, _ = reasoning_templates(SHARDS)
+    assert {e.name for e in load_content_lexicon()} <= set(everything)
     for name, template in templates.items():
         assert set(template.parts) == set(PART_NAMES) and template.take.split("_")[1] == name
         assert template.take.split("_")[2] == "normal" and template.takes >= 1
+    for name in set(everything) - set(templates):
+        if everything[name].take.startswith("composed:"):    # made from parts (smoogpt.refine.composed)
+            continue
+        source, rest = everything[name].take.split("/", 1)
+        assert source in ("cmu-iclone", "cmu-acrnn", "cmu-m21", "cmu-expmap", "deepmimic", "hdm05") and "@" in rest
     assert says_direction(templates["walk-back"].parts["root"], "backward")
     assert says_turning(templates["walk-turn-left"].parts["root"], "left")
     assert says_waving(templates["wave-right-hand"].parts["right_arm"])
@@ -129,12 +140,18 @@ def test_a_walk_with_a_gesture_takes_the_arm_from_the_gesture(reasoner):
     assert says_direction(answer.parts["root"], "forward") and "walks" in answer.parts["left_leg"]
 
 
-@pytest.mark.parametrize("sentence", ["a person jumps up and down", "someone sits down on a chair",
+@pytest.mark.parametrize("sentence", ["a person plays the violin", "someone brushes their teeth",
                                       "the quarterly tax report", "qwzx blorp"])
-def test_sentences_outside_the_data_are_not_claimed_as_known(reasoner, sentence):
+def test_sentences_outside_the_data_are_not_claimed_as_known_and_stand_calmly(reasoner, sentence):
+    """Honest fallback: the note says the content is not known and names the nearest known
+    contents to pick; the texts are a calm standing idle, never another motion."""
+    from smoogpt.text.reasoning import IDLE_PARTS
+
     answer = reasoner.reason(sentence)
-    assert answer.parts is None and not answer.understanding.known
-    assert answer.understanding.note.startswith("Not a known content")
+    u = answer.understanding
+    assert answer.parts == IDLE_PARTS and not u.known and u.method == "idle"
+    assert u.note.startswith("Not a known content") and "calm standing idle" in u.note
+    assert len(u.nearest) >= 2 and all(name in u.note for name, _ in u.nearest)
 
 
 def test_every_known_contents_own_aliases_still_ground_to_it(reasoner):
@@ -146,10 +163,13 @@ def test_every_known_contents_own_aliases_still_ground_to_it(reasoner):
     known = load_content_lexicon()
     unknown = load_content_lexicon(DEFAULT_UNKNOWN_CONTENTS)
     unknown_words = {w.lower() for e in unknown for w in (e.name, *e.aliases)}
-    assert len(unknown) >= 100
+    assert len(unknown) >= 85    # 100 in session 17; the 12 the open sources now hold moved to the known
     for entry in known:
         assert not unknown_words & {w.lower() for w in (entry.name, *entry.aliases)}
         answer = reasoner.reason(entry.definition)
+        if entry.name in reasoner.undecodable:   # held by the data, not reproducible yet: said so, by name
+            assert not answer.understanding.known and entry.name in answer.understanding.note
+            continue
         assert answer.understanding.known and answer.understanding.content == entry.name, \
             (entry.name, answer.understanding.note)
 
@@ -159,7 +179,9 @@ def test_benchmark_sentences_are_annotated_and_split():
     assert len(sentences) >= 150
     known = [s for s in sentences if s["known"]]
     assert len(sentences) - len(known) >= 30
-    assert {s["content"] for s in known} >= {e.name for e in load_content_lexicon()}
+    # bench reason covers the Bandai contents; the open sources' contents are bench content's
+    assert {s["content"] for s in known} >= {e.name for e in load_content_lexicon()
+                                             if any(src.startswith("bandai") for src in e.sources)}
     assert {s["split"] for s in sentences} == set(SPLITS)
     first = [s for s in sentences if s["split"] in ("tune", "heldback")]     # the first set: a third frozen
     assert abs(sum(s["split"] == "heldback" for s in first) / len(first) - 1 / 3) < 0.03

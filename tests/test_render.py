@@ -392,7 +392,7 @@ def test_cli_loader_reads_features_and_rejects_bad_files(humanml3d_reference, tm
         render_commands.load_joints_file(tmp_path / "missing.npy")
     text = tmp_path / "motion.txt"
     text.write_text("1 2 3")
-    with pytest.raises(MotionFileError, match=".bvh or .npy"):
+    with pytest.raises(MotionFileError, match="not a motion file: expected a .bvh"):
         render_commands.load_joints_file(text)
     with pytest.raises(SystemExit):
         _parser().parse_args(["render", str(bad), "--out", "x.mp4", "--size", "640by480"])
@@ -409,3 +409,15 @@ def test_cli_bench_render_writes_json(tmp_path, capsys):
     assert result["platform"] in ("egl", "osmesa")
     assert result["render_fps"] > 0 and result["render_encode_fps"] > 0
     assert "fps" in capsys.readouterr().out
+
+
+def test_renderers_are_kept_and_remade_when_more_sizes_are_asked_than_kept(walk):
+    """The render thread keeps one renderer per size; beyond its limit it deletes them all
+    (pyrender's EGL deletion ends the shared display) and later calls still render."""
+    from smoogpt.render.skeleton_video import _render_thread
+
+    reference = render_frames(walk[:2], size=SIZE)
+    for k in range(_render_thread.MAX_RENDERERS + 1):
+        render_frames(walk[:1], size=(64 + 16 * k, 64))
+    assert len(_render_thread._renderers) <= _render_thread.MAX_RENDERERS
+    np.testing.assert_array_equal(render_frames(walk[:2], size=SIZE), reference)

@@ -176,13 +176,13 @@ def test_style_families_merge_only_same_style_names():
 def test_shared_reasoning_gives_the_same_answers_once(pipeline):
     shared = suite.with_shared_reasoning(pipeline)
     calls = []
-    original = type(pipeline).reason
+    original = type(pipeline).reason_with_model     # what reason_content asks without a grounded reasoner
 
     def counting(self, *args, **kwargs):
         calls.append(1)
         return original(self, *args, **kwargs)
 
-    shared.reason = suite._memoized(counting.__get__(shared))
+    shared.reason_with_model = suite._memoized(counting.__get__(shared))
     first = shared.reason_content("a person walks forward", seed=0)
     again = shared.reason_content("a person walks forward", seed=0)
     assert len(calls) == 1 and again == first

@@ -70,11 +70,14 @@ def test_a_real_action_played_at_a_tempo_keeps_its_length_and_changes_its_speed(
 def test_the_reasoner_writes_a_speed_word_onto_the_part_that_acts():
     from smoogpt.text.grounding import ContentGrounder, SentenceEncoder
     from smoogpt.text.lexicon import load_content_lexicon
-    from smoogpt.text.reasoning import DEFAULT_UNKNOWN_CONTENTS, ContentReasoner, load_content_templates
+    from smoogpt.pipeline import MEMORY_SHARDS, reasoning_templates
+    from smoogpt.text.reasoning import DEFAULT_UNKNOWN_CONTENTS, ContentReasoner, known_contents
 
     encoder = SentenceEncoder()
-    reasoner = ContentReasoner(load_content_templates(), ContentGrounder(load_content_lexicon(), encoder),
-                               ContentGrounder(load_content_lexicon(DEFAULT_UNKNOWN_CONTENTS), encoder))
+    templates, undecodable = reasoning_templates(MEMORY_SHARDS)
+    reasoner = ContentReasoner(templates, ContentGrounder(known_contents(load_content_lexicon(), templates), encoder),
+                               ContentGrounder(load_content_lexicon(DEFAULT_UNKNOWN_CONTENTS), encoder),
+                               undecodable=undecodable)
     bow = reasoner.reason("a person bows slowly").parts
     assert tempo_clause_of("backbone", bow["backbone"]) == "slowly" and action_tempo(bow).rate < 1
     kick = reasoner.reason("a person kicks quickly with the left leg").parts

@@ -6,7 +6,15 @@ FOOTER_MARKDOWN = """
 (datasets 1 and 2, © Bandai Namco Research Inc., licensed under
 [CC BY-NC 4.0](https://creativecommons.org/licenses/by-nc/4.0/)). Motion representation and
 reference clip: [HumanML3D](https://github.com/EricGuo5513/HumanML3D) (Guo et al., 2022).
-Sentence encoder for grounding: all-MiniLM-L6-v2 (Apache 2.0). Method: *SMooGPT: Stylized Motion Generation using Large Language Models* by Lei Zhong, Yi Yang
+Everyday contents (jumps, squats, crawls, cartwheels, dances, …): the data used in this project was
+obtained from [mocap.cs.cmu.edu](http://mocap.cs.cmu.edu); the database was created with funding from NSF
+EIA-0196217 (CMU clips as converted by IClone-CMU-Mocap, Auto_Conditioned_RNN_motion (MIT),
+Semi-Motion-Style-Transfer (MIT) and Li et al., CVPR 2018 (MIT)); DeepMimic reference motions
+(Peng et al., SIGGRAPH 2018; AMP, SIGGRAPH 2021; MIT licence, Copyright (c) 2018 Xue Bin Peng); and
+the data used in this project was obtained from HDM05 (Müller et al., Tech. report CG-2007-2, Universität
+Bonn, 2007; [CC BY-SA 3.0](https://creativecommons.org/licenses/by-sa/3.0/): its memory shard
+`assets/memory-hdm05` and `assets/lexicon/content_templates_hdm05.json` are CC BY-SA 3.0 too;
+set `SMOOGPT_NO_HDM05=1` to leave it out). Sentence encoder for grounding: all-MiniLM-L6-v2 (Apache 2.0). Method: *SMooGPT: Stylized Motion Generation using Large Language Models* by Lei Zhong, Yi Yang
 and Changjian Li.
 
 **Non-commercial use only.** The shipped models (part tokenizer, language model, evaluators)

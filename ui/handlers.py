@@ -13,6 +13,7 @@ on the server and shown in the page as one line.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import inspect
 import json
@@ -63,6 +64,27 @@ class Outputs:
     texts_markdown: str
     texts_json: dict
     timings: dict[str, float] = field(default_factory=dict)
+    viewer: dict | None = None       # the first motion for the 3D viewer (ui/viewer.py)
+
+
+class Draft:
+    """Generated motions before their video and files exist: the viewer's joints and the
+    texts can be shown at once, `publish()` renders and exports afterwards."""
+
+    def __init__(self, handlers: AppHandlers, session: dict, results: list, timings: dict[str, float]):
+        from ui.viewer import viewer_payload
+
+        self._handlers, self._session, self.results = handlers, session, results
+        self.timings = dict(timings)
+        first = results[0]
+        self.viewer = viewer_payload(first.joints, regenerated=first.regenerated)
+        self.texts_markdown = handlers.texts_markdown(session, results)
+
+    def publish(self, progress=None) -> Outputs:
+        outputs = self._handlers._publish(self._session, self.results, progress or (lambda *a, **k: None))
+        outputs.timings = {**self.timings, **outputs.timings}
+        outputs.viewer = self.viewer
+        return outputs
 
 
 # --- small checks and formatting ------------------------------------------------------------
@@ -194,32 +216,66 @@ def load_upload(path, what: str) -> dict:
 
 
 def user_facing_errors(step: str):
-    """Turn exceptions into one-line gr.Error messages (the traceback goes to the server log)."""
+    """Turn exceptions into one-line gr.Error messages (the traceback goes to the server log).
+    Works on plain functions and on generators (handlers that show the motion before the video)."""
+    @contextlib.contextmanager
+    def one_line_errors():
+        try:
+            yield
+        except gr.Error:
+            raise
+        except InputError as error:
+            raise gr.Error(f"{step}: {error}", print_exception=False) from None
+        except Exception as error:  # a bug or a broken install: say so in one line, log the rest
+            log.exception("%s failed", step)
+            raise gr.Error(f"{step} failed unexpectedly ({type(error).__name__}: {error}). "
+                           f"The server log has the details.", print_exception=False) from None
+
     def decorate(fn):
+        if inspect.isgeneratorfunction(fn):
+            @functools.wraps(fn)
+            def run_steps(*args, **kwargs):
+                with one_line_errors():
+                    yield from fn(*args, **kwargs)
+            return run_steps
+
         @functools.wraps(fn)
         def run(*args, **kwargs):
-            try:
+            with one_line_errors():
                 return fn(*args, **kwargs)
-            except gr.Error:
-                raise
-            except InputError as error:
-                raise gr.Error(f"{step}: {error}", print_exception=False) from None
-            except Exception as error:  # a bug or a broken install: say so in one line, log the rest
-                log.exception("%s failed", step)
-                raise gr.Error(f"{step} failed unexpectedly ({type(error).__name__}: {error}). "
-                               f"The server log has the details.", print_exception=False) from None
         return run
     return decorate
 
 
-def named_inputs(fn, names: list[str]):
+# The source inputs one mode of an endpoint does not read: a text content needs no content
+# motion file, an uploaded one no content text (the same for the style).
+SOURCE_INPUTS_A_MODE_SKIPS = ("content_text", "content_motion", "style_text", "style_motion")
+
+
+def named_inputs(fn, names: list[str], optional: tuple[str, ...] = ()):
     """A flat handler `fn(*values, progress)` whose signature names its inputs: Gradio names
     the API parameters after the handler's signature, and 26 positional parameters written
-    out by hand would be unreadable."""
-    @functools.wraps(fn)
-    def handler(*values):
-        return fn(*values)
-    params = [inspect.Parameter(n, inspect.Parameter.POSITIONAL_OR_KEYWORD) for n in names]
+    out by hand would be unreadable.
+
+    optional: names an API caller may leave out (default None): Gradio makes a parameter
+    optional when its component has an initial value or the handler's parameter defaults to
+    None. A Python signature puts defaults after the parameters without one, so every name
+    after the first optional one defaults to None too; for those whose component has an
+    initial value (the settings, the seed, a "from" radio) the API keeps that value."""
+    if inspect.isgeneratorfunction(fn):   # Gradio streams a handler's yields only if it is a generator itself
+        @functools.wraps(fn)
+        def handler(*values):
+            yield from fn(*values)
+    else:
+        @functools.wraps(fn)
+        def handler(*values):
+            return fn(*values)
+    unknown = [n for n in optional if n not in names]
+    if unknown:
+        raise ValueError(f"optional inputs {unknown} are not among {names}")
+    first = min((names.index(n) for n in optional), default=len(names))
+    params = [inspect.Parameter(n, inspect.Parameter.POSITIONAL_OR_KEYWORD,
+                                **({"default": None} if i >= first else {})) for i, n in enumerate(names)]
     params.append(inspect.Parameter("progress", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=gr.Progress()))
     handler.__signature__ = inspect.Signature(params)
     del handler.__wrapped__   # inspect.signature must see the names above, not fn's *values
@@ -341,8 +397,10 @@ class AppHandlers:
                                                                                     "generator")
 
     def generate(self, session: dict, parts: dict, seconds, seed, temperature=GENERATE_TEMPERATURE, variations=1,
-                 style_strength=DEFAULT_STYLE_GUIDANCE, generator=None, progress=None) -> Outputs:
-        """Six part texts → N motions (seeds seed … seed+N−1), rendered and exported."""
+                 style_strength=DEFAULT_STYLE_GUIDANCE, generator=None, progress=None,
+                 render: bool = True) -> Outputs | Draft:
+        """Six part texts → N motions (seeds seed … seed+N−1), rendered and exported
+        (with render=False: a `Draft`, whose `publish()` renders and exports later)."""
         progress = progress or (lambda *a, **k: None)
         parts = check_parts(parts, "the composed part texts (Step 2)")
         seconds = check_seconds(seconds)
@@ -366,14 +424,13 @@ class AppHandlers:
         session["results"] = [_remembered(g) for g in results]
         session["seconds"] = results[0].seconds
         session["sampling"] = {"temperature": temperature, "style_strength": style_strength}
-        outputs = self._publish(session, results, progress)
-        outputs.timings = {**timings, **outputs.timings}
-        return outputs
+        return self._finish(session, results, timings, progress, render)
 
     def regenerate(self, session: dict, parts: dict, temperature=GENERATE_TEMPERATURE, style_strength=DEFAULT_STYLE_GUIDANCE,
-                   generator=None, progress=None) -> Outputs:
+                   generator=None, progress=None, render: bool = True) -> Outputs | Draft:
         """Generate again only the parts whose text changed since the last generation; the
-        other parts keep exactly their motion tokens (for every variation shown)."""
+        other parts keep exactly their motion tokens (for every variation shown). With
+        render=False: a `Draft`, as for `generate`."""
         progress = progress or (lambda *a, **k: None)
         if not session.get("results"):
             raise InputError("there is nothing to regenerate yet: press Generate (or Do it all) first")
@@ -401,13 +458,15 @@ class AppHandlers:
             results.append(generation)
         session["results"] = [_remembered(g) for g in results]
         session["sampling"] = {"temperature": temperature, "style_strength": style_strength}
-        outputs = self._publish(session, results, progress)
-        outputs.timings = {**timings, **outputs.timings}
-        return outputs
+        return self._finish(session, results, timings, progress, render)
 
     # Rendering and files ---------------------------------------------------------------------
-    def _publish(self, session: dict, results: list, progress) -> Outputs:
+    def _finish(self, session: dict, results: list, timings: dict, progress, render: bool) -> Outputs | Draft:
         session["result_count"] = session.get("result_count", 0) + 1
+        draft = Draft(self, session, results, timings)
+        return draft.publish(progress) if render else draft
+
+    def _publish(self, session: dict, results: list, progress) -> Outputs:
         from smoogpt.motion.bvh import write_bvh
         from smoogpt.render import filmstrip_png, render_side_by_side, render_video
 
@@ -466,6 +525,8 @@ class AppHandlers:
                                           and session.get("style_motion")),
             "pace_control": results[0].pace,
             "tempo": results[0].tempo,
+            "path": results[0].path,
+            "made_from_parts": results[0].composed,
             "generator": results[0].generator,
             "retrieval": results[0].retrieval,
             "constraints": results[0].constraints,

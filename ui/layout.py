@@ -19,8 +19,9 @@ from smoogpt.pipeline import DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE, MAX_S
 from ui.examples import EXAMPLES_DIR, gallery
 from ui.footer import FOOTER_MARKDOWN
 from ui.handlers import (CONTENT_FROM, MAX_STYLE_STRENGTH, MAX_TEMPERATURE, MAX_VARIATIONS, MIN_STYLE_STRENGTH,
-                         MIN_TEMPERATURE, PARTS, STYLE_FROM, AppHandlers, format_timings, named_inputs,
-                         new_session, parts_from_values, user_facing_errors, describe_reasoning)
+                         MIN_TEMPERATURE, PARTS, SOURCE_INPUTS_A_MODE_SKIPS, STYLE_FROM, AppHandlers,
+                         format_timings, named_inputs, new_session, parts_from_values, user_facing_errors, describe_reasoning)
+from ui.viewer import viewer_component
 from ui.workspace import Workspace
 
 DEFAULT_SECONDS = 4.0
@@ -81,6 +82,9 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                     content_from = gr.Radio(list(CONTENT_FROM), value="text", label="Content from", elem_id="content-from")
                     content_text = gr.Textbox(label="Content — what the body does", placeholder="a person walks forward",
                                               max_lines=3, elem_id="content-text")
+                    nearest_pick = gr.Radio([], value=None, visible=False, elem_id="nearest-contents",
+                                            label="Not a known content: the motion stands calmly. Pick one of the "
+                                                  "nearest known contents to use it instead")
                     content_motion = gr.File(label="Content motion: BVH, or .npy of features or (T, 22, 3) joints "
                                              "(≤ 20 MB, ≤ 60 s)", type="filepath", visible=False,
                                              elem_id="content-motion")
@@ -125,6 +129,7 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                             examples_per_page=len(rows), elem_id="examples", api_visibility="private")
 
             with gr.Column(scale=6):
+                viewer = viewer_component()
                 video = gr.Video(label="Result", interactive=False, autoplay=True, loop=True,
                                  elem_id="result-video")
                 timings = gr.Markdown(label="timings", elem_id="timings")
@@ -175,13 +180,17 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
         api_texts = gr.JSON(visible=False)
 
         # --- events --------------------------------------------------------------------------
+        # Showing and hiding inputs never waits behind a generation: no concurrency limit.
         content_from.change(lambda source: (gr.update(visible=source == "text"), gr.update(visible=source != "text")),
-                            content_from, [content_text, content_motion], api_visibility="private")
+                            content_from, [content_text, content_motion], api_visibility="private",
+                            concurrency_limit=None)
         style_from.change(lambda source: (gr.update(visible=source == "text"), gr.update(visible=source == "text"),
                                           gr.update(visible=source != "text")),
-                          style_from, [style_pick, style_text, style_motion], api_visibility="private")
+                          style_from, [style_pick, style_text, style_motion], api_visibility="private",
+                          concurrency_limit=None)
         style_pick.change(lambda name: (gr.update(value=name), gr.update(value="text")) if name else
-                          (gr.update(), gr.update()), style_pick, [style_text, style_from], api_visibility="private")
+                          (gr.update(), gr.update()), style_pick, [style_text, style_from], api_visibility="private",
+                          concurrency_limit=None)
 
         part_names = list(PARTS)
         source_names = ["content_from", "content_text", "content_motion", "style_from", "style_text", "style_motion"]
@@ -208,28 +217,35 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
 
         def result_outputs(outputs, state):
             return [outputs.video, outputs.filmstrip, outputs.files, outputs.texts_markdown,
-                    format_timings(outputs.timings), state]
+                    format_timings(outputs.timings), outputs.viewer, state]
+
+        def draft_outputs(draft, state):
+            """The motion in the viewer at once; the last result's video and files cleared until
+            the new ones are rendered."""
+            return [None, None, None, draft.texts_markdown, format_timings(draft.timings), draft.viewer, state]
 
         @user_facing_errors("Generate")
         def generate_event(*values):
             *texts, seconds_value, seed_value, temperature_value, variations_value, strength, generator_value, state, \
                 progress = values
-            outputs = handlers.generate(state, parts_from_values(texts, "composed part texts"), seconds_value,
-                                        seed_value, temperature_value, variations_value, strength,
-                                        generator=generator_value, progress=progress)
-            return result_outputs(outputs, state)
+            draft = handlers.generate(state, parts_from_values(texts, "composed part texts"), seconds_value,
+                                      seed_value, temperature_value, variations_value, strength,
+                                      generator=generator_value, progress=progress, render=False)
+            yield draft_outputs(draft, state)
+            yield result_outputs(draft.publish(progress), state)
 
         @user_facing_errors("Regenerate")
         def regenerate_event(*values):
             *texts, temperature_value, strength, generator_value, state, progress = values
-            outputs = handlers.regenerate(state, parts_from_values(texts, "composed part texts"), temperature_value,
-                                          strength, generator=generator_value, progress=progress)
-            return result_outputs(outputs, state)
+            draft = handlers.regenerate(state, parts_from_values(texts, "composed part texts"), temperature_value,
+                                        strength, generator=generator_value, progress=progress, render=False)
+            yield draft_outputs(draft, state)
+            yield result_outputs(draft.publish(progress), state)
 
-        def run_all(values, keep_going_after_reason: bool = False):
+        def run_all(values, keep_going_after_reason: bool = False, render: bool = True):
             """Reason → compose → generate. With keep_going_after_reason, a later step's input
             error becomes a warning and (content, style, None, None) is returned, so the page
-            still shows Step 1's texts to edit."""
+            still shows Step 1's texts to edit. With render=False the last item is a Draft."""
             *sources, seconds_value, seed_value, temperature_value, variations_value, strength, generator_value, state, \
                 progress = values
             content, style, spent = handlers.reason(state, *sources, seed_value, progress=_scaled(progress, 0, 0.3))
@@ -238,7 +254,7 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                                                            progress=_scaled(progress, 0.3, 0.5))
                 outputs = handlers.generate(state, composed, seconds_value, seed_value, temperature_value,
                                             variations_value, strength, generator=generator_value,
-                                            progress=_scaled(progress, 0.5, 1.0))
+                                            progress=_scaled(progress, 0.5, 1.0), render=render)
             except InputError as error:
                 if not keep_going_after_reason:
                     raise
@@ -249,13 +265,15 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
 
         @user_facing_errors("Do it all")
         def do_it_all_event(*values):
-            content, style, composed, outputs = run_all(values, keep_going_after_reason=True)
+            content, style, composed, draft = run_all(values, keep_going_after_reason=True, render=False)
             state = values[-2]
-            if outputs is None:
+            if draft is None:
                 unchanged = [gr.update()] * (2 * len(PARTS) + len(result_components) - 1)
-                return [*reason_outputs(content, style), *unchanged, state]
-            return [*reason_outputs(content, style), *[composed[p] for p in PARTS], *[False] * len(PARTS),
-                    *result_outputs(outputs, state)]
+                yield [*reason_outputs(content, style), *unchanged, state]
+                return
+            steps = [*reason_outputs(content, style), *[composed[p] for p in PARTS], *[False] * len(PARTS)]
+            yield [*steps, *draft_outputs(draft, state)]       # the viewer plays while the video renders
+            yield [*steps, *result_outputs(draft.publish(values[-1]), state)]
 
         @user_facing_errors("Stylize")
         def stylize_event(*values):
@@ -266,18 +284,19 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
 
         settings_names = ["seconds", "seed", "temperature", "variations", "style_strength", "generator"]
         settings = [seconds, seed, temperature, variations, style_strength, generator]
-        result_components = [video, filmstrip, downloads, texts_used, timings, session]
+        result_components = [video, filmstrip, downloads, texts_used, timings, viewer, session]
         reason_components = [content_global, *content_boxes, *style_boxes, grounding]
         sources = [content_from, content_text, content_motion, style_from, style_text, style_motion]
 
-        reason_button.click(
-            named_inputs(reason_event, [*source_names, "seed", "session"]),
+        reason_event_handle = reason_button.click(
+            named_inputs(reason_event, [*source_names, "seed", "session"], optional=SOURCE_INPUTS_A_MODE_SKIPS),
             [*sources, seed, session], [*reason_components, timings, session], api_name="reason",
             show_progress_on=[grounding])
         compose_button.click(
             named_inputs(compose_event, [f"content_{p}" for p in part_names] + [f"style_{p}" for p in part_names]
                          + [f"composed_{p}" for p in part_names] + [f"keep_{p}" for p in part_names]
-                         + ["seed", "session"]),
+                         + ["seed", "session"],
+                         optional=tuple(f"composed_{p}" for p in part_names)),   # read only where kept
             [*content_boxes, *style_boxes, *composed_boxes, *keep_boxes, seed, session],
             [*composed_boxes, timings, session], api_name="compose", show_progress_on=composed_boxes)
         generate_button.click(
@@ -289,12 +308,25 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                          + ["temperature", "style_strength", "generator", "session"]),
             [*composed_boxes, temperature, style_strength, generator, session], result_components, api_name="regenerate",
             show_progress_on=[video], scroll_to_output=True)
-        do_all.click(
-            named_inputs(do_it_all_event, [*source_names, *settings_names, "session"]),
+        do_all_event_handle = do_all.click(
+            named_inputs(do_it_all_event, [*source_names, *settings_names, "session"],
+                         optional=SOURCE_INPUTS_A_MODE_SKIPS),
             [*sources, *settings, session],
             [*reason_components, *composed_boxes, *keep_boxes, *result_components], api_name="do_it_all",
             show_progress_on=[video])
+        # An unknown content: its nearest known contents, one click away (they fill the content text).
+        def nearest_contents(state):
+            understanding = ((state or {}).get("content") or {}).get("understanding") or {}
+            if understanding.get("known", True) or understanding.get("method") != "idle":
+                return gr.update(choices=[], value=None, visible=False)
+            names = [name for name, _ in understanding.get("nearest") or []]
+            return gr.update(choices=names, value=None, visible=bool(names))
+
+        for event in (reason_event_handle, do_all_event_handle):
+            event.then(nearest_contents, session, nearest_pick, api_visibility="private", concurrency_limit=None)
+        nearest_pick.change(lambda name: (gr.update(value=name) if name else gr.update()), nearest_pick, content_text,
+                            api_visibility="private", concurrency_limit=None)
         stylize_button.click(
-            named_inputs(stylize_event, [*source_names, *settings_names]),
+            named_inputs(stylize_event, [*source_names, *settings_names], optional=SOURCE_INPUTS_A_MODE_SKIPS),
             [*sources, *settings], [api_video, api_bvh, api_texts], api_name="stylize")
     return demo

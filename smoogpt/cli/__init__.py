@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "smoogpt.cli.eval_commands",
     "smoogpt.cli.bench_all_commands",
     "smoogpt.cli.render_commands",
+    "smoogpt.cli.app_commands",
     "smoogpt.cli.text_commands",
     "smoogpt.cli.text_space_commands",
     "smoogpt.cli.examples_commands",
@@ -32,6 +33,7 @@ COMMAND_MODULES = (
     "smoogpt.cli.reason_commands",
     "smoogpt.cli.memory_commands",
     "smoogpt.cli.fidelity_commands",
+    "smoogpt.cli.content_commands",
     "smoogpt.cli.study_commands",
 )
 

@@ -1,5 +1,5 @@
-"""`python -m smoogpt data build|stats|doc|templates|calibrate|lexicon`: build the Bandai dataset
-cache, summarise it, and write the assets made from it (content templates, the describer's
+"""`python -m smoogpt data build|build-open|stats|doc|templates|calibrate|lexicon`: build the Bandai
+dataset cache (and the open sources' caches), summarise it, and write the assets made from it (content templates, the describer's
 calibration, the seen styles' lexicon entries; texts and numbers only)."""
 
 from __future__ import annotations
@@ -37,6 +37,14 @@ def register(commands, train, bench) -> None:
     build.add_argument("--workers", type=int, default=2, help="conversion processes")
     build.set_defaults(func=_build)
 
+    build_open = sub.add_parser("build-open", help="unpack and convert the open motion sources (CMU conversions, "
+                                                   "DeepMimic, HDM05) into .cache/smoogpt-open/<source>/")
+    build_open.add_argument("--sources", nargs="+", default=None, choices=list(data.OPEN_SOURCES),
+                            help="sources to build (default all)")
+    build_open.add_argument("--no-hdm05", action="store_true", help="leave out HDM05 (CC BY-SA 3.0, ShareAlike)")
+    build_open.add_argument("--cache", type=Path, default=None, help="cache folder (default .cache/smoogpt-open)")
+    build_open.set_defaults(func=_build_open)
+
     stats = sub.add_parser("stats", help="print dataset statistics")
     stats.add_argument("--cache", type=Path, default=None)
     stats.add_argument("--json", action="store_true", help="print one JSON object")
@@ -72,6 +80,17 @@ def _build(args) -> int:
     manifest = data.build_dataset(args.source, args.cache, workers=args.workers)
     print(f"{len(manifest['takes'])} takes built, {len(manifest['failed'])} skipped, "
           f"{manifest['build_seconds']} s, cache {args.cache or data.default_cache_dir()}")
+    return 0
+
+
+def _build_open(args) -> int:
+    manifests = data.build_open_sources(args.sources, include_hdm05=not args.no_hdm05, cache_dir=args.cache)
+    for source, manifest in manifests.items():
+        clips = manifest["clips"]
+        splits = {s: sum(1 for c in clips if c["split"] == s) for s in data.OPEN_SPLITS}
+        print(f"{source}: {len(clips)} clips, {sum(c['seconds'] for c in clips):.0f} s, "
+              f"{' / '.join(f'{k} {v}' for k, v in splits.items())}, {len(manifest['failed'])} failed, "
+              f"licence {manifest['licence']}")
     return 0
 
 

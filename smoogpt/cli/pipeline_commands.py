@@ -207,6 +207,8 @@ def _generate(args) -> int:
     texts["generator"] = generation.generator
     texts["retrieval"] = generation.retrieval
     texts["constraints"] = generation.constraints
+    texts["path"] = generation.path
+    texts["made_from_parts"] = generation.composed
     timings["load_models"] = round(load_seconds, 4)
     title = args.content or (args.content_motion.name if args.content_motion else "part texts")
     written = write_generation_files(args.out, generation.features, generation.joints, texts, timings,

@@ -302,22 +302,35 @@ class Retriever:
 
     def retrieve(self, parts: dict[str, str], length: int, seed: int = 0,
                  style: str | tuple[str, ...] | None = None, only: tuple[str, ...] | None = None,
-                 exclude_take: str | None = None, content: str | tuple[str, ...] | None = None) -> Retrieved:
+                 exclude_take: str | None = None, content: str | tuple[str, ...] | None = None,
+                 require_content: str | None = None) -> Retrieved:
         """Six token streams of `length` tokens for six part texts (see the module docstring).
         style: a memory style label preferred within STYLE_MARGIN of the best, or several in
         order of preference (an upload's own windows, then the style it is nearest to); None:
         no prior. content: a memory content label (or several, in order) preferred among
         windows within CONTENT_MARGIN, after the style; None: no prior. only: retrieve just
         these parts, each from its own best window (partial regeneration). exclude_take: a take id none of whose windows may be used (the
-        language model's training references come from other takes than their target)."""
+        language model's training references come from other takes than their target).
+        require_content: a memory content label every part must come from, when the memory holds
+        it (the pipeline asks it for a content only the open sources' shards hold — a jump, a
+        squat — whose windows the part texts alone do not single out)."""
         if length < 1:
             raise InputError(f"length must be at least one token, got {length}")
+        from smoogpt.text.path_clauses import retrieval_parts
+
+        # A path no take walks (a circle, steps or a turn on the spot) is made from a gait the
+        # memory has (smoogpt.refine.paths): ask for that gait.
+        parts = retrieval_parts(parts)
         rng = np.random.default_rng(seed)
         wanted = (style,) if isinstance(style, str) else tuple(style or ())
         styles = tuple(s for s in wanted if s in self.memory.styles)
         contents = tuple(c for c in ((content,) if isinstance(content, str) else tuple(content or ()))
                          if c in self._take_contents)
         totals, recalls = self.score(parts)
+        if require_content is not None and (self._take_contents == require_content).any():
+            foreign = self._take_contents != require_content
+            totals = {p: np.where(foreign, -np.inf, t).astype(np.float32) for p, t in totals.items()}
+            recalls = {p: np.where(foreign, -1.0, r).astype(np.float32) for p, r in recalls.items()}
         if exclude_take is not None:
             banned = self.memory.take_ids[self.memory.window_take] == exclude_take
             if banned.all():

@@ -48,6 +48,8 @@ ARRAYS_FILE = "memory.npz"
 UPLOAD_TAKE = "uploaded style motion"
 UPLOAD_STYLE = "upload"
 META_FILE = "memory.json"
+BANDAI_SOURCE = ("Bandai Namco Research Motion Dataset 1 and 2 (Bandai Namco Research Inc., CC BY-NC 4.0); "
+                 "train takes only; codes and texts only; non-commercial use")
 
 
 def part_group(part: str) -> str:
@@ -238,7 +240,9 @@ class PartMemory:
             self.frames_per_token)
 
     # -- files -------------------------------------------------------------------------------
-    def save(self, directory: str | Path) -> Path:
+    def save(self, directory: str | Path, source: str | None = None) -> Path:
+        """Write the memory; `source` names the data it was built from and its licence (default:
+        the Bandai Namco train takes, CC BY-NC 4.0)."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         arrays = {"take_offsets": self.take_offsets, "contacts": self.contacts, "window_take": self.window_take,
@@ -257,8 +261,7 @@ class PartMemory:
                           "styles": self.take_styles.tolist()},
                 "clauses": {g: {"texts": self.clauses[g].tolist(), "slots": self.clause_slots[g].tolist()}
                             for g in GROUPS},
-                "source": "Bandai Namco Research Motion Dataset 1 and 2 (Bandai Namco Research Inc., CC BY-NC 4.0); "
-                          "train takes only; codes and texts only; non-commercial use"}
+                "source": source or BANDAI_SOURCE}
         (directory / META_FILE).write_text(json.dumps(meta, ensure_ascii=False) + "\n")
         return directory
 

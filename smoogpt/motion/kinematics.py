@@ -34,6 +34,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.signal import find_peaks
 
 from smoogpt import skeleton as sk
+from smoogpt.motion.actions import ACTION_THRESHOLDS, ActionStats, ActionThresholds, measure_actions
 from smoogpt.motion.representation import forward_directions, validate_joints
 
 _UP = np.array([0.0, 1.0, 0.0])
@@ -297,6 +298,7 @@ class MotionStats:
     right_arm: ArmStats
     left_leg: LegStats
     right_leg: LegStats
+    actions: ActionStats | None = None   # jumps, squats, lying, throws … (smoogpt.motion.actions)
 
     def part(self, name: str):
         """Stats of one part by its PART_NAMES name."""
@@ -864,17 +866,20 @@ def _measure_leg(b: _Body, side: str, th: Thresholds) -> LegStats:
         still=bool(np.percentile(ankle_speed, 90) < th.still_leg_speed))
 
 
-def measure(joints: np.ndarray, thresholds: Thresholds = THRESHOLDS) -> MotionStats:
+def measure(joints: np.ndarray, thresholds: Thresholds = THRESHOLDS,
+            action_thresholds: ActionThresholds = ACTION_THRESHOLDS) -> MotionStats:
     """Measure a motion: joints (T, 22, 3) in metres, Y up, at FPS → MotionStats.
 
     Raises MotionFileError for a badly shaped or non-finite array.
     """
     b = _prepare(joints, thresholds)
     standing = _standing_pelvis_height(b)
+    actions = measure_actions(b.joints, b.forward, standing, b.flat_ankle, action_thresholds)
     return MotionStats(
         frames=len(np.asarray(joints)), seconds=len(np.asarray(joints)) / sk.FPS,
         standing_pelvis_height=standing,
         root=_measure_root(b, standing, thresholds),
         backbone=_measure_backbone(b, thresholds),
         left_arm=_measure_arm(b, "left", thresholds), right_arm=_measure_arm(b, "right", thresholds),
-        left_leg=_measure_leg(b, "left", thresholds), right_leg=_measure_leg(b, "right", thresholds))
+        left_leg=_measure_leg(b, "left", thresholds), right_leg=_measure_leg(b, "right", thresholds),
+        actions=actions)

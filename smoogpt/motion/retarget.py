@@ -1,7 +1,12 @@
-"""Retarget a BVH skeleton to our 22 SMPL joints: positions in metres, Y up, at 20 fps.
+"""Retarget a skeleton (BVH, or any format as a `LocalMotion`) to our 22 SMPL joints:
+positions in metres, Y up, at 20 fps.
 
     joints = load_motion_joints("take.bvh")              # (T, 22, 3)
     joints = bvh_to_smpl_joints(read_bvh(text), target_fps=20)
+    joints, report = retarget_local(local_motion)        # ASF/AMC, DeepMimic, exp-map readers
+
+Every reader of `smoogpt.motion` ends in `retarget_local` (steps 1–4 below, done once):
+`resample_channels`, `pick_smpl_joints`, `canonical_joints`.
 
 Steps:
 1. Resample the local channels in time (30, 60, 24... fps → FPS): linear interpolation
@@ -9,7 +14,8 @@ Steps:
    every bone keeps its exact length (interpolating positions would shorten bones).
 2. Pick each SMPL joint from the source joints by name, with a naming scheme found
    automatically (`SCHEMES`: SMPL names and their variants, Bandai Namco, Mixamo, CMU
-   as converted by cgspeed). Where a source skeleton has no joint at an SMPL joint's
+   as converted by cgspeed, Character Creator / iClone, Poser / DAZ, Acclaim ASF bone
+   names, DeepMimic's humanoid). Where a source skeleton has no joint at an SMPL joint's
    place, the joint is put on the segment between two source joints (`_Lerp`).
 3. Axes: Y up is the BVH convention, but files exported Z-up (or otherwise) are
    recognised from the motion itself (the axis along which the head stands above the
@@ -78,7 +84,7 @@ def _sided(table: dict[str, _Source]) -> dict[str, _Source]:
 
 
 def _side(name: str, side: str) -> str:
-    spellings = {"{Side}": ("Left", "Right"), "{side}": ("left", "right"), "{S}": ("L", "R")}
+    spellings = {"{Side}": ("Left", "Right"), "{side}": ("left", "right"), "{S}": ("L", "R"), "{s}": ("l", "r")}
     for marker, (left, right) in spellings.items():
         name = name.replace(marker, left if side == "left" else right)
     return name
@@ -118,6 +124,42 @@ SCHEMES: dict[str, dict[str, _Source]] = {
         "{S}_collar": _Lerp("{Side}Shoulder", "{Side}Arm", _COLLAR_T), "{S}_shoulder": "{Side}Arm",
         "{S}_elbow": "{Side}ForeArm", "{S}_wrist": "{Side}Hand",
     }),
+    # Reallusion Character Creator / iClone ("CC_Base_*"; the CMU set of cmu-iclone): the
+    # waist sits 8 cm above the hip, Spine01 where SMPL's spine1 is, Spine02 at the chest.
+    "character_creator": _sided({
+        "pelvis": "CC_Base_Hip", "spine1": "CC_Base_Spine01",
+        "spine2": _Lerp("CC_Base_Spine01", "CC_Base_Spine02", _SPINE2_T), "spine3": "CC_Base_Spine02",
+        "neck": "CC_Base_NeckTwist01", "head": "CC_Base_Head",
+        "{S}_hip": "CC_Base_{S}_Thigh", "{S}_knee": "CC_Base_{S}_Calf", "{S}_ankle": "CC_Base_{S}_Foot",
+        "{S}_foot": "CC_Base_{S}_ToeBase", "{S}_collar": "CC_Base_{S}_Clavicle",
+        "{S}_shoulder": "CC_Base_{S}_Upperarm", "{S}_elbow": "CC_Base_{S}_Forearm", "{S}_wrist": "CC_Base_{S}_Hand",
+    }),
+    # Poser / DAZ ("hip", "abdomen", "lThigh", "lShldr"; the CMU set of cmu-acrnn): no toe
+    # joint, so the foot's End Site is the toe; the thigh joint (not the buttock) is the hip.
+    "poser": _sided({
+        "pelvis": "hip", "spine1": "abdomen", "spine2": _Lerp("abdomen", "chest", _SPINE2_T), "spine3": "chest",
+        "neck": "neck", "head": "head",
+        "{S}_hip": "{s}Thigh", "{S}_knee": "{s}Shin", "{S}_ankle": "{s}Foot", "{S}_foot": "{s}Foot_End",
+        "{S}_collar": "{s}Collar", "{S}_shoulder": "{s}Shldr", "{S}_elbow": "{s}ForeArm", "{S}_wrist": "{s}Hand",
+    }),
+    # Acclaim ASF bone names (CMU, HDM05; also the 38-joint CMU exp-map skeleton): a joint
+    # is named after the bone that starts there (smoogpt.motion.asf_amc), as in "cmu".
+    "acclaim": _sided({
+        "pelvis": "root", "spine1": "upperback", "spine2": _Lerp("upperback", "thorax", _SPINE2_T),
+        "spine3": "thorax", "neck": "upperneck", "head": "head",
+        "{S}_hip": "{s}femur", "{S}_knee": "{s}tibia", "{S}_ankle": "{s}foot", "{S}_foot": "{s}toes",
+        "{S}_collar": _Lerp("{s}clavicle", "{s}humerus", _COLLAR_T), "{S}_shoulder": "{s}humerus",
+        "{S}_elbow": "{s}radius", "{S}_wrist": "{s}wrist",
+    }),
+    # DeepMimic's humanoid (smoogpt.motion.deepmimic): one chest joint where SMPL's spine2
+    # is, no collar, head or toe joints; the reader adds "head_top" and "{side}_toe" points.
+    "deepmimic": _sided({
+        "pelvis": "root", "spine1": _Lerp("root", "chest", 0.55), "spine2": "chest",
+        "spine3": _Lerp("chest", "neck", 0.25), "neck": "neck", "head": "head_top",
+        "{S}_hip": "{side}_hip", "{S}_knee": "{side}_knee", "{S}_ankle": "{side}_ankle", "{S}_foot": "{side}_toe",
+        "{S}_collar": _Lerp("neck", "{side}_shoulder", _COLLAR_T), "{S}_shoulder": "{side}_shoulder",
+        "{S}_elbow": "{side}_elbow", "{S}_wrist": "{side}_wrist",
+    }),
 }
 assert all(set(table) == set(sk.JOINT_NAMES) for table in SCHEMES.values())
 
@@ -140,11 +182,20 @@ def _required(source: _Source) -> list[str]:
     return [source.a, source.b] if isinstance(source, _Lerp) else [source]
 
 
+def _missing_joints(names, scheme: str) -> list[str]:
+    present = {normalize_name(n) for n in names}
+    return [s for src in SCHEMES[scheme].values() for s in _required(src)
+            if not any(alt in present for alt in _alternatives(s))]
+
+
+def _scheme_matches(names, scheme: str) -> bool:
+    return not _missing_joints(names, scheme)
+
+
 def detect_scheme(names) -> str:
     """The first of SCHEMES whose joints all occur in `names`; UnknownSkeletonError if none."""
-    present = {normalize_name(n) for n in names}
-    for scheme, table in SCHEMES.items():
-        if all(any(alt in present for alt in _alternatives(s)) for src in table.values() for s in _required(src)):
+    for scheme in SCHEMES:
+        if _scheme_matches(names, scheme):
             return scheme
     expected = "; ".join(
         f"{scheme}: " + ", ".join(dict.fromkeys(s.split("|")[0] for src in table.values() for s in _required(src)))
@@ -163,27 +214,109 @@ def _source_index(names, source: str) -> int:
     return next(lookup[alt] for alt in _alternatives(source) if alt in lookup)
 
 
-def resample_local(motion: BVHMotion, target_fps: float) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True, eq=False)
+class LocalMotion:
+    """A skeleton's motion as local channels, whatever file format it came from.
+
+    names: J joint names; parents: J indices with parents[j] < j (-1 for a root);
+    translations: (F, J, 3) each joint's translation in its parent's frame;
+    rotations: (F, J, 3, 3) each joint's rotation relative to its parent (column vectors:
+    world_R[j] = world_R[parent] · R[j], world_p[j] = world_p[parent] + world_R[parent] · t[j]);
+    times: (F,) strictly increasing seconds of the frames.
+    `retarget_local` turns it into our 22 joints; BVH, ASF/AMC, DeepMimic and exp-map
+    readers all end here, so resampling, axes, handedness and scale are done once.
+    """
+
+    names: tuple[str, ...]
+    parents: tuple[int, ...]
+    translations: np.ndarray
+    rotations: np.ndarray
+    times: np.ndarray
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.translations.shape[0])
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1] - self.times[0])
+
+    @property
+    def fps(self) -> float:
+        """The median frame rate (files with uneven frame times have no single one)."""
+        return float(1.0 / np.median(np.diff(self.times))) if self.num_frames > 1 else float("nan")
+
+
+# Rigs whose exporters write root position channels relative to the root's OFFSET
+# (iClone: CC_Base_Hip has OFFSET 0 105.2 0 and a Yposition near 0), not in place of it.
+ROOT_OFFSET_ADDED_SCHEMES = ("character_creator",)
+
+
+def local_motion_from_bvh(motion: BVHMotion, fps: float | None = None, skip_frames: int = 0,
+                          root_offset_added: bool = False) -> LocalMotion:
+    """A BVH's channels as a LocalMotion, its End Sites added as joints named
+    "<joint>_End" (so schemes can use a foot's End Site as the toe). `fps` overrides the
+    header's rate (files whose Frame Time is wrong); `skip_frames` drops leading frames
+    (T-poses); `root_offset_added` adds a root's OFFSET to its position channels."""
+    if skip_frames and skip_frames >= motion.num_frames - 1:
+        raise MotionFileError(f"cannot skip {skip_frames} of {motion.num_frames} frames")
+    rate = motion.fps if fps is None else float(fps)
+    translations = motion.local_translations()
+    if root_offset_added:
+        for j, parent in enumerate(motion.parents):
+            if parent < 0:
+                translations[:, j] = motion.offsets[j]
+                for col, chan in zip(motion.channel_columns(j), motion.channels[j]):
+                    if chan.endswith("position"):
+                        translations[:, j, "XYZ".index(chan[0])] += motion.values[:, col]
+    translations = translations[skip_frames:]
+    rotations = motion.local_rotation_matrices()[skip_frames:]
+    frames = len(translations)
+    names = list(motion.names)
+    parents = list(motion.parents)
+    if len(motion.end_site_parents):
+        names += [f"{motion.names[p]}_End" for p in motion.end_site_parents]
+        parents += list(motion.end_site_parents)
+        ends = len(motion.end_site_parents)
+        translations = np.concatenate([translations, np.broadcast_to(motion.end_site_offsets, (frames, ends, 3))], 1)
+        rotations = np.concatenate([rotations, np.broadcast_to(np.eye(3), (frames, ends, 3, 3))], 1)
+    return LocalMotion(tuple(names), tuple(parents), translations, rotations, np.arange(frames) / rate)
+
+
+def resample_channels(times: np.ndarray, translations: np.ndarray, rotations: np.ndarray, target_fps: float
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Local translations (T, J, 3) and rotation matrices (T, J, 3, 3) at `target_fps`.
 
-    Target frames sit at k / target_fps for every k within the source's duration
-    ((F − 1) / fps); translations are interpolated linearly, rotations by Slerp.
+    Target frames sit at times[0] + k / target_fps for every k within the source's span;
+    translations are interpolated linearly, rotations by Slerp (exact bone lengths after
+    FK, which interpolating positions would not keep). `times` (F,) may be uneven.
     """
-    translations = motion.local_translations()
-    rotations = motion.local_rotation_matrices()
-    fps = motion.fps
-    if motion.num_frames == 1 or abs(fps - target_fps) <= 1e-9 * target_fps:
+    times = np.asarray(times, dtype=np.float64)
+    frames, joints = translations.shape[:2]
+    if frames == 1:
         return translations, rotations
-    count = int(np.floor(motion.duration * target_fps + 1e-6)) + 1
-    source_t = np.arange(motion.num_frames) / fps
-    target_t = np.minimum(np.arange(count) / target_fps, source_t[-1])
-    index = np.minimum(np.floor(target_t * fps + 1e-9).astype(int), motion.num_frames - 2)
-    frac = (target_t * fps - index)[:, None, None]
+    if not np.all(np.diff(times) > 0):
+        raise MotionFileError("frame times must increase (a frame duration is zero or negative)")
+    span = times[-1] - times[0]
+    steps = np.diff(times)
+    if np.allclose(steps, 1.0 / target_fps, rtol=1e-9, atol=0.0):
+        return translations, rotations
+    count = int(np.floor(span * target_fps + 1e-6)) + 1
+    target_t = np.minimum(times[0] + np.arange(count) / target_fps, times[-1])
+    index = np.clip(np.searchsorted(times, target_t, side="right") - 1, 0, frames - 2)
+    frac = ((target_t - times[index]) / (times[index + 1] - times[index]))[:, None, None]
     out_trans = translations[index] * (1.0 - frac) + translations[index + 1] * frac
-    out_rot = np.empty((count, motion.num_joints, 3, 3))
-    for j in range(motion.num_joints):
-        out_rot[:, j] = Slerp(source_t, Rotation.from_matrix(rotations[:, j]))(target_t).as_matrix()
+    out_rot = np.empty((count, joints, 3, 3))
+    for j in range(joints):
+        out_rot[:, j] = Slerp(times, Rotation.from_matrix(rotations[:, j]))(target_t).as_matrix()
     return out_trans, out_rot
+
+
+def resample_local(motion: BVHMotion, target_fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """A BVH's local translations (T, J, 3) and rotation matrices (T, J, 3, 3) at `target_fps`
+    (`resample_channels` at the header's frame rate)."""
+    return resample_channels(np.arange(motion.num_frames) / motion.fps, motion.local_translations(),
+                             motion.local_rotation_matrices(), target_fps)
 
 
 def _up_rotation(joints: np.ndarray) -> np.ndarray:
@@ -273,49 +406,89 @@ class RetargetReport:
                 "mirrored": self.mirrored}
 
 
-def retarget_bvh(motion: BVHMotion, target_fps: float = sk.FPS, fix_axes: bool = True
-                 ) -> tuple[np.ndarray, RetargetReport]:
-    """(T, 22, 3) SMPL joint positions in metres, Y up, at `target_fps`, from a BVHMotion,
-    and a RetargetReport of what was found and fixed.
-
-    T = ⌊duration · target_fps⌋ + 1. `fix_axes=False` trusts the file to be Y up and
-    right-handed (see the module docstring for what is checked otherwise).
-    Raises UnknownSkeletonError for an unrecognised skeleton, MotionFileError for one
-    whose legs have no length.
-    """
-    if not (np.isfinite(target_fps) and target_fps > 0):
-        raise InputError(f"target fps must be positive, got {target_fps}")
-    scheme = detect_scheme(motion.names)
+def pick_smpl_joints(names, world: np.ndarray, scheme: str) -> np.ndarray:
+    """(T, 22, 3) SMPL joints picked by `scheme` from a skeleton's world positions (T, J, 3)."""
     table = SCHEMES[scheme]
-    translations, rotations = resample_local(motion, target_fps)
-    world, _ = forward_kinematics(motion.parents, translations, rotations)      # (T, J, 3)
     joints = np.empty((len(world), sk.NUM_JOINTS, 3))
     for j, name in enumerate(sk.JOINT_NAMES):
         source = table[name]
         if isinstance(source, _Lerp):
-            a, b = world[:, _source_index(motion.names, source.a)], world[:, _source_index(motion.names, source.b)]
+            a, b = world[:, _source_index(names, source.a)], world[:, _source_index(names, source.b)]
             joints[:, j] = a + source.t * (b - a)
         else:
-            joints[:, j] = world[:, _source_index(motion.names, source)]
+            joints[:, j] = world[:, _source_index(names, source)]
+    return joints
+
+
+def canonical_joints(joints: np.ndarray, fix_axes: bool = True, up_known: bool = False
+                     ) -> tuple[np.ndarray, float, bool, bool]:
+    """The shared end of every reader: (T, 22, 3) joints turned Y up, un-mirrored and scaled
+    to SMPL legs. Returns (joints, scale, turned_up, mirrored). The floor and the facing
+    are kept as the file has them. `up_known`: the format defines Y as up (ASF/AMC,
+    DeepMimic, a source documented Y up), so the up axis is not guessed from the motion —
+    which a clip spent lying or crawling would fool; handedness is still checked."""
+    joints = np.array(joints, dtype=np.float64)
+    if not np.all(np.isfinite(joints)):
+        raise MotionFileError("the motion has non-finite joint positions (NaN or inf in the file's values)")
     turned = mirrored = False
-    if fix_axes:
+    if fix_axes and not up_known:
         turn = _up_rotation(joints)
         if not np.allclose(turn, np.eye(3)):
-            logger.warning("BVH is not Y up: turned it so the head is above the feet along +Y")
+            logger.warning("motion is not Y up: turned it so the head is above the feet along +Y")
             joints = joints @ turn.T
             turned = True
+    if fix_axes and not up_known:   # a format that defines its axes defines its sides too
         if _is_left_handed(joints):
-            logger.warning("BVH is mirrored (left joints on the performer's right): mirrored it back in X")
+            logger.warning("motion is mirrored (left joints on the performer's right): mirrored it back in X")
             joints[..., 0] *= -1.0
             mirrored = True
     leg = _leg_length(joints)
     if not leg > 0:
         raise MotionFileError("the skeleton's legs have zero length: cannot tell its scale")
     scale = SMPL_LEG_LENGTH / leg
+    return joints * scale, float(scale), turned, mirrored
+
+
+def retarget_local(motion: LocalMotion, target_fps: float = sk.FPS, fix_axes: bool = True,
+                   scheme: str | None = None, up_known: bool = False) -> tuple[np.ndarray, RetargetReport]:
+    """(T, 22, 3) SMPL joints in metres, Y up, at `target_fps`, from any LocalMotion, and a
+    RetargetReport. `scheme` None finds it from the joint names; `up_known` see
+    `canonical_joints`."""
+    if not (np.isfinite(target_fps) and target_fps > 0):
+        raise InputError(f"target fps must be positive, got {target_fps}")
+    if scheme is None:
+        scheme = detect_scheme(motion.names)
+    elif not _scheme_matches(motion.names, scheme):
+        raise UnknownSkeletonError(f"the skeleton lacks joints of the {scheme!r} rig: "
+                                   + ", ".join(_missing_joints(motion.names, scheme)[:12]))
+    translations, rotations = resample_channels(motion.times, motion.translations, motion.rotations, target_fps)
+    world, _ = forward_kinematics(motion.parents, translations, rotations)      # (T, J, 3)
+    joints, scale, turned, mirrored = canonical_joints(pick_smpl_joints(motion.names, world, scheme), fix_axes,
+                                                       up_known)
     logger.debug("retargeted %s skeleton: %d → %d frames, scale %.5g", scheme, motion.num_frames, len(joints), scale)
-    report = RetargetReport(scheme, float(motion.fps), motion.num_frames, len(joints), (len(joints) - 1) / target_fps,
-                            float(scale), _units(scale), turned, mirrored)
-    return joints * scale, report
+    report = RetargetReport(scheme, motion.fps, motion.num_frames, len(joints), (len(joints) - 1) / target_fps,
+                            scale, _units(scale), turned, mirrored)
+    return joints, report
+
+
+def retarget_bvh(motion: BVHMotion, target_fps: float = sk.FPS, fix_axes: bool = True, fps: float | None = None,
+                 skip_frames: int = 0, up_known: bool = False) -> tuple[np.ndarray, RetargetReport]:
+    """(T, 22, 3) SMPL joint positions in metres, Y up, at `target_fps`, from a BVHMotion,
+    and a RetargetReport of what was found and fixed.
+
+    T = ⌊duration · target_fps⌋ + 1. `fix_axes=False` trusts the file to be Y up and
+    right-handed (see the module docstring for what is checked otherwise). `fps` overrides
+    a wrong header rate; `skip_frames` drops leading frames (T-poses); `up_known` trusts
+    the file's +Y (a source documented Y up) but still checks handedness.
+    Raises UnknownSkeletonError for an unrecognised skeleton, MotionFileError for one
+    whose legs have no length.
+    """
+    if not (np.isfinite(target_fps) and target_fps > 0):
+        raise InputError(f"target fps must be positive, got {target_fps}")
+    names = tuple(motion.names) + tuple(f"{motion.names[p]}_End" for p in motion.end_site_parents)
+    scheme = detect_scheme(names)
+    local = local_motion_from_bvh(motion, fps, skip_frames, root_offset_added=scheme in ROOT_OFFSET_ADDED_SCHEMES)
+    return retarget_local(local, target_fps, fix_axes, scheme, up_known)
 
 
 def bvh_to_smpl_joints(motion: BVHMotion, target_fps: float = sk.FPS, fix_axes: bool = True) -> np.ndarray:

@@ -747,6 +747,28 @@ class ConstraintReport:
         return {"claims": self.claims, "enforced_parts": self.enforced}
 
 
+def recheck(report: dict, joints: np.ndarray, parts: dict[str, str]) -> tuple[dict, list[str]]:
+    """`report` (ConstraintReport.to_json() of these `parts`) with every claim's after-share,
+    and an enforced whole-clip claim's value_after, measured again on `joints`; and the
+    clauses that held in the report but fail on `joints`. The pipeline fits the edited motion
+    to one rigid skeleton last (smoogpt.pipeline.finalise_motion): the report must say what
+    the shipped motion does, and a claim the fit undid must be known."""
+    claims = parse_claims(parts)
+    if [c.clause for c in claims] != [row["clause"] for row in report["claims"]]:
+        raise ValueError("the constraint report was not made from these part texts")
+    rows, broken = [], []
+    for claim, row, share in zip(claims, report["claims"], claim_shares(claims, joints)):
+        # (the report's shares are rounded to 3 decimals; a clip's frame shares are steps of
+        # 1/T, T ≤ 240, so the rounding cannot carry a share across a claim's threshold)
+        if row["after"] >= claim.share > share:
+            broken.append(claim.clause)
+        row = {**row, "after": round(share, 3)}
+        if row.get("enforced") and _whole_clip(claim):
+            row["value_after"] = round(float(quantity(claim, joints)[0]), 2)
+        rows.append(row)
+    return {**report, "claims": rows}, broken
+
+
 def _wave_share(joints: np.ndarray, part: str) -> float:
     """Share of frames the describer's wave detector finds this arm waving in."""
     phases = measure(np.asarray(joints, dtype=np.float32)).part(part).wave_phases

@@ -12,11 +12,11 @@ PyOpenGL binds to one platform when it is first imported, from the environment v
 
 Threads: an EGL context works only in the thread that made it, and pyrender's EGL
 platform calls `eglTerminate` on the shared device display when a renderer is deleted,
-which would pull the display from under a renderer alive in another thread. The renderer
-therefore creates its pyrender renderer inside each call, in the calling thread, deletes it
-before returning, and holds `GL_LOCK` for the whole time, so Gradio's worker threads can
-call it one after another or at the same time. OSMesa would tolerate cross-thread use, but
-the same discipline keeps both platforms safe.
+which would pull the display from under a renderer alive in another thread. The video
+renderer therefore does all its OpenGL work on one dedicated thread that keeps its
+renderers alive between calls (`skeleton_video._RenderThread`), holding `GL_LOCK` while it
+works, so Gradio's worker threads can call it one after another or at the same time.
+OSMesa would tolerate cross-thread use, but the same discipline keeps both platforms safe.
 
     from smoogpt.render.gl_platform import ensure_platform
     ensure_platform()   # "egl" or "osmesa"; then `import pyrender`

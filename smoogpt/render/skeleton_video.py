@@ -10,9 +10,11 @@ composited underneath using OpenGL's depth, so body parts below the ground stay 
 Measured on llvmpipe: pyrender's PBR fragment shader doubled the cost of a frame, and a
 floor drawn by OpenGL (half the picture) cost about as much again.
 
-Threads: every call makes its pyrender renderer in the calling thread and deletes it
-before returning, holding `gl_platform.GL_LOCK` meanwhile (EGL contexts are bound to
-their thread), so calls from Gradio worker threads are safe.
+Threads: all OpenGL work runs on one dedicated thread (`_RenderThread`), which keeps its
+pyrender renderers alive between calls (making one costs about half a second: context,
+shaders, framebuffers). EGL contexts are bound to the thread that made them, and Gradio
+runs handlers in changing worker threads, so callers hand their frames to that thread and
+wait; calls from several threads are served one after another.
 
     from smoogpt.render import render_video, render_side_by_side
     render_video(joints, "walk.mp4", title="walk")             # joints (T, 22, 3), metres
@@ -25,8 +27,10 @@ import contextlib
 import logging
 import math
 import os
+import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections import OrderedDict
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -126,6 +130,44 @@ class _FrameRenderer:
         self.camera_node = self.scene.add(camera)
         self.body_node = None
         self._trail_rgba = np.append(np.asarray(config.trail_color, dtype=np.float32), np.float32(1.0))
+        if os.environ.get("PYOPENGL_PLATFORM") == "egl":
+            self.renderer._renderer._read_main_framebuffer = self._read_framebuffer_box
+
+    def _read_framebuffer_box(self, scene, flags) -> tuple[np.ndarray, np.ndarray]:
+        """pyrender's read-back of the multisampled framebuffer, reading depth only inside the
+        box that was drawn (the skeleton covers a small part of the frame; pyrender reads and
+        linearises the depth of every pixel, the largest cost of a frame on llvmpipe).
+
+        Returns:
+            (H, W, 4) uint8 colour, top row first, and (H, W) float32 linear depth in metres,
+            0 where nothing was drawn (pyrender's conventions).
+        """
+        from OpenGL import GL
+
+        inner = self.renderer._renderer
+        width, height = inner._main_fb_dims
+        GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, inner._main_fb_ms)
+        GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, inner._main_fb)
+        GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
+        GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL.GL_DEPTH_BUFFER_BIT, GL.GL_NEAREST)
+        GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, inner._main_fb)
+        raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
+        color = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 4)[::-1]
+        depth = np.zeros((height, width), dtype=np.float32)
+        drawn = color[..., 3]
+        rows = np.flatnonzero(drawn.any(axis=1))
+        if len(rows):
+            top, bottom = int(rows[0]), int(rows[-1]) + 1
+            cols = np.flatnonzero(drawn[top:bottom].any(axis=0))
+            left, right = int(cols[0]), int(cols[-1]) + 1
+            raw = GL.glReadPixels(left, height - bottom, right - left, bottom - top, GL.GL_DEPTH_COMPONENT,
+                                  GL.GL_FLOAT)
+            window = np.frombuffer(raw, dtype=np.float32).reshape(bottom - top, right - left)[::-1]
+            near, far = scene.main_camera_node.camera.znear, scene.main_camera_node.camera.zfar
+            ndc = 2.0 * window - 1.0
+            linear = (2.0 * near * far) / (far + near - ndc * (far - near))
+            depth[top:bottom, left:right] = np.where(window < 1.0, linear, 0.0)
+        return color, depth
 
     def render(self, panel: _Panel, t: int, floor_rgb: np.ndarray) -> np.ndarray:
         """Frame t of `panel` as (H, W, 3) uint8, over `floor_rgb` = panel.floor.image(eye[t]) (reused)."""
@@ -201,15 +243,53 @@ def _composite(rgba: np.ndarray, depth: np.ndarray, floor: geometry.FloorImage, 
     return out
 
 
-@contextlib.contextmanager
-def _frame_renderer(size: tuple[int, int], config: RenderConfig) -> Iterator[_FrameRenderer]:
-    ensure_platform()
-    with GL_LOCK:
-        renderer = _FrameRenderer(size, config)
-        try:
-            yield renderer
-        finally:
-            renderer.close()
+class _RenderThread:
+    """The one thread that owns every pyrender renderer of the process, kept between calls.
+
+    Renderers are kept per (size, config); beyond MAX_RENDERERS all are deleted at once
+    (pyrender's EGL platform terminates the shared display when any renderer is deleted,
+    which would break the others), then made again as needed.
+    """
+
+    MAX_RENDERERS = 6
+
+    def __init__(self):
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="smoogpt-render")
+        self._renderers: OrderedDict[tuple, _FrameRenderer] = OrderedDict()
+        self._ident: int | None = None
+
+    def run(self, size: tuple[int, int], config: RenderConfig, job: Callable[[_FrameRenderer], object]):
+        """`job(renderer)` on the render thread (inline when called from it); returns its result."""
+        ensure_platform()
+        if threading.get_ident() == self._ident:
+            return self._call(size, config, job)
+        return self._pool.submit(self._call, size, config, job).result()
+
+    def _call(self, size, config, job):
+        self._ident = threading.get_ident()
+        key = (tuple(size), config)
+        with GL_LOCK:
+            renderer = self._renderers.get(key)
+            if renderer is None:
+                if len(self._renderers) >= self.MAX_RENDERERS:
+                    self.close_all()
+                renderer = self._renderers[key] = _FrameRenderer(size, config)
+            try:
+                return job(renderer)
+            except BaseException:
+                self.close_all()   # an OpenGL failure may leave the context unusable: start afresh next time
+                raise
+
+    def close_all(self) -> None:
+        while self._renderers:
+            renderer = self._renderers.popitem()[1]
+            try:
+                renderer.close()
+            except Exception:  # the first deletion terminated the shared EGL display, and these contexts with it
+                logger.debug("renderer already gone with the EGL display", exc_info=True)
+
+
+_render_thread = _RenderThread()
 
 
 def _floor_images(panels: list[_Panel], t: int) -> list[np.ndarray]:
@@ -284,9 +364,12 @@ def render_frames(joints: np.ndarray, fps: float = FPS, size: tuple[int, int] = 
     title_patch = _title_patch(title, size, config)
     out = np.empty((len(indices), size[1], size[0], 3), dtype=np.uint8)
     start = time.perf_counter()
-    with _frame_renderer(size, config) as renderer:
+
+    def render_all(renderer: _FrameRenderer) -> None:
         for k, frame in enumerate(_frames(renderer, panels, indices, title_patch)):
             out[k] = frame
+
+    _render_thread.run(size, config, render_all)
     logger.debug("rendered %d frames at %dx%d in %.2f s", len(indices), size[0], size[1], time.perf_counter() - start)
     return out
 
@@ -327,9 +410,14 @@ def _write_video(panels: list[_Panel], path: Path, size: tuple[int, int], fps: f
     full_size = (size[0] * len(panels), size[1])
     title_patch = _title_patch(title, size, config)
     start = time.perf_counter()
-    with _frame_renderer(size, config) as renderer, _mp4_writer(path, full_size, fps) as writer:
-        for frame in _frames(renderer, panels, range(frames), title_patch):
-            writer.send(frame)
+
+    def render_and_encode(renderer: _FrameRenderer) -> None:
+        # ffmpeg encodes in its own process while the next frames render.
+        with _mp4_writer(path, full_size, fps) as writer:
+            for frame in _frames(renderer, panels, range(frames), title_patch):
+                writer.send(frame)
+
+    _render_thread.run(size, config, render_and_encode)
     logger.debug("wrote %s: %d frames at %dx%d in %.2f s", path, frames, full_size[0], full_size[1],
                  time.perf_counter() - start)
     return path

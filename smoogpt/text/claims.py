@@ -9,6 +9,7 @@ with these rules.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -306,3 +307,150 @@ VOCABULARY: tuple[tuple[str, str, str], ...] = (
     ("leg", "hops on this leg", r"hops on"),
     ("leg", "limps, short stance on this leg", r"limps"),
 )
+
+
+# --- whole-body action clauses (smoogpt.text.action_clauses), checked on a motion ---------
+@dataclass(frozen=True)
+class ActionClaim:
+    """A clause pattern of one part group that claims an action `smoogpt.motion.actions`
+    measures. `side` takes the side from the clause's own words ("hops on the left foot")
+    or, for an arm or a leg, from its part."""
+
+    group: str           # "root", "backbone", "arm" or "leg"
+    pattern: str         # regex searched in one clause; every wording of the describer's clause
+    action: str          # key of ACTION_CHECKS
+
+
+@dataclass(frozen=True)
+class ActionVerdict:
+    part: str
+    clause: str
+    action: str
+    held: bool
+    measured: str        # what the motion does, in words ("3 jumps on the spot")
+
+
+ACTION_CLAIMS: tuple[ActionClaim, ...] = (
+    ActionClaim("root", r"\bjumps up (and down )?(on the spot|in place)\b", "jump_on_spot"),
+    ActionClaim("root", r"\b(jumps|leaps) (forward|backward|to the left|to the right) with both feet\b", "jump_travel"),
+    ActionClaim("root", r"\b(jumping jacks|star jumps)\b", "jacks"),
+    ActionClaim("root", r"\bhops on the (left|right) (foot|leg)\b", "hop"),
+    ActionClaim("root", r"\b(lowers into a squat and rises|squats down and stands up again)\b", "squats"),
+    ActionClaim("root", r"^(lowers into a squat|squats down)$", "squat_down"),
+    ActionClaim("root", r"\b(rises|stands up) from a squat\b", "squat_up"),
+    ActionClaim("root", r"\bsits down\b", "sit_down"),
+    ActionClaim("root", r"\b(stands up from sitting|gets up from the seat)\b", "sit_up"),
+    ActionClaim("root", r"^(stays seated|sits)$", "seated"),
+    ActionClaim("root", r"\blies down (on the floor )?on the (back|front|side)\b", "lie_down"),
+    ActionClaim("root", r"^lies (on the floor )?on the (back|front|side)\b", "lying"),
+    ActionClaim("root", r"\b(gets|stands) up from the floor\b", "get_up"),
+    ActionClaim("root", r"\bcrawls\b", "crawl"),
+    ActionClaim("root", r"\b(turns|goes) upside down\b", "inverted"),
+    ActionClaim("root", r"\b(kneels down|goes down on a knee)\b", "kneel"),
+    ActionClaim("backbone", r"\bupside down\b|\bhead below the hips\b", "inverted"),
+    ActionClaim("backbone", r"\btorso (horizontal|held level)\b", "horizontal"),
+    ActionClaim("backbone", r"\blies face up\b", "face_up"),
+    ActionClaim("backbone", r"\blies face down\b", "face_down"),
+    ActionClaim("backbone", r"\bbends down (to|towards) the floor\b", "bend_floor"),
+    ActionClaim("arm", r"\b(hands meet|claps the hands) in front of the chest\b", "claps"),
+    ActionClaim("arm", r"\bthrows (with both hands|two-handed)\b", "two_hand_throw"),
+    ActionClaim("arm", r"\bthrows (overhand|overarm)\b", "throw"),
+    ActionClaim("arm", r"\b(circles the arm|swings the arm in a circle) overhead\b", "circle"),
+    ActionClaim("arm", r"\b(reaches|stretches) up high\b", "reach"),
+    ActionClaim("arm", r"\bhand (touches|reaches) the floor\b", "floor_touch"),
+    ActionClaim("leg", r"\b(both feet leave the ground together|jumps off both feet)\b", "jump"),
+    ActionClaim("leg", r"\b(jumps the feet apart|feet jump apart)\b", "jacks"),
+    ActionClaim("leg", r"\bhops on the (left|right) (foot|leg)\b", "hop"),
+    ActionClaim("leg", r"\bheld (bent|up) off the ground\b", "held_up"),
+    ActionClaim("leg", r"\bkneels (down )?on the (left|right) knee\b", "kneel_side"),
+    ActionClaim("leg", r"\b(knee on the floor while crawling|crawls on the knee)\b", "crawl"),
+    ActionClaim("leg", r"\b(knee deeply bent|bends the knee deeply)\b", "deep_knee"),
+    ActionClaim("leg", r"\b(seated|sits) with the knee bent\b", "seated_leg"),
+    ActionClaim("leg", r"\b(lies|rests) on the floor\b", "on_floor"),
+    ActionClaim("leg", r"\b(swings|goes) over the head\b", "inverted"),
+)
+_ACTION_COUNTS = {"once": 1, "twice": 2, "three times": 3, "several times": 4}
+_COUNT = re.compile(r"\b(once|twice|three times|several times)\b")
+_SIDE = re.compile(r"\b(left|right)\b")
+_FACE = re.compile(r"\bon the (back|front|side)\b")
+_TRAVEL = re.compile(r"\b(forward|backward|left|right)\b")
+
+
+def _checks(a, clause: str, side: str) -> dict[str, tuple[int | bool, str]]:
+    """Per action key: (the measured count, or a bool, and its words) for one clause."""
+    face = (_FACE.search(clause) or [None, ""])[1]
+    travel = (_TRAVEL.search(clause.split("with both feet")[0]) or [None, ""])[1]
+    arm, leg = a.arm(side), a.leg(side)
+    flip = next((kind for word, kind in (("cartwheel", "sideways"), ("backflip", "backward"), ("forward flip", "forward"))
+                 if word in clause), None)
+    lying_words = f"lying {a.lying}" if a.lying else "not lying"
+    return {
+        "jump_on_spot": (a.jumps if not a.jump_direction else 0, f"{a.jumps} jumps {a.jump_direction or 'on the spot'}"),
+        "jump_travel": (a.jumps if a.jump_direction == travel else 0, f"{a.jumps} jumps {a.jump_direction or 'on the spot'}"),
+        "jacks": (a.jacks, f"{a.jacks} jumping jacks"),
+        "hop": (leg.hops, f"{leg.hops} hops on the {side} foot"),
+        "squats": (a.squats, f"{a.squats} squats"),
+        "squat_down": (a.squat_end, "ends squatting" if a.squat_end else "does not end squatting"),
+        "squat_up": (a.squat_start, "starts squatting" if a.squat_start else "does not start squatting"),
+        "sit_down": (a.sit_end and not a.sit_start, f"seated at start {a.sit_start}, at end {a.sit_end}"),
+        "sit_up": (a.sit_start and not a.sit_end, f"seated at start {a.sit_start}, at end {a.sit_end}"),
+        "seated": (a.sit_start and a.sit_end, f"seated at start {a.sit_start}, at end {a.sit_end}"),
+        "lie_down": (a.gets_down and a.lying_end == face, f"gets down {a.gets_down}, {lying_words}"),
+        "lying": (a.lying_start == face or a.lying_end == face, lying_words),
+        "get_up": (a.gets_up, "gets up from the floor" if a.gets_up else "does not get up from the floor"),
+        "crawl": (a.crawl_share >= 0.5, f"on hands and knees {a.crawl_share:.0%} of the time"),
+        "inverted": (a.inverted_share > 0 and (flip is None or a.flip == flip),
+                     f"upside down {a.inverted_share:.0%} of the time, {a.flip or 'no'} rotation"),
+        "kneel": (bool(a.kneel), f"kneels: {a.kneel or 'no'}"),
+        "kneel_side": (a.kneel in (side, "both"), f"kneels: {a.kneel or 'no'}"),
+        "horizontal": (bool(a.lying) or a.crawl_share >= 0.5, f"{lying_words}, crawling {a.crawl_share:.0%}"),
+        "face_up": (a.lying == "back", lying_words),
+        "face_down": (a.lying == "front", lying_words),
+        "bend_floor": (a.bend_to_floor, "a hand reaches the floor" if a.bend_to_floor else "no hand at the floor"),
+        "claps": (a.claps, f"{a.claps} claps"),
+        "two_hand_throw": (a.two_hand_throws, f"{a.two_hand_throws} two-handed throws"),
+        "throw": (arm.throws, f"{arm.throws} overhand throws with the {side} hand"),
+        "circle": (arm.circles, f"{arm.circles} circles of the {side} arm"),
+        "reach": (arm.reaches_up, f"{side} hand reaches up: {arm.reaches_up}"),
+        "floor_touch": (arm.floor_touches > 0 or a.crawl_share >= 0.5, f"{arm.floor_touches} touches of the floor"),
+        "jump": (a.jumps, f"{a.jumps} two-footed jumps"),
+        "held_up": (leg.held_up_share > 0, f"{side} foot held up {leg.held_up_share:.0%} of the time"),
+        "deep_knee": (a.squats > 0 or a.squat_start or a.squat_end, f"{a.squats} squats"),
+        "seated_leg": (a.sit_start or a.sit_end, f"seated at start {a.sit_start}, at end {a.sit_end}"),
+        "on_floor": (bool(a.lying), lying_words),
+    }
+
+
+def parse_action_claims(parts: dict[str, str]) -> list[tuple[str, str, ActionClaim]]:
+    """(part, clause, claim) for every action clause in six part texts."""
+    out = []
+    for part, text in parts.items():
+        group = "arm" if part.endswith("_arm") else "leg" if part.endswith("_leg") else part
+        for clause in (c.strip() for c in re.split(r",\s*", text or "")):
+            for claim in ACTION_CLAIMS:
+                if claim.group == group and re.search(claim.pattern, clause):
+                    out.append((part, clause, claim))
+                    break
+    return out
+
+
+def check_action_claims(parts: dict[str, str], motion) -> list[ActionVerdict]:
+    """Whether a motion does what the action clauses of its six part texts say: one verdict
+    per action clause. `motion` is joints (T, 22, 3) or already measured MotionStats. A stated
+    count ("twice") holds within one (several: three or more); without one, once is enough."""
+    from smoogpt.motion.kinematics import MotionStats, measure
+
+    stats = motion if isinstance(motion, MotionStats) else measure(np.asarray(motion))
+    verdicts = []
+    for part, clause, claim in parse_action_claims(parts):
+        side_word = _SIDE.search(clause) if claim.action in ("hop", "kneel_side") else None
+        side = side_word.group(1) if side_word else part.split("_")[0] if "_" in part else "left"
+        value, words = _checks(stats.actions, clause, side)[claim.action]
+        if isinstance(value, bool):
+            held = value
+        else:
+            count = _COUNT.search(clause)
+            stated = _ACTION_COUNTS[count.group(1)] if count else None
+            held = value >= 1 if stated is None else (value >= 3 if stated == 4 else abs(value - stated) <= 1)
+        verdicts.append(ActionVerdict(part, clause, claim.action, bool(held), words))
+    return verdicts

@@ -40,10 +40,10 @@ _ROOT_SLOTS = (
     ("stop_start", r"stopping|stops and starts"),
     ("bounce", r"\bbounces\b|\bbobs\b|\bbounce\b"),
     ("sway", r"\bsways?\b|\brocks\b"),
-    ("turn", r"\bturns\b|\bspins\b"),
+    ("turn", r"\bturns\b|\bspins\b|\bin a (?:full )?circle\b|\bcurves\b"),
     ("hop", r"\bhops\b|\bjumps\b"),
     ("pelvis", r"\bpelvis\b|\bcrouch"),
-    ("stay", r"stays in|remains in|does not leave|in one spot|shifting its feet|stays still|stands"),
+    ("stay", r"stays in|remains in|does not leave|in one spot|shifting its feet|stays still|stands|\bon the spot\b"),
     ("travel", r"\b(moves|goes|travels|walks|runs|takes a small step|shifts a little|steps)\b"),
 )
 _BACKBONE_SLOTS = (
@@ -80,7 +80,7 @@ _LEG_SLOTS = (
     ("length", r"^(taking|takes|with) (short|normal|long|small|big) (steps|strides)$"),
     ("kick", r"\bkicks?\b|^(?:high|low)$|\bhops\b|\bjumps\b"),
     ("stand", r"\bstands\b|stays planted|stays still"),
-    ("locomotion", r"\b(walks|runs|takes|taking|steps|marches|skips)\b"),
+    ("locomotion", r"\b(walks|runs|jogs|takes|taking|steps|marches|skips)\b"),
 )
 _GROUP_SLOTS = {"root": _ROOT_SLOTS, "backbone": _BACKBONE_SLOTS, "arm": _ARM_SLOTS, "leg": _LEG_SLOTS}
 
@@ -268,6 +268,8 @@ def _compose_arm(content: list[Clause], style: list[Clause], content_travels: bo
 def _locomotion_clause(clause: str, length: str | None) -> str:
     """Re-say a walking/running clause with the given step length."""
     body = clause[5:] if clause.startswith("then ") else clause
+    if re.search(r"\bon the spot\b", body):
+        return clause   # steps without travel have no step length to re-say
     prefix = "then " if clause.startswith("then ") else ""
     verb = "runs" if re.search(r"\bruns\b", body) else "walks"
     direction = _DIRECTION.search(body)

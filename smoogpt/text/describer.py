@@ -34,6 +34,8 @@ from smoogpt import skeleton as sk
 from smoogpt.errors import MotionFileError
 from smoogpt.motion.representation import joints_from_features
 from smoogpt.motion.kinematics import ARM_LEVELS, THRESHOLDS, ArmStats, LegStats, MotionStats, Thresholds, measure
+from smoogpt.text.action_clauses import action_clauses, global_phrases, merge_part_text
+from smoogpt.text.path_clauses import leg_phrase, path_phrase
 
 if TYPE_CHECKING:
     from smoogpt.text.calibration import Calibration
@@ -45,6 +47,13 @@ MAX_CLAUSES = 4
 # least important clauses go first (smoogpt.text.composition.fit_word_limit).
 SET_WORD_LIMIT = 60
 _SIDE_WORD = re.compile(r"\b(left|right)\b")
+# Paths no Bandai take has (smoogpt.text.path_clauses): a circle is travel whose facing turns
+# at least this far over at least this much ground; stepping on the spot is both feet landing
+# after a swing at least this often with the toes this high, without travelling.
+CIRCLE_MIN_DEG = 300.0
+CIRCLE_MIN_PATH_M = 2.0
+IN_PLACE_MIN_STEPS = 2
+IN_PLACE_MIN_CLEARANCE = 0.06
 
 
 # --- input ------------------------------------------------------------------------------
@@ -221,8 +230,31 @@ def _phase_kind(stats: MotionStats, i: int, th: Thresholds) -> str:
 
 
 def _travels(stats: MotionStats, th: Thresholds) -> bool:
-    """Whether the body goes somewhere (a few shuffled steps do not count)."""
-    return any(_phase_kind(stats, i, th) == "travel" for i in range(len(stats.root.phases)))
+    """Whether the body goes somewhere (a few shuffled steps do not count; a circle, which
+    ends where it began, does)."""
+    return _circles(stats) != 0 or any(_phase_kind(stats, i, th) == "travel" for i in range(len(stats.root.phases)))
+
+
+def _circles(stats: MotionStats) -> int:
+    """Whole circles walked (signed: + to the left), 0 when the motion walks none: the
+    facing turns CIRCLE_MIN_DEG or more while the body keeps moving over CIRCLE_MIN_PATH_M."""
+    r = stats.root
+    if r.moving_share < 0.5 or r.distance < CIRCLE_MIN_PATH_M or abs(r.turn_deg) < CIRCLE_MIN_DEG:
+        return 0
+    return int(np.sign(r.turn_deg)) * max(1, int(round(abs(r.turn_deg) / 360.0)))
+
+
+def _steps_in_place(stats: MotionStats, th: Thresholds) -> bool:
+    """Both feet keep lifting and landing while the body does not travel (marching, jogging
+    or turning on the spot); kicks and hops are other actions."""
+    if stats.root.hops or _travels(stats, th):
+        return False
+    return all(leg.steps >= IN_PLACE_MIN_STEPS and leg.clearance >= IN_PLACE_MIN_CLEARANCE and not leg.kicks
+               for leg in (stats.left_leg, stats.right_leg))
+
+
+def _in_place_gait(stats: MotionStats, th: Thresholds) -> str:
+    return "run" if stats.left_leg.cadence >= th.jog_cadence or stats.root.flight_share >= th.run_flight_share else "walk"
 
 
 def travels_in(stats: MotionStats, th: Thresholds = THRESHOLDS) -> bool:
@@ -338,9 +370,29 @@ def _turn_phrase(turns: Sequence[float], rng: random.Random, th: Thresholds) -> 
     return ", then ".join(phrases)
 
 
+def _path_clauses(stats: MotionStats, rng: random.Random, th: Thresholds) -> list[str] | None:
+    """The root's travel and turn clauses of a path no take has (a circle, steps or a turn
+    on the spot), or None."""
+    r = stats.root
+    circles = _circles(stats)
+    if circles:
+        speed = _pick(rng, _SPEED_WORDS[_speed_class(r.speed, th)])
+        return [f"moves forward {speed}", path_phrase("circle", 360.0 * circles, "run" if r.gait == "run" else "walk")]
+    if not _steps_in_place(stats, th):
+        return None
+    turns = _turns(stats, th)
+    if turns and len({t > 0 for t in turns}) == 1:
+        return [path_phrase("spot_turn", float(np.sign(sum(turns))) * _degrees(sum(turns)))]
+    return [path_phrase("in_place", gait=_in_place_gait(stats, th))]
+
+
 def _root_text(stats: MotionStats, rng: random.Random, th: Thresholds, g: _Grader) -> str:
     r = stats.root
     clauses: list[str] = []
+    path = _path_clauses(stats, rng, th)
+    if path is not None:
+        clauses += path
+        return _join(clauses + _root_qualities(stats, rng, th, g))
     plan = _root_plan(stats, th)
     pieces = []
     for step in plan.steps:
@@ -360,6 +412,13 @@ def _root_text(stats: MotionStats, rng: random.Random, th: Thresholds, g: _Grade
     turns = _turns(stats, th)
     if turns:
         clauses.append(_turn_phrase(turns, rng, th))
+    return _join(clauses + _root_qualities(stats, rng, th, g))
+
+
+def _root_qualities(stats: MotionStats, rng: random.Random, th: Thresholds, g: _Grader) -> list[str]:
+    """The root's clauses after its travel and turns: hops, pelvis height, bounce, sway."""
+    r = stats.root
+    clauses: list[str] = []
     if r.hops:
         clauses.append(_pick(rng, ("hops", "hops up and down")) + ("" if r.hops == 1 else f" {_count_word(r.hops)}"))
     if r.pelvis_height_ratio < th.crouch_ratio:
@@ -369,7 +428,7 @@ def _root_text(stats: MotionStats, rng: random.Random, th: Thresholds, g: _Grade
     if g.family != "in_place":
         clauses.append(_graded(rng, _BOUNCE, g("bounce", r.bounce)))
     clauses.append(_graded(rng, _SWAY, g("sway", r.sway)))
-    return _join(clauses)
+    return clauses
 
 
 # --- backbone ---------------------------------------------------------------------------
@@ -577,6 +636,7 @@ def _leg_text(stats: MotionStats, side: str, rng: random.Random, th: Thresholds,
     clauses: list[str] = []
     still_words = ("stands still", "stays planted on the ground", "stands in place")
     stepping = _travels(stats, th)
+    in_place = _steps_in_place(stats, th)
     if leg.kicks:
         extra = "" if leg.kicks == 1 else f" {_count_word(leg.kicks)}"
         where = "forward" if leg.kick_direction == "forward" else "to the side"
@@ -592,6 +652,8 @@ def _leg_text(stats: MotionStats, side: str, rng: random.Random, th: Thresholds,
         clauses.append(step)
         if stats.root.gait == "walk" and leg.cadence > 0:
             clauses.append(_graded(rng, _CADENCE, g("cadence", leg.cadence)))
+    elif in_place:
+        clauses.append(leg_phrase(_in_place_gait(stats, th)))
     elif not leg.kicks:
         clauses.append(_pick(rng, still_words))
     if leg.knee_lift_deg >= th.knee_lift_deg and not leg.kicks:
@@ -624,6 +686,17 @@ def _leg_text(stats: MotionStats, side: str, rng: random.Random, th: Thresholds,
 def _locomotion(stats: MotionStats, rng: random.Random, th: Thresholds) -> tuple[str, bool]:
     """The global verb phrase of the root ("walks forward slowly") and whether it travels."""
     r = stats.root
+    circles = _circles(stats)
+    if circles:
+        side = "left" if circles > 0 else "right"
+        count = "" if abs(circles) == 1 else f" {_count_word(abs(circles))}"
+        return f"{'runs' if r.gait == 'run' else 'walks'} in a circle to the {side}{count}", True
+    if _steps_in_place(stats, th):
+        turns = _turns(stats, th)
+        if turns and len({t > 0 for t in turns}) == 1:
+            side = "left" if sum(turns) > 0 else "right"
+            return f"turns on the spot to the {side} by about {_degrees(sum(turns))} degrees", False
+        return ("jogs on the spot" if _in_place_gait(stats, th) == "run" else "steps on the spot"), False
     plan = _root_plan(stats, th)
     pieces = []
     for step in plan.steps:
@@ -750,7 +823,23 @@ def _describe_stats(stats: MotionStats, seed: int, thresholds: Thresholds, canon
         "left_leg": _leg_text(stats, "left", rng("leg"), th, g),
         "right_leg": _leg_text(stats, "right", rng("leg"), th, g),
     }
-    return {"global": _global_text(stats, rng("global"), th), "parts": {p: parts[p] for p in sk.PART_NAMES}}
+    # Whole-body actions (jumps, squats, lying, throws …): their clause first in each part.
+    moving = _travels(stats, th)
+    busy = {side: moving or _arm_facts(stats.part(ARM_PARTS[side]), moving, th).waves for side in ARM_PARTS}
+    actions = action_clauses(stats.actions, rng, busy)
+    whole_body = bool(actions["root"])
+    parts = {p: merge_part_text(p, actions[p], parts[p], _CLAUSE_LIMIT.get(), whole_body) for p in parts}
+    global_text = _global_action_text(stats, actions, busy, rng("global")) or _global_text(stats, rng("global"), th)
+    return {"global": global_text, "parts": {p: parts[p] for p in sk.PART_NAMES}}
+
+
+def _global_action_text(stats: MotionStats, actions: dict[str, list[str]], busy: dict[str, bool],
+                        rng: random.Random) -> str:
+    """"a person jumps up and down on the spot three times" from the actions ("" without)."""
+    phrases = global_phrases(stats.actions, actions["root"], busy)
+    if not phrases:
+        return ""
+    return f"{_pick(rng, ('a person', 'someone', 'the person'))} " + " and ".join(phrases)
 
 
 def describe(motion: np.ndarray, seed: int = 0, thresholds: Thresholds = THRESHOLDS,
@@ -792,7 +881,8 @@ def says_direction(root_text: str, direction: str) -> bool:
 
 
 def says_turning(root_text: str, side: str) -> bool:
-    return bool(re.search(rf"\bturns (?:to the )?{side}\b|\bturns about \d+ degrees to the {side}\b", root_text))
+    return bool(re.search(rf"\bturns (?:on the spot )?(?:to the )?{side}\b|\bturns about \d+ degrees to the {side}\b"
+                          rf"|\bin a (?:full )?circle to the {side}\b", root_text))
 
 
 def says_moving(root_text: str) -> bool:

@@ -43,7 +43,7 @@ LEXICON_DIR = ASSETS_DIR / "lexicon"
 DEFAULT_STYLE_LEXICON = LEXICON_DIR / "styles.json"
 DEFAULT_CONTENT_LEXICON = LEXICON_DIR / "contents.json"
 
-SOURCES: tuple[str, ...] = ("bandai-1", "bandai-2", "100style", "extra")
+SOURCES: tuple[str, ...] = ("bandai-1", "bandai-2", "100style", "extra", "cmu", "deepmimic", "hdm05")
 NEUTRAL_PART_TEXT = "moves as the content needs"
 MAX_PART_SENTENCES = 2
 MAX_PART_TEXT_CHARS = 200  # "one or two short sentences"

@@ -40,13 +40,14 @@ from __future__ import annotations
 import json
 import re
 from collections import Counter, defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from smoogpt.errors import InputError
 from smoogpt.paths import ASSETS_DIR
 from smoogpt.skeleton import PART_NAMES
 from smoogpt.text.composition import with_tempo_clause
+from smoogpt.text.path_clauses import leg_phrase, path_phrase
 
 DEFAULT_TEMPLATES = ASSETS_DIR / "lexicon" / "content_templates.json"
 DEFAULT_UNKNOWN_CONTENTS = ASSETS_DIR / "lexicon" / "unknown_contents.json"
@@ -79,6 +80,7 @@ class Modifiers:
     gait: str | None = None           # walk | run
     speed: str | None = None          # slow | fast
     repeats: int | None = None
+    path: str | None = None           # circle | spot_turn | in_place (smoogpt.text.path_clauses)
 
     def to_json(self) -> dict:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items() if v is not None}
@@ -155,7 +157,52 @@ def parse_modifiers(sentence: str) -> Modifiers:
     gait = "run" if _RUN_WORDS.search(text) else "walk" if _WALK_WORDS.search(text) else None
     speed = "fast" if _FAST.search(text) else "slow" if _SLOW.search(text) else None
     repeats = _COUNTS[m.group(1)] if (m := _REPEATS.search(text)) else None
-    return Modifiers(direction, turn, degrees, sides, gait, speed, repeats)
+    path, turn, degrees = _path_of(text, gait, turn, degrees, repeats)
+    if path is not None:
+        direction = None     # the path says where the body goes
+    return Modifiers(direction, turn, degrees, sides, gait, speed, repeats, path)
+
+
+_CIRCLE = re.compile(r"\b(?:in|around in|round in)\s+(?:a\s+|two\s+|three\s+|[23]\s+)?(?:full\s+|big\s+|small\s+|wide\s+|tight\s+)?(?:circles?|loops?)\b"
+                     r"|\bcircles?\s+(?:around|round)\b|\bcircling\b")
+_JUMP_TRAVEL = re.compile(r"\b(jumps|hops) (?:forward|backward|ahead)(?: with both feet)?")
+_ON_THE_SPOT = re.compile(r"\b(?:marche?s?|marching|steps?|stepping|walks?|walking|jogs?|jogging|runs?|running|"
+                          r"treads?|treading)\s+(?:\w+\s+)?(?:on the spot|in place|on one spot)\b|\bmarche?s?\b|\bmarching\b")
+_TURN_VERB = re.compile(r"\b(?:turns?|turning|spins?|spinning|pivots?|pivoting|rotates?|rotating|twirls?|twirling)\b")
+_SPIN = re.compile(r"\b(?:spins?|spinning|twirls?|twirling|pirouettes?)\b|\bfull (?:turn|circle)\b")
+_THREE_QUARTERS = re.compile(r"\bthree[\s-]quarters?\b")
+_CLOCKWISE = re.compile(r"\b(counter-?clockwise|anti-?clockwise|clockwise)\b")
+_BARE_SIDE = re.compile(r"\b(?:to|towards?) (?:the |his |her |their )?(left|right)\b|\b(left|right)wards?\b")
+_CIRCLE_COUNT = re.compile(r"\b(two|three|2|3) (?:full )?circles\b")
+
+
+def _path_of(text: str, gait: str | None, turn: str | None, degrees: int | None,
+             repeats: int | None) -> tuple[str | None, str | None, int | None]:
+    """(path, turn side, degrees) for a path no take walks: a circle ("walks in a circle to
+    the right", "two circles": 720), a turn on the spot (a turn, spin or "turns around"
+    with no walking words, or "on the spot"; "turns twice": 720, "three quarters": 270,
+    "spins": 360 a time) or steps on the spot ("marches", "jogs in place"); (None, turn,
+    degrees) otherwise, as read before."""
+    clock = _CLOCKWISE.search(text)
+    side = turn or (("right" if clock.group(1) == "clockwise" else "left") if clock else None)
+    if side is None and (bare := _BARE_SIDE.search(text)):
+        side = bare.group(1) or bare.group(2)
+    if _CIRCLE.search(text) and (gait is not None or re.search(r"\bcircl", text)):
+        count = {"two": 2, "2": 2, "three": 3, "3": 3}.get(m.group(1)) if (m := _CIRCLE_COUNT.search(text)) else repeats
+        return "circle", side or "left", 360 * (count or 1)
+    turning = bool(_TURN_VERB.search(text) or _TURN_AROUND.search(text) or _QUARTER.search(text))
+    on_the_spot = bool(re.search(r"\b(?:on the spot|in place|on one spot)\b", text))
+    if turning and (gait is None or on_the_spot):
+        if _THREE_QUARTERS.search(text):
+            degrees = 270
+        elif _SPIN.search(text):
+            degrees = 360 * (repeats or 1)
+        elif repeats and (degrees is None or degrees == 180):
+            degrees = 360 * repeats       # "turns twice", "turns around twice": whole turns
+        return "spot_turn", side or "left", degrees or 180
+    if _ON_THE_SPOT.search(text) and gait is not None:
+        return "in_place", turn, degrees
+    return None, turn, degrees
 
 
 # --- templates -------------------------------------------------------------------------
@@ -211,6 +258,34 @@ def build_content_templates(takes, progress: bool = True) -> dict:
                       f"(canonical wording) of one representative {TEMPLATE_STYLE!r} train take. Texts only; "
                       "made by `python -m smoogpt data templates`."),
             "contents": contents}
+
+
+def shard_templates_path(shard: str) -> Path:
+    """assets/lexicon/content_templates_<shard>.json: the templates of a memory shard's contents."""
+    return DEFAULT_TEMPLATES.with_name(f"content_templates_{shard}.json")
+
+
+def load_all_content_templates(shards: tuple[str, ...] = ()) -> tuple[dict[str, "ContentTemplate"], dict[str, str]]:
+    """The Bandai templates and those of `shards` (a content two files hold keeps the first one's),
+    with the shards' contents the tokenizer cannot reproduce → (templates, undecodable)."""
+    templates, undecodable = load_content_templates(), {}
+    for shard in shards:
+        path = shard_templates_path(shard)
+        for name, template in load_content_templates(path).items():
+            templates.setdefault(name, template)
+        for name, lost in load_undecodable(path).items():
+            undecodable.setdefault(name, lost)
+    return templates, undecodable
+
+
+def known_contents(lexicon, templates: dict) -> "object":
+    """The content lexicon cut to the contents that have templates (a left-out shard's are not known)."""
+    return type(lexicon)([e for e in lexicon if e.name in templates], path=lexicon.path)
+
+
+def load_undecodable(path: str | Path) -> dict[str, str]:
+    """A template file's contents the tokenizer cannot reproduce ({content: what is lost}; {} if none)."""
+    return dict(json.loads(Path(path).read_text()).get("undecodable") or {})
 
 
 def load_content_templates(path: str | Path | None = None) -> dict[str, ContentTemplate]:
@@ -270,6 +345,37 @@ def set_direction(parts: dict[str, str], direction: str) -> dict[str, str]:
     return out
 
 
+def set_path(parts: dict[str, str], path: str, side: str, degrees: int, gait: str = "walk") -> dict[str, str]:
+    """Texts of a path no take walks (`smoogpt.text.path_clauses`): "circle" keeps the root's
+    travel clause and says the circle (degrees: 360 a circle) in place of its turns; "spot_turn"
+    (by `degrees`) and "in_place" say the root's steps on the spot in place of its travel, and
+    the legs step on the spot. The root's qualities (bounce, sway, pelvis) stay."""
+    from smoogpt.text.composition import split_clauses
+
+    out = dict(parts)
+    signed = -abs(degrees) if side == "right" else abs(degrees)
+    root = split_clauses("root", parts["root"])
+    qualities = [c.text for c in root if c.slot not in ("travel", "turn", "stay", "stop_start")]
+    if path == "circle":
+        travel = next((c.text for c in root if c.slot == "travel"), "moves forward")
+        out["root"] = ", ".join([travel, path_phrase("circle", signed or 360, gait), *qualities])
+        return out
+    clause = path_phrase("spot_turn", signed or 180) if path == "spot_turn" else path_phrase("in_place", gait=gait)
+    out["root"] = ", ".join([clause, *qualities])
+    for leg in ("left_leg", "right_leg"):
+        kept = [c.text for c in split_clauses(leg, parts[leg]) if c.slot not in ("locomotion", "pace", "length", "stand")]
+        out[leg] = ", ".join([leg_phrase(gait), *kept])
+    return out
+
+
+def read_path_phrase(root: str) -> str:
+    """The path clause of a Root text ("" when it names none)."""
+    from smoogpt.text.path_clauses import read_path
+
+    path = read_path(root)
+    return "" if path is None else path.clause
+
+
 def set_pace(root: str, speed: str) -> str:
     """The root's travel clause at `speed` ("slow" | "moderate" | "fast")."""
     word = _PACE_WORD[speed]
@@ -291,7 +397,9 @@ def set_turn(root: str, side: str, degrees: int | None) -> str:
     return root[:match.start()] + f"turns {side} by about {angle} degrees" + root[match.end():]
 
 
-_ACTION_WORDS = {"kick": re.compile(r"\bkicks\b"), "punch": re.compile(r"\bpunch")}
+_ACTION_WORDS = {"kick": re.compile(r"\bkicks\b"), "punch": re.compile(r"\bpunch"),
+                 "hop": re.compile(r"\bboth feet leave\b|\bhops\b"), "kneel": re.compile(r"\bkneels\b")}
+LEG_CONTENTS = ("kick", "hop", "kneel")      # contents whose side is a leg's
 
 
 def _active_sides(parts: dict[str, str], group: str, content: str | None = None) -> set[str]:
@@ -400,10 +508,19 @@ class Understanding:
 
 @dataclass(frozen=True)
 class ReasonedContent:
-    parts: dict[str, str] | None      # None: not a known content, the language model answers
-    understanding: Understanding
+    parts: dict[str, str] | None      # None: the caller's language model answers
+    understanding: Understanding      # known False: `parts` are IDLE_PARTS, a calm standing idle
 
 
+# What a content outside everything the data holds gets: a calm standing idle, in the
+# describer's words (never an unrelated motion that the language model's texts would retrieve:
+# "jumps up and down" came out as a walk backward while waving).
+IDLE_PARTS = {"root": "stays in place", "backbone": "upright",
+              "left_arm": "hangs relaxed at the side", "right_arm": "hangs relaxed at the side",
+              "left_leg": "stands still, leg straight", "right_leg": "stands still, leg straight"}
+
+
+_STAYS_PUT = re.compile(r"\b(?:on the spot|in place|on one spot|up and down|where (?:he|she|they) stands?)\b", re.I)
 _CLAUSE_SPLIT = re.compile(r"\s*(?:,|\bwhile\b|\bwhilst\b|\band then\b|\bthen\b|\band\b|\bas\b|\bwith\b|(?=\b(?:waving|raising|lifting)\b))\s*")
 
 
@@ -411,8 +528,11 @@ class ContentReasoner:
     """Grounded content reasoning (see the module docstring)."""
 
     def __init__(self, templates: dict[str, ContentTemplate], grounder, unknown_grounder=None,
-                 locomotion: tuple[str, ...] | None = None):
+                 locomotion: tuple[str, ...] | None = None, undecodable: dict[str, str] | None = None):
         self.templates = templates
+        # Contents the data holds but the shipped tokenizer cannot reproduce (content → what its
+        # decoding loses): said so, with the calm idle, rather than a motion that does not do it.
+        self.undecodable = dict(undecodable or {})
         self.grounder = grounder
         self.unknown_grounder = unknown_grounder
         lexicon = grounder.lexicon
@@ -457,6 +577,8 @@ class ContentReasoner:
     def _within_family(self, content: str, mods: Modifiers) -> str:
         """The content the modifiers ask for inside `content`'s family."""
         if content in self.locomotion:
+            if mods.path is not None:   # a path is made from a plain walk (or run) the memory has
+                return "run" if mods.gait == "run" and mods.path == "in_place" else "walk"
             if mods.gait == "run" and content in WALK_CONTENTS:
                 return "run"
             if mods.gait == "walk" and content in RUN_CONTENTS and not mods.speed == "fast":
@@ -467,24 +589,44 @@ class ContentReasoner:
                 if mods.direction is not None:
                     return LOCOMOTION_BY_DIRECTION[mods.direction]
             return content
+        if content == "reach up" and mods.sides and len(mods.sides) == 2:
+            return "raise-up-both-hands"    # the data's reach is one hand's; both hands up is a raise
         for family in SIDED_FAMILIES.values():
             if content in family and mods.sides:
                 left, right, both = family
                 return both if len(mods.sides) == 2 else left if mods.sides == ("left",) else right
         return content
 
-    def _edit(self, content: str, mods: Modifiers) -> tuple[dict[str, str], list[str]]:
+    def _edit(self, content: str, mods: Modifiers, sentence: str = "") -> tuple[dict[str, str], list[str]]:
         """The template of `content` with what the sentence states and it lacks written in."""
         from smoogpt.text.composition import split_clauses
 
         parts = dict(self.templates[content].parts)
         edits = []
+        if content in self.locomotion and mods.path is not None:
+            parts = set_path(parts, mods.path, mods.turn or "left", mods.turn_degrees or 0,
+                             "run" if mods.gait == "run" else "walk")
+            edits.append(f"path: {read_path_phrase(parts['root'])}")
         if content in self.locomotion:
-            template_direction = {"walk-back": "backward", "walk-left": "left", "walk-right": "right"}.get(content, "forward")
-            if mods.direction and mods.direction != template_direction:
+            template_direction = {"walk-back": "backward", "walk-left": "left", "walk-right": "right"}.get(content)
+            if template_direction is None:   # an open source's locomotion (a sneak): as its real segment goes
+                from smoogpt.text.describer import says_direction
+                template_direction = next((d for d in ("backward", "left", "right") if says_direction(parts["root"], d)),
+                                          "forward")
+            # A side-step's template (the data's walk-left / walk-right takes mostly travel
+            # forward) is said sideways, so the path constraint takes it sideways.
+            if mods.direction is None and template_direction != "forward" and \
+                    not self.templates[content].take.startswith("dataset-"):
+                # an open source's locomotion goes forward unless the sentence says otherwise (its
+                # representative segment may be one that sneaks backward)
+                parts = set_direction(parts, "forward")
+                edits.append("travels forward")
+            if mods.direction and (mods.direction != template_direction or mods.direction in SIDES):
+                before = parts["root"]
                 parts = set_direction(parts, mods.direction)
-                edits.append(f"travels {_DIRECTION_PHRASE[mods.direction]}")
-            if mods.turn in SIDES or (mods.turn_degrees and "turn" in content):
+                if parts["root"] != before or mods.direction != template_direction:
+                    edits.append(f"travels {_DIRECTION_PHRASE[mods.direction]}")
+            if mods.path is None and (mods.turn in SIDES or (mods.turn_degrees and "turn" in content)):
                 side = mods.turn or ("left" if content.endswith("left") else "right")
                 before = parts["root"]
                 parts["root"] = set_turn(parts["root"], side, mods.turn_degrees)
@@ -496,13 +638,22 @@ class ContentReasoner:
                 if parts["root"] != before:
                     edits.append(f"pace: {_PACE_WORD[mods.speed]}")
         else:
-            group = "leg" if content == "kick" else "arm"
-            if content != "dance-short" and _TRAVEL_DIRECTION.search(parts["root"]) and mods.direction is None:
+            group = "leg" if content in LEG_CONTENTS else "arm"
+            # An open-source content's template is its real segment's motion (a jump forward, a
+            # spin, a cartwheel travel and turn as they do): left as it is unless the sentence says.
+            real = not self.templates[content].take.startswith("dataset-")
+            if real and _STAYS_PUT.search(sentence) and mods.direction is None:
+                jumped = _JUMP_TRAVEL.sub(r"\1 up and down on the spot", parts["root"])
+                if jumped != parts["root"]:
+                    parts = {**parts, "root": jumped}
+                    edits.append("jumps on the spot")
+            if content != "dance-short" and (not real or _STAYS_PUT.search(sentence)) \
+                    and _TRAVEL_DIRECTION.search(parts["root"]) and mods.direction is None:
                 # A content that is not locomotion stays in place unless the sentence moves it
                 # (the one normal kick and slash takes of the data step about while they act).
                 parts = hold_in_place(parts)
                 edits.append("stays in place")
-            if mods.turn is None and not mods.turn_degrees and "turn" not in content:
+            if mods.turn is None and not mods.turn_degrees and "turn" not in content and not real:
                 # Nor does it turn unless the sentence turns it: the data's kick, punch and slash
                 # takes turn about between repetitions, and a turn asked for sends retrieval to
                 # the windows that also travel.
@@ -558,10 +709,11 @@ class ContentReasoner:
         if not result.known or (unknown is not None and unknown[1] > score + UNKNOWN_MARGIN):
             why = (f"closer to \"{unknown[0]}\" ({unknown[1]:.2f}), which the data does not have"
                    if unknown is not None and unknown[1] > score else "nothing known is close")
-            note = (f"Not a known content: {why}; the nearest known content is {best} ({score:.2f}). "
-                    f"The language model wrote these texts.")
-            return ReasonedContent(None, Understanding("model", note, None, None, score, False, nearest,
-                                                       mods.to_json()))
+            offers = ", ".join(f"{n} ({s:.2f})" for n, s in nearest)
+            note = (f"Not a known content: {why}. The motion is a calm standing idle; the nearest known "
+                    f"contents are {offers}: pick one to generate it instead.")
+            return ReasonedContent(dict(IDLE_PARTS), Understanding("idle", note, None, None, score, False, nearest,
+                                                                   mods.to_json()))
         composition = self._composition(sentence, mods.gait)
         gesture = None
         gesture_mods = mods
@@ -569,9 +721,15 @@ class ContentReasoner:
             (best, score), gesture = composition
             # A sentence's limb side and count belong to its gesture, not to the locomotion.
             gesture_mods = Modifiers(sides=mods.sides, repeats=mods.repeats)
-            mods = Modifiers(mods.direction, mods.turn, mods.turn_degrees, None, mods.gait, mods.speed, None)
+            mods = replace(mods, sides=None, repeats=None)
         content = self._within_family(best, mods)
-        parts, edits = self._edit(content, mods)
+        if content in self.undecodable:
+            note = (f"{content} (similarity {score:.2f}) is in the motion data, but the shipped part tokenizer "
+                    f"cannot reproduce it yet (its decoding loses: {self.undecodable[content]}). The motion is a "
+                    f"calm standing idle; pick another content, or see docs/content.md.")
+            return ReasonedContent(dict(IDLE_PARTS), Understanding("idle", note, None, None, score, False, nearest,
+                                                                   mods.to_json()))
+        parts, edits = self._edit(content, mods, sentence)
         if content != best:
             edits.insert(0, f"{best} → {content} (the sentence's modifiers)")
         gesture_name = None

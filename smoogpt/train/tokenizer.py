@@ -76,6 +76,13 @@ class TokenizerTrainConfig:
     threads: int = 0              # torch threads for the whole job, split over the
                                   # processes (at least 1 each); 0: leave torch's default
     device: str = "auto"          # "auto": cuda:<local rank> when available, else cpu
+    # Fine-tuning: start from this exported tokenizer (its config, normaliser, codebooks and root
+    # path decoder; the model section of the recipe is then ignored) — "" trains from scratch.
+    init_from: str = ""
+    # Also train on the open sources' train segments (CMU + DeepMimic, never HDM05: no shipped
+    # checkpoint is trained on CC BY-SA data), each repeated this many times (0: Bandai only);
+    # their test segments join the validation takes.
+    open_repeat: int = 0
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "window", "val_every", "checkpoint_every", "log_every"):
@@ -235,7 +242,12 @@ def _write_curve(history: list[dict], val: list[dict], path: Path) -> None:
                     val_keys=("val_mpjpe_mm",), log_scale=True, val_title="val MPJPE, root-aligned (mm)")
 
 
-def _load_data(cache_dir, synthetic: int, seed: int):
+def _open_segments(split: str) -> list[np.ndarray]:
+    from smoogpt.data.open_contents import open_content_segments
+    return [s.features for s in open_content_segments(split, "open")]
+
+
+def _load_data(cache_dir, synthetic: int, seed: int, open_repeat: int = 0):
     """→ (normalizer, train takes, val takes), features unnormalised (T, 263) float32."""
     if synthetic:
         takes = synthetic_features(synthetic, seed=seed)
@@ -245,6 +257,9 @@ def _load_data(cache_dir, synthetic: int, seed: int):
     from smoogpt.data import load_normalizer, load_takes
     train = [t.features for t in load_takes("train", cache_dir=cache_dir)]
     val = [t.features for t in load_takes("val", cache_dir=cache_dir)]
+    if open_repeat:
+        train += _open_segments("train") * open_repeat
+        val += _open_segments("test")
     return load_normalizer(cache_dir), train, val
 
 
@@ -285,7 +300,12 @@ def _train(ctx, config, train_cfg, out_dir, resume, export_dir, cache_dir, max_s
     ddp.seed_everything(train_cfg.seed, ctx.rank)
     local_batch = train_cfg.batch_size // ctx.world_size
 
-    normalizer, train_raw, val_raw = _load_data(cache_dir, synthetic_takes, train_cfg.seed)
+    normalizer, train_raw, val_raw = _load_data(cache_dir, synthetic_takes, train_cfg.seed, train_cfg.open_repeat)
+    init = None
+    if train_cfg.init_from:
+        init = PartTokenizer.from_pretrained(train_cfg.init_from)
+        config = init.config
+        normalizer = Normalizer(init.mean.cpu().numpy(), init.std.cpu().numpy())
     sampler = WindowSampler([normalizer.normalize(t) for t in train_raw], train_cfg.window,
                             train_cfg.seed)
     val_x, val_mask = validation_windows([normalizer.normalize(t) for t in val_raw],
@@ -294,7 +314,8 @@ def _train(ctx, config, train_cfg, out_dir, resume, export_dir, cache_dir, max_s
              "%d windows of %d frames per step", len(train_raw), int(sampler.lengths.sum()),
              len(val_raw), ctx.world_size, ctx.device, train_cfg.batch_size, train_cfg.window)
 
-    model = PartTokenizer(config, normalizer.mean, normalizer.std).to(ctx.device)
+    model = (init if init is not None else PartTokenizer(config, normalizer.mean, normalizer.std)).to(ctx.device)
+    model.train()
     optimizer = torch.optim.AdamW(model.parameters(), lr=train_cfg.lr,
                                   weight_decay=train_cfg.weight_decay)
     schedule = loop.Schedule.of(train_cfg)

@@ -115,7 +115,7 @@ def _answer(pipeline, record: dict, source, options: dict | None = None) -> dict
     if record["task"] == "compose":
         return pipeline.compose(record["content_parts"], record["style_parts"], **options)
     if record.get("source") == "text":
-        return pipeline.reason(text=record["global"], **options).parts
+        return pipeline.reason_with_model(record["global"], **options).parts
     return pipeline.reason_tokens(window_tokens(record, source, pipeline.lm.vocab)).parts
 
 
@@ -163,7 +163,7 @@ def content_reasoning(pipeline, aliases_per_content: int = 3, candidates=(1, "co
              for alias in entry.aliases[:aliases_per_content]]
     rows = []
     for mode in candidates:
-        answers = [(pipeline.reason_content(alias) if mode == "content" else pipeline.reason(text=alias, candidates=mode)).parts
+        answers = [(pipeline.reason_content(alias) if mode == "content" else pipeline.reason_with_model(alias, candidates=mode)).parts
                    for _, alias, _ in items]
         checks = _share_rows(text_agreement_rows([(c, {"global": None, "parts": a})
                                                   for (c, _, _), a in zip(items, answers)], with_global=False))

@@ -196,13 +196,14 @@ def _memoized(function):
 
 
 def with_shared_reasoning(pipeline):
-    """A shallow copy of `pipeline` whose reason, reason_style, reason_content and compose
-    answer a call with the same arguments (seed included) from memory. They are pure
-    functions of their arguments (seeded decoding), so outputs are unchanged; the original
-    pipeline is not touched."""
+    """A shallow copy of `pipeline` whose reason, reason_with_model, reason_style,
+    reason_content and compose answer a call with the same arguments (seed included) from
+    memory. They are pure functions of their arguments (seeded decoding), so outputs are
+    unchanged; the original pipeline is not touched."""
     shared = copy.copy(pipeline)
-    for name in ("reason", "reason_style", "reason_content", "compose"):
-        setattr(shared, name, _memoized(getattr(shared, name)))
+    for name in ("reason", "reason_with_model", "reason_style", "reason_content", "compose"):
+        if hasattr(shared, name):
+            setattr(shared, name, _memoized(getattr(shared, name)))
     return shared
 
 

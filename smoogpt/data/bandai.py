@@ -1,5 +1,7 @@
 """The Bandai Namco motion dataset as SMooGPT uses it: build, splits, loading.
 
+(`smoogpt.data` re-exports every public name of this module.)
+
     build_dataset(source_dir, cache_dir)     # unpack, convert 3,076 BVH takes, splits, mean/std
     takes = load_takes("train")              # list[Take], features (T, 263) + joints (T, 22, 3)
     normalizer = load_normalizer()

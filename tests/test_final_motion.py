@@ -1,0 +1,97 @@
+"""One motion in every output (issue 38): on the shipped checkpoints, every request of the
+fidelity prompt suite, and clips whose constraints turn the trunk, come out as one rigid
+skeleton: the BVH written from the generation, read back by the project's own reader
+(`read_bvh` + forward kinematics), is its joints.npy to 0.01 mm, every bone keeps its
+length, and the constraint report says what the shipped motion does."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from smoogpt import skeleton as sk
+from smoogpt.eval.bench.fidelity import load_prompts
+from smoogpt.motion.bvh import read_bvh, write_bvh
+from smoogpt.pipeline import SMooGPT, finalise_motion
+from smoogpt.refine.constraints import claim_shares, enforce_claims, parse_claims
+
+ROUND_TRIP_M = 1e-5          # 0.01 mm
+# The suite's requests at 3 s rather than the benchmark's 6 s keep this test near a minute
+# on two shared cores; the fit and the constraints do not depend on the length.
+SUITE_SECONDS = 3.0
+
+
+@pytest.fixture(scope="module")
+def model():
+    torch.set_num_threads(1)
+    return SMooGPT.from_pretrained()
+
+
+def bvh_round_trip(joints: np.ndarray, path) -> np.ndarray:
+    """The joints a BVH of `joints` holds, read back from the file, metres, our joint order."""
+    write_bvh(path, joints)
+    motion = read_bvh(path)
+    return motion.world_positions()[:, [motion.names.index(n) for n in sk.JOINT_NAMES]] / 100.0
+
+
+def bone_length_spread(joints: np.ndarray) -> float:
+    """The largest change of one bone's length over the clip, metres."""
+    lengths = np.linalg.norm(joints[:, 1:] - joints[:, sk.PARENTS[1:]], axis=-1)
+    return float((lengths.max(axis=0) - lengths.min(axis=0)).max())
+
+
+def assert_report_is_of(report: dict | None, joints: np.ndarray, parts: dict[str, str]) -> None:
+    """The report's after-shares are the claims measured on the shipped joints."""
+    claimed = {p: t for p, t in parts.items() if t}
+    claims = parse_claims(claimed)
+    if report is None:
+        assert not claims
+        return
+    measured = [round(s, 3) for s in claim_shares(claims, joints)]
+    assert [row["after"] for row in report["claims"]] == measured
+
+
+def test_every_suite_request_is_one_motion_in_its_bvh(model, tmp_path):
+    checked = 0
+    for prompt in load_prompts():
+        result = model.stylize(content=prompt["content"], style=prompt["style"], seconds=SUITE_SECONDS, seed=0)
+        generation = result.generation
+        if prompt["edit"] is not None:    # as bench fidelity asks it: the composed texts, one part replaced
+            parts = dict(result.composed)
+            parts[prompt["edit"]["part"]] = prompt["edit"]["text"]
+            generation = model.generate(parts, seconds=SUITE_SECONDS, seed=0)
+        joints = generation.joints
+        error = float(np.abs(bvh_round_trip(joints, tmp_path / f"{prompt['id']}.bvh") - joints).max())
+        assert error <= ROUND_TRIP_M, f"{prompt['id']}: BVH vs joints.npy {error * 1000:.4f} mm"
+        assert bone_length_spread(joints) <= ROUND_TRIP_M, prompt["id"]
+        assert_report_is_of(generation.constraints, joints, generation.parts)
+        checked += 1
+    assert checked == len(load_prompts()) >= 70
+
+
+def test_a_lean_the_constraints_enforce_survives_the_fit_and_round_trips(model, tmp_path):
+    result = model.stylize(content="a person waves with the right hand", style="old", seconds=6.0, seed=0)
+    generation = result.generation
+    lean = next(row for row in generation.constraints["claims"] if row["quantity"] == "lean_deg")
+    assert lean["enforced"] and lean["before"] < lean["share"] <= lean["after"]
+    joints = generation.joints
+    assert np.abs(bvh_round_trip(joints, tmp_path / "wave_old.bvh") - joints).max() <= ROUND_TRIP_M
+    assert bone_length_spread(joints) <= ROUND_TRIP_M
+    assert_report_is_of(generation.constraints, joints, generation.parts)
+
+    # What the constraints started from (the motion fitted once, no claims enforced): their
+    # edit alone is no one skeleton (the lean varies from frame to frame, turning the spine
+    # about the pelvis; its BVH moved the legs by centimetres); finalised it is, and leans.
+    again = model.generate(result.composed, seconds=6.0, seed=0, constraints=False,
+                           style_hint=model.memory_style(result.style.grounded_to),
+                           content_hint=result.content.grounded_to)
+    assert all(np.array_equal(again.tokens[p], generation.tokens[p]) for p in sk.PART_NAMES)   # the same motion
+    unconstrained = again.joints
+    edited, _ = enforce_claims(unconstrained, result.composed)
+    assert np.abs(bvh_round_trip(edited, tmp_path / "edited.bvh") - edited).max() > 5e-3
+    _, final, report = finalise_motion(unconstrained, result.composed)
+    assert np.abs(bvh_round_trip(final, tmp_path / "final.bvh") - final).max() <= ROUND_TRIP_M
+    asked = next(c for c in parse_claims(result.composed) if c.quantity == "lean_deg")
+    assert claim_shares([asked], final)[0] >= asked.share
+    assert_report_is_of(report, final, result.composed)

@@ -1,0 +1,100 @@
+"""The open sources as contents: segments, memory shards kept apart by licence, the content lock,
+the honest fallback (a calm standing idle) and the reasoning API's roles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smoogpt.pipeline import MEMORY_SHARDS, SMooGPT, available_shards, calm_idle
+from smoogpt.paths import ASSETS_DIR
+from smoogpt.text.reasoning import IDLE_PARTS, load_all_content_templates
+from smoogpt.eval.bench import content as C
+from smoogpt.eval.bench.content import calm_standing, flights
+
+
+@pytest.fixture(scope="module")
+def model():
+    return SMooGPT.from_pretrained()
+
+
+def test_every_shard_ships_with_its_templates_and_a_licence_of_its_own():
+    assert set(available_shards()) == set(MEMORY_SHARDS)
+    for shard in MEMORY_SHARDS:
+        readme = (ASSETS_DIR / f"memory-{shard}" / "README.md").read_text()
+        assert ("CC BY-SA 3.0" in readme) == (shard == "hdm05")
+    templates, _ = load_all_content_templates(MEMORY_SHARDS)
+    bandai_only, _ = load_all_content_templates(())
+    assert {"jump", "jumping jacks", "throw", "reach up"} <= set(templates) - set(bandai_only)
+
+
+def test_hdm05_can_be_left_out(monkeypatch):
+    monkeypatch.setenv("SMOOGPT_NO_HDM05", "1")
+    assert "hdm05" not in available_shards() and "open" in available_shards()
+
+
+def test_a_calm_idle_keeps_the_style_posture_and_drops_its_actions():
+    styled = {"root": "moves forward slowly", "backbone": "leans forward about 15 degrees, bows forward then straightens",
+              "left_arm": "raises the left hand above the head and lowers it twice, elbow bent",
+              "right_arm": "hangs relaxed at the side", "left_leg": "walks with short steps, knee bent",
+              "right_leg": "walks with short steps, knee bent"}
+    idle = calm_idle(styled, IDLE_PARTS)
+    assert idle["root"] == "stays in place"
+    assert "leans forward about 15 degrees" in idle["backbone"] and "bows" not in idle["backbone"]
+    assert "raises" not in idle["left_arm"] and "elbow bent" in idle["left_arm"]
+    assert "walks" not in idle["left_leg"] and "knee bent" in idle["left_leg"] and "leg straight" not in idle["left_leg"]
+    assert calm_idle(IDLE_PARTS, IDLE_PARTS) == IDLE_PARTS
+
+
+def test_an_unknown_content_stands_calmly_and_says_so(model):
+    result = model.stylize(content="a person plays the violin", style="happy", seconds=4.0, seed=0)
+    u = result.content.understanding
+    assert result.content.source == "idle" and not u["known"] and "calm standing idle" in u["note"]
+    assert calm_standing(result.generation.joints.astype(float))
+
+
+def test_a_jump_comes_from_the_open_shard_and_leaves_the_ground(model):
+    result = model.stylize(content="someone jumps straight up once", style="normal", seconds=4.0, seed=0)
+    assert result.content.grounded_to == "jump"
+    takes = {s["take"] for s in result.generation.retrieval["sources"].values()}
+    assert all(not t.startswith("dataset-") for t in takes), takes
+    assert flights(result.generation.joints.astype(float)) >= 1
+
+
+def test_the_reasoning_api_grounds_a_content_by_default_and_names_the_raw_model(model):
+    grounded = model.reason(text="a person walks backward")
+    assert grounded.source == "grounded" and grounded.grounded_to == "walk-back"
+    assert model.reason(text="old", role="style").source == "lexicon"
+    raw = model.reason_with_model("a person walks backward")
+    assert raw.source == "model" and set(raw.parts) == set(grounded.parts)
+    with pytest.raises(Exception, match="role"):
+        model.reason(text="a person walks", role="gesture")
+
+
+@pytest.mark.parametrize("sentence, content, check", [
+    ("a person claps their hands", "clap", lambda j: C.hands_meet(j, times=3) and C.stays_in_place(j)),
+    ("someone kneels down on one knee", "kneel", lambda j: C.knee_on_floor(j)),
+])
+def test_contents_composed_from_parts_do_what_they_say(model, sentence, content, check):
+    result = model.stylize(content=sentence, style="normal", seconds=4.0, seed=0)
+    assert result.content.grounded_to == content
+    made = result.generation.composed
+    assert made["content"] == content and made["parts_made"] and made["from"]
+    assert check(result.generation.joints.astype(float))
+
+
+def test_a_real_window_is_held_only_to_the_clauses_the_style_added():
+    from smoogpt.pipeline import added_clauses, keep_the_action
+
+    content = {"root": "crawls forward on hands and knees", "backbone": "torso horizontal, head down",
+               "left_arm": "hand touches the floor", "right_arm": "hand touches the floor",
+               "left_leg": "knee on the floor", "right_leg": "knee on the floor"}
+    styled = {**content, "backbone": "torso horizontal, head down, leans forward about 15 degrees",
+              "left_arm": "hand touches the floor, elbow bent"}
+    claims = added_clauses(styled, content)
+    assert claims["root"] == content["root"]            # the path is always the content's to keep
+    assert claims["backbone"] == "leans forward about 15 degrees" and claims["left_arm"] == "elbow bent"
+    assert claims["right_leg"] == ""
+    kept = keep_the_action(styled, content, "crawl")    # a style cannot stand a crawl up
+    assert kept["backbone"] == content["backbone"] and kept["root"] == styled["root"]
+    assert keep_the_action(styled, content, "jump") == styled
