@@ -549,7 +549,9 @@ def content_markdown(results: dict, filmstrip: str | None = None) -> str:
              "Sentences: `assets/bench/content_sentences.json` (44 tune, 22 heldback written and frozen before any "
              "run). Each runs with the default style (normal) and with two more styles; a request passes when all "
              "its kinematic predicates hold (`smoogpt/eval/bench/content.py`, thresholds beside each). "
-             "`honest` counts results that say the content is not known and stand calmly.", "",
+             "`honest` counts results that say the content is not known and stand calmly. What the numbers mean, "
+             "the starting commit's figures and the predicates run on real segments: docs/generation.md "
+             "(\"Everyday contents beyond Bandai\").", "",
              "| measure | value |", "|---|---|"]
     for key in ("pass_share", "heldback_pass_share", "all_pass_share", "styled_pass_share", "honest_share",
                 "wrong_share", "seconds_per_6s_clip"):
