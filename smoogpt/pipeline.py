@@ -256,6 +256,26 @@ def keep_the_action(composed: dict[str, str], content: dict[str, str], name: str
     return {p: (content[p] if p in parts else t) for p, t in composed.items()}
 
 
+def hip_frame(joints: np.ndarray) -> tuple[np.ndarray, float]:
+    """(pelvis ground point, facing yaw in radians) at frame 0, from the pelvis and the hips only."""
+    across = joints[0, sk.JOINT_INDEX["left_hip"]] - joints[0, sk.JOINT_INDEX["right_hip"]]
+    return joints[0, 0] * np.array([1.0, 0.0, 1.0]), float(np.arctan2(across[2], across[0]))
+
+
+def place_like(joints: np.ndarray, frame: tuple[np.ndarray, float]) -> np.ndarray:
+    """`joints` turned about Y and moved on the ground so that frame 0's pelvis and hips stand
+    where `frame` (hip_frame) says: a rigid move of the whole motion (bone lengths, the BVH and
+    the features are unchanged by it)."""
+    from smoogpt.motion.representation import rotate_about_y
+
+    ground, yaw = hip_frame(joints)
+    turn = yaw - frame[1]            # rotate_about_y turns +Z towards +X, i.e. lowers this yaw
+    if abs(turn) < 1e-9 and np.allclose(ground, frame[0]):
+        return joints
+    placed = rotate_about_y(joints - ground, turn) + frame[0]
+    return placed.astype(joints.dtype)
+
+
 def added_clauses(parts: dict[str, str], content: dict[str, str]) -> dict[str, str]:
     """Each part's clauses that its content's own text does not have ("" where none); the Root
     keeps all of its clauses: a spin's turn or a jump's stay is the path the content must take,
@@ -983,6 +1003,10 @@ class SMooGPT:
                 features = codec.decode_latents(latents).cpu().numpy().astype(np.float32)
         with Timer(timings, "joints"):
             joints = joints_from_features(features)
+        # Where the decoded body stands and faces at frame 0, from the pelvis and hips alone: the
+        # later steps re-canonicalise through the features, whose facing also reads the shoulders,
+        # so an edited arm would turn (and at the end of a walk, move) the whole motion.
+        anchor = hip_frame(joints)
         if tempo is not None:
             with Timer(timings, "tempo"):
                 played = play_at_tempo(joints, tempo.rate, clip_length * self.frames_per_token)
@@ -1027,6 +1051,7 @@ class SMooGPT:
         if locked is not None and self.content_reasoner is not None and content_hint in self.content_reasoner.templates:
             claimed = added_clauses(parts, self.content_reasoner.templates[content_hint].parts)
         features, joints, constraint_report = finalise_motion(joints, claimed if constraints else None, timings)
+        joints = place_like(joints, anchor)
         return Generation(parts, tokens, features, joints, float(seconds), int(seed), applied, regenerated, timings,
                           pace, generator, retrieval, constraint_report,
                           None if tempo is None else {**tempo.to_json(), "source_tokens": int(length),

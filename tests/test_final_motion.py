@@ -95,3 +95,20 @@ def test_a_lean_the_constraints_enforce_survives_the_fit_and_round_trips(model, 
     asked = next(c for c in parse_claims(result.composed) if c.quantity == "lean_deg")
     assert claim_shares([asked], final)[0] >= asked.share
     assert_report_is_of(report, final, result.composed)
+
+
+def test_regenerating_an_arm_leaves_the_root_and_legs_where_they_were(model):
+    """The re-fitted motion's facing reads the shoulders; each result is placed where its decoded
+    pelvis and hips stand (pipeline.place_like), so an edited arm no longer turns the whole walk
+    (before: the pelvis 0.56 m away at the end of a 6-s old walk)."""
+    legs_and_root = [sk.JOINT_INDEX[n] for n in ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee",
+                                                 "left_ankle", "right_ankle")]
+    first = model.stylize(content="a person walks forward", style="old", seconds=6.0, seed=0)
+    parts = {**first.composed, "left_arm": "raised above the head, held still"}
+    for settings, bound in (({"constraints": False, "pace_control": False}, 1e-4), ({}, 0.15)):
+        a = model.generate(first.composed, seconds=6.0, seed=0, content_hint="walk", style_hint="old", **settings)
+        b = model.generate(parts, keep_tokens=a.tokens, regenerate=["left_arm"], content_hint="walk",
+                           style_hint="old", **settings)
+        moved = np.abs(b.joints[:, legs_and_root] - a.joints[:, legs_and_root]).max()
+        assert moved <= bound, (settings, moved)
+        assert np.abs(b.joints[:, sk.JOINT_INDEX["left_wrist"]] - a.joints[:, sk.JOINT_INDEX["left_wrist"]]).max() > 0.2
