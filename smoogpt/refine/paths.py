@@ -53,9 +53,12 @@ _LEGS = {"left": ("left_hip", "left_knee", "left_ankle", "left_foot"),
 HEADING_SMOOTHING_S = 0.4      # σ of the source facing's smoothing (the gait's wobble stays in the body)
 TREND_SMOOTHING_S = 0.5        # σ of the pelvis path's slow part (sway and bob are the rest)
 SPOT_TURN_SPAN = (0.15, 0.85)  # a turn on the spot happens over this share of the clip
-SIDEWAYS_SPEED_SHARE = 0.3     # side-steps travel at this share of the source walk's speed
+SIDEWAYS_SPEED_SHARE = 0.3     # side-steps travel at this share of the source walk's speed ...
+SIDEWAYS_MIN_SPEED = 0.2       # m/s ... and no slower (a slow source gave 0.3 m in 6 s: no side-step)
 BACKWARD_SPEED_SHARE = 0.45     # ...backward steps at this share
-DIRECTION_TOLERANCE_DEG = 45.0  # a source already travelling within this of the asked direction is kept
+# A source already travelling within this of the asked direction is kept (45° kept the data's
+# walk-left takes, which go forward and to the left at 50°: a diagonal, not a side-step).
+DIRECTION_TOLERANCE_DEG = 25.0
 MIN_STEPS = 2                  # landings (both feet) a source needs to be walked along a path
 MIN_STANCE_FRAMES = 2          # shorter contact runs are noise, not a stance
 # On the spot the swing foot's lift above its stance height is scaled so (a walk's swing barely
@@ -174,7 +177,7 @@ def _travel_velocity(path: PathClause, heading: np.ndarray, speed: np.ndarray) -
         return ahead * speed[:, None]
     if path.kind == "sideways":
         side = rotate_about_y(ahead, np.sign(path.degrees) * np.pi / 2)
-        return side * (SIDEWAYS_SPEED_SHARE * speed.mean())
+        return side * max(SIDEWAYS_SPEED_SHARE * speed.mean(), SIDEWAYS_MIN_SPEED)
     if path.kind == "backward":
         return -ahead * (BACKWARD_SPEED_SHARE * speed.mean())
     return np.zeros_like(ahead)
