@@ -479,6 +479,20 @@ def evaluate(joints: np.ndarray, spec: dict) -> dict:
     return {"name": spec["name"], "args": dict(spec.get("args", {})), "holds": holds, "value": round(value, 4)}
 
 
+SHARE_ALIKE_NOTE = "(texts of a CC BY-SA 3.0 HDM05 template: kept in content_templates_hdm05.json, not copied here)"
+
+
+def shown_parts(pipeline, parts: dict, content: str | None) -> dict | str:
+    """The part texts a report may write down: a content whose template comes from the CC BY-SA
+    HDM05 shard keeps its texts in that shard's own files, never in a report that also holds
+    texts derived from the CC BY-NC Bandai data."""
+    reasoner = getattr(pipeline, "content_reasoner", None)
+    template = getattr(reasoner, "templates", {}).get(content) if content else None
+    if template is not None and str(template.take).startswith("hdm05/"):
+        return SHARE_ALIKE_NOTE
+    return dict(parts)
+
+
 def load_sentences(path: str | Path | None = None) -> dict:
     doc = json.loads(Path(path or DEFAULT_SENTENCES).read_text())
     for row in doc["sentences"]:
@@ -511,7 +525,8 @@ def run_content_bench(pipeline, doc: dict, styles: Sequence[str] | None = None, 
             records.append({"id": row["id"], "content": row["content"], "text": row["text"], "split": row["split"],
                             "style": style, "passed": all(c["holds"] for c in checks), "checks": checks,
                             "known": bool(u.get("known", True)), "honest": _honest(result, joints),
-                            "note": u.get("note"), "parts": dict(result.composed), "seconds": round(elapsed, 3),
+                            "note": u.get("note"), "parts": shown_parts(pipeline, result.composed, u.get("content")),
+                            "seconds": round(elapsed, 3),
                             "clip_seconds": seconds})
             if keep is not None:
                 keep(row["id"], style, joints)

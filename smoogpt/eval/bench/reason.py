@@ -46,6 +46,7 @@ import numpy as np
 from tqdm import tqdm
 
 from smoogpt.paths import ASSETS_DIR
+from smoogpt.eval.bench.content import shown_parts
 from smoogpt.eval.bench.describer import text_agreement_rows
 from smoogpt.eval.bench.report import write_report
 from smoogpt.text.describer import says_direction, says_raised, says_turning, says_waving
@@ -158,7 +159,7 @@ def score_sentences(pipeline, entries: list[dict], reasoner: str, progress: bool
         used = understanding.get("content") if reasoner == "grounded" else texts.grounded_to
         row = {"text": entry["text"], "content": entry["content"], "used": used,
                "gesture_used": understanding.get("gesture"), "note": understanding.get("note"),
-               "parts": dict(texts.parts)}
+               "parts": shown_parts(pipeline, texts.parts, used)}
         if entry["known"]:
             checks = sentence_checks(entry, texts.parts)
             for kind, values in checks.items():
