@@ -17,6 +17,9 @@ os.environ.setdefault("GRADIO_ANALYTICS_ENABLED", "False")
 # Gradio's start-up self-check requests the local server; through a proxy it fails (403).
 os.environ.setdefault("NO_PROXY", "127.0.0.1,localhost")
 os.environ.setdefault("no_proxy", os.environ["NO_PROXY"])
+# Requests run in several threads on two cores: numpy's BLAS threads would only oversubscribe them
+# (a 4×4 inverse in the renderer took milliseconds under load). Set before numpy is imported.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import logging  # noqa: E402

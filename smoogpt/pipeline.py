@@ -57,6 +57,7 @@ from smoogpt.paths import ASSETS_DIR
 from smoogpt.timing import Timer
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
+from smoogpt.memory.retrieval import STYLE_MARGIN
 from smoogpt.memory.store import UPLOAD_STYLE
 from smoogpt.motion.io import LoadedMotion, load_motion_array, load_motion_file
 from smoogpt.motion.bvh import rigid_motion
@@ -157,6 +158,9 @@ GENERATE_TEMPERATURE, GENERATE_TOP_K = 0.8, 40
 DEFAULT_STYLE_GUIDANCE = 0.0
 
 
+MAX_STYLE_STRENGTH = 1.5     # GenerationConfig.style_strength: beyond it the edits leave real motion behind
+
+
 @dataclass(frozen=True)
 class GenerationConfig:
     """How a motion is made from its texts: one typed set of settings for `generate` and
@@ -179,6 +183,7 @@ class GenerationConfig:
     style_prior: bool = True              # stylize: retrieval prefers the named style among ties
     content_prior: bool = False           # retrieval: ...then the grounded content (measured: no gain; off)
     upload_candidates: bool = True        # retrieval: a style motion's own windows join the memory's
+    style_strength: float = 1.0           # stylize: 0 content only, 1 as described, up to 1.5 exaggerated
 
     def __post_init__(self) -> None:
         if self.generator is not None and self.generator not in GENERATORS:
@@ -192,6 +197,10 @@ class GenerationConfig:
             raise InputError(f"top_k must be an integer >= 0, got {self.top_k!r}")
         if not (isinstance(self.style_guidance, numbers.Real) and math.isfinite(self.style_guidance)):
             raise InputError(f"style_guidance must be a finite number, got {self.style_guidance!r}")
+        if not (isinstance(self.style_strength, numbers.Real) and not isinstance(self.style_strength, bool)
+                and 0.0 <= self.style_strength <= MAX_STYLE_STRENGTH):
+            raise InputError(f"style_strength must be a number from 0 to {MAX_STYLE_STRENGTH}, "
+                             f"got {self.style_strength!r}")
 
     def with_settings(self, **settings) -> "GenerationConfig":
         """A copy with `settings` changed; an unknown setting name is an InputError."""
@@ -423,8 +432,8 @@ def _upload_words(details: dict) -> str:
 FINAL_FIT_ROUNDS = 3
 
 
-def finalise_motion(joints: np.ndarray, parts: dict | None = None,
-                    timings: dict | None = None) -> tuple[np.ndarray, np.ndarray, dict | None]:
+def finalise_motion(joints: np.ndarray, parts: dict | None = None, timings: dict | None = None,
+                    style: str | None = None, strength: float = 1.0) -> tuple[np.ndarray, np.ndarray, dict | None]:
     """The motion that is shipped: (features (T, 263), joints (T, 22, 3), constraint report
     (ConstraintReport.to_json()) or None), from the motion so far, joints (T, 22, 3).
 
@@ -439,7 +448,8 @@ def finalise_motion(joints: np.ndarray, parts: dict | None = None,
     fitted; the report's after-values are measured on the fitted motion, and a claim the fit
     undid is enforced again on it and fitted again (FINAL_FIT_ROUNDS rounds at most; a later round
     is kept only where it leaves no fewer claims holding). timings: "rigid_fit" and
-    "constraints" are added to it."""
+    "constraints" are added to it. style: the memory style whose real takes bound the
+    claims' targets (smoogpt.refine.constraints.enforce_claims), scaled by the style strength."""
     timings = {} if timings is None else timings
     with Timer(timings, "rigid_fit"):
         features, joints = rigid_motion(joints)
@@ -451,7 +461,7 @@ def finalise_motion(joints: np.ndarray, parts: dict | None = None,
     report = None          # of the motion fitted last
     for _ in range(FINAL_FIT_ROUNDS):
         with Timer(timings, "constraints"):
-            edited, enforced = enforce_claims(joints, claimed)
+            edited, enforced = enforce_claims(joints, claimed, style=style, strength=strength)
         if edited is joints:      # every claim holds (or none could be met): nothing to fit
             report = report or enforced.to_json()
             break
@@ -460,7 +470,7 @@ def finalise_motion(joints: np.ndarray, parts: dict | None = None,
         with Timer(timings, "constraints"):
             # the user's "before" is the first round's; what this round enforced is added
             edit_report = enforced.to_json() if report is None else _merged_reports(report, enforced.to_json())
-            fitted_report, broken = recheck(edit_report, fitted, claimed)
+            fitted_report, broken = recheck(edit_report, fitted, claimed, style=style, strength=strength)
         if report is not None and _claims_held(fitted_report) < _claims_held(report):
             break                 # a later round that loses claims is not kept
         features, joints, report = fitted_features, fitted, fitted_report
@@ -521,7 +531,10 @@ class SMooGPT:
         self.open_retriever, self.open_tokenizer = None, open_tokenizer or tokenizer
         if open_memory is not None and self.retriever is not None:
             open_memory.check_tokenizer(self.open_tokenizer)
-            self.open_retriever = Retriever(open_memory, self.retriever.encoder, self.open_tokenizer)
+            from smoogpt.data.open_contents import END_STATE_CONTENTS
+
+            self.open_retriever = Retriever(open_memory, self.retriever.encoder, self.open_tokenizer,
+                                            whole_actions=True, held_contents=END_STATE_CONTENTS)
         # Retrievers over the memory plus one uploaded style motion's windows, by the upload's
         # digest: a user generates many times from one upload (a lock: requests run concurrently).
         self._upload_retrievers: OrderedDict[str, object] = OrderedDict()
@@ -890,7 +903,7 @@ class SMooGPT:
     def generate(self, parts: dict | None, seconds: float = 6.0, seed: int = 0, global_text: str | None = None,
                  keep_tokens: dict | None = None, regenerate: list[str] | tuple[str, ...] | None = None,
                  style_motion=None, style_hint: str | None = None, content_hint: str | None = None,
-                 config: GenerationConfig | None = None, **settings) -> Generation:
+                 config: GenerationConfig | None = None, style_name: str | None = None, **settings) -> Generation:
         """Part texts → motion, made as `config` says (GenerationConfig; keyword `settings`
         such as generator="lm" or pace_control=False override it).
 
@@ -901,7 +914,8 @@ class SMooGPT:
         retrieval its own windows join the candidates (config.upload_candidates; they win ties);
         style_hint: a memory style preferred among equally matching windows (`memory_style`);
         content_hint: a memory content preferred after it (the content a sentence was grounded
-        to), with config.content_prior on.
+        to), with config.content_prior on. style_name: the memory style whose real takes bound
+        the constraints' targets (smoogpt.refine.style_bands; default: style_hint when it names one).
         The settings (GenerationConfig): generator "retrieval" (real part motion from the
         memory, default when one is loaded) or "lm" (the language model); pace_control
         rescales the decoded walk's stride (and a hurried cadence) to the pace and step length
@@ -910,6 +924,8 @@ class SMooGPT:
         punches (smoogpt.refine.constraints and .graded; what was enforced is in
         Generation.constraints)."""
         config = (config or DEFAULT_GENERATION).with_settings(**settings)
+        if style_name is None and isinstance(style_hint, str):
+            style_name = style_hint
         use_diffusion, temperature, top_k = config.use_diffusion, config.temperature, config.top_k
         style_guidance, pace_control, constraints = config.style_guidance, config.pace_control, config.constraints
         timings: dict[str, float] = {}
@@ -978,7 +994,9 @@ class SMooGPT:
                 found = retriever.retrieve(retrieval_parts, length, seed=seed or 0, style=style_hint,
                                            content=content_hint if config.content_prior else None,
                                            require_content=locked,
-                                           only=None if fixed is None else todo)
+                                           only=None if fixed is None else todo,
+                                           # the style strength weighs the named style's windows
+                                           style_margin=None if config.style_strength == 1.0 else STYLE_MARGIN * config.style_strength)
                 tokens = {p: (fixed[p].cpu().numpy().astype(np.int64) if fixed is not None and p in fixed
                               else np.asarray(found.tokens[p], dtype=np.int64)) for p in sk.PART_NAMES}
                 retrieval = found.to_json()
@@ -1043,14 +1061,21 @@ class SMooGPT:
         composed = None
         if composer is not None:
             with Timer(timings, "composed_parts"):
-                joints, composed = composer.apply(joints)
+                joints, composed = composer.apply(joints, parts)
         # The last step: the text constraints, then the one rigid fit every output is written from.
         # A real window of an open content already does what its content's texts say (they describe
         # one of its segments): only the clauses the style or the user added are claims to enforce.
         claimed = parts
         if locked is not None and self.content_reasoner is not None and content_hint in self.content_reasoner.templates:
             claimed = added_clauses(parts, self.content_reasoner.templates[content_hint].parts)
-        features, joints, constraint_report = finalise_motion(joints, claimed if constraints else None, timings)
+        if style_name is not None and config.style_strength != 1.0:
+            # the style's signature scaled about normal (smoogpt.refine.constraints.scale_signature)
+            from smoogpt.refine.constraints import scale_signature
+
+            with Timer(timings, "style_strength"):
+                joints = scale_signature(joints, style_name, config.style_strength)
+        features, joints, constraint_report = finalise_motion(joints, claimed if constraints else None, timings,
+                                                              style=style_name, strength=config.style_strength)
         joints = place_like(joints, anchor)
         return Generation(parts, tokens, features, joints, float(seconds), int(seed), applied, regenerated, timings,
                           pace, generator, retrieval, constraint_report,
@@ -1113,13 +1138,17 @@ class SMooGPT:
                              else self.reason_motion(content_motion, seed=seed))
             style_texts = (self.reason_style(style, seed=seed) if style is not None
                            else self.reason_motion(style_motion, seed=seed))
+        content_only = config.style_strength == 0      # the style's texts and priors dropped
         with Timer(timings, "compose"):
-            composed = self.compose(content_texts.parts, style_texts.parts, seed=seed, composer=config.composer)
+            composed = (dict(content_texts.parts) if content_only else
+                        self.compose(content_texts.parts, style_texts.parts, seed=seed, composer=config.composer))
             if content_texts.source == "idle":
                 composed = calm_idle(composed, content_texts.parts)
             composed = keep_the_action(composed, content_texts.parts, content_texts.grounded_to)
         generation = self.generate(composed, seconds=seconds, seed=seed, style_motion=style_motion,
-                                   style_hint=self._style_hint(style_texts) if config.style_prior else None,
+                                   style_hint=(self._style_hint(style_texts) if config.style_prior and not content_only
+                                               else None),
+                                   style_name=None if content_only else self._style_hint(style_texts),
                                    content_hint=content_texts.grounded_to,
                                    config=config)
         timings.update(generation.timings)

@@ -66,7 +66,7 @@ def video_path(value) -> Path:
     return Path(value["video"] if isinstance(value, dict) else value)
 
 
-def assert_h264_mp4(path: Path, frames: int, width: int = 640) -> None:
+def assert_h264_mp4(path: Path, frames: int, width: int = 512) -> None:
     import imageio_ffmpeg
 
     data = path.read_bytes()
@@ -96,7 +96,7 @@ def test_endpoints_are_named_with_readable_parameters(url):
     assert ENDPOINTS <= named and "/load_example" not in named
     generate = [p["parameter_name"] for p in api["named_endpoints"]["/generate"]["parameters"]]
     assert generate == [f"composed_{p}" for p in PARTS] + ["seconds", "seed", "temperature", "variations",
-                                                            "style_strength", "generator"]
+                                                            "style_strength", "generator", "style_amount"]
 
 
 def test_stylize_returns_a_video_a_bvh_and_the_texts(url, pipeline):

@@ -14,7 +14,7 @@ from smoogpt import skeleton as sk
 from smoogpt.eval.bench.fidelity import load_prompts
 from smoogpt.motion.bvh import read_bvh, write_bvh
 from smoogpt.pipeline import SMooGPT, finalise_motion
-from smoogpt.refine.constraints import claim_shares, enforce_claims, parse_claims
+from smoogpt.refine.constraints import claim_shares, enforce_claims, parse_claims, styled_claims
 
 ROUND_TRIP_M = 1e-5          # 0.01 mm
 # The suite's requests at 3 s rather than the benchmark's 6 s keep this test near a minute
@@ -48,6 +48,8 @@ def assert_report_is_of(report: dict | None, joints: np.ndarray, parts: dict[str
     if report is None:
         assert not claims
         return
+    # claims bound by the request's style, as the constraints measured them (issue 35)
+    claims = styled_claims(claimed, joints, (report.get("style") or {}).get("name"))
     measured = [round(s, 3) for s in claim_shares(claims, joints)]
     assert [row["after"] for row in report["claims"]] == measured
 

@@ -11,7 +11,7 @@ REPO = Path(__file__).resolve().parents[1]
 # Lowest first, as in the README's layout section. A module or package may import only those listed
 # before it (and itself).
 STAGES = ("errors", "timing", "skeleton", "paths", "checkpoint", "motion", "data", "render", "text",
-          "tokenizer", "lm", "memory", "refine", "evaluators", "pipeline", "outputs", "eval", "train",
+          "tokenizer", "lm", "memory", "refine", "evaluators", "pipeline", "timeline", "outputs", "eval", "train",
           "study", "cli", "__main__")
 
 
@@ -54,3 +54,49 @@ def test_the_stage_list_knows_every_package():
     packages = {p.name for p in (REPO / "smoogpt").iterdir() if p.is_dir() and (p / "__init__.py").exists()}
     modules = {p.stem for p in (REPO / "smoogpt").glob("*.py") if p.stem != "__init__"}
     assert packages | modules <= set(STAGES)
+
+
+def _module_imports() -> dict[str, set[str]]:
+    """Module → the smoogpt modules it imports (lazy imports inside functions included)."""
+    modules = {}
+    for path in (REPO / "smoogpt").rglob("*.py"):
+        name = ".".join(path.relative_to(REPO).with_suffix("").parts)
+        modules[name.removesuffix(".__init__")] = path
+
+    def resolve(name: str) -> str:
+        while name and name not in modules:
+            name = name.rpartition(".")[0]
+        return name
+
+    graph = {}
+    for name, path in modules.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                base = package.split(".")[:len(package.split(".")) - node.level + 1] if node.level else []
+                module = ".".join(base + ([node.module] if node.module else [])) if node.level else node.module or ""
+                if module.startswith("smoogpt"):
+                    # "from smoogpt.text import describer" imports the module describer
+                    targets.update(resolve(f"{module}.{a.name}") if f"{module}.{a.name}" in modules else resolve(module)
+                                   for a in node.names)
+            elif isinstance(node, ast.Import):
+                targets.update(resolve(a.name) for a in node.names if a.name.startswith("smoogpt"))
+        graph[name] = targets - {name, "smoogpt"}
+    return graph
+
+
+def test_no_module_imports_itself_through_others():
+    graph = _module_imports()
+    circles = []
+    for start in sorted(graph):          # a path back to `start` through its imports is a circle
+        stack, seen = [(start, (start,))], set()
+        while stack:
+            node, path = stack.pop()
+            for target in sorted(graph.get(node, ())):
+                if target == start:
+                    circles.append(" → ".join(path + (start,)))
+                elif target not in seen and target in graph:
+                    seen.add(target)
+                    stack.append((target, path + (target,)))
+    assert not circles, "import circles:\n" + "\n".join(sorted(set(circles)))

@@ -74,6 +74,9 @@ def test_the_reasoning_api_grounds_a_content_by_default_and_names_the_raw_model(
 @pytest.mark.parametrize("sentence, content, check", [
     ("a person claps their hands", "clap", lambda j: C.hands_meet(j, times=3) and C.stays_in_place(j)),
     ("someone kneels down on one knee", "kneel", lambda j: C.knee_on_floor(j)),
+    ("someone sits down on a chair", "sit down", lambda j: C.pelvis_drops(j, 0.3) and C.ends_low(j, 0.25)),
+    # the side the request names is the one stood on (the composer read its own texts before)
+    ("someone hops on their right leg", "hop", lambda j: C.hop_value(j, "right") >= C.HELD_FOOT_SHARE),
 ])
 def test_contents_composed_from_parts_do_what_they_say(model, sentence, content, check):
     result = model.stylize(content=sentence, style="normal", seconds=4.0, seed=0)
@@ -98,3 +101,67 @@ def test_a_real_window_is_held_only_to_the_clauses_the_style_added():
     kept = keep_the_action(styled, content, "crawl")    # a style cannot stand a crawl up
     assert kept["backbone"] == content["backbone"] and kept["root"] == styled["root"]
     assert keep_the_action(styled, content, "jump") == styled
+
+
+@pytest.mark.parametrize("style", ["normal", "happy"])
+def test_kneeling_keeps_the_legs_bone_lengths_and_puts_a_knee_on_the_floor(model, style):
+    # The hips went down before the thigh was measured: the knee stopped 0.3 m above the floor
+    # and the refit legs pushed the standing start 0.4 m into the air (happy).
+    result = model.stylize(content="a person kneels down on one knee", style=style, seconds=4.0, seed=0)
+    joints = result.generation.joints.astype(float)
+    assert C.knee_on_floor(joints)
+    J = C.J
+    start_feet = joints[:10][:, C.FEET, 1].min(axis=1) - C.floor_height(joints)
+    assert start_feet.max() < 0.1, start_feet
+    for side in ("left", "right"):
+        thigh = np.linalg.norm(joints[:, J[f"{side}_knee"]] - joints[:, J[f"{side}_hip"]], axis=-1)
+        assert thigh.max() - thigh.min() < 0.01
+
+
+def test_a_spin_keeps_its_own_turns_and_a_twirl_gets_the_turn_it_lacks(model):
+    spin = model.stylize(content="a person spins around on the spot", style="normal", seconds=6.0, seed=0)
+    twirl = model.stylize(content="a dancer twirls around in place", style="normal", seconds=6.0, seed=0)
+    assert twirl.content.grounded_to == "dance" and "turns on the spot" in twirl.composed["root"]
+    for result in (spin, twirl):
+        joints = result.generation.joints.astype(float)
+        assert C.net_turn(joints) >= 0.8 * 360 and C.stays_in_place(joints)
+    # the real spin already turns further than asked: nothing was added to it
+    assert spin.generation.path["yaw_after_deg"] == pytest.approx(spin.generation.path["yaw_before_deg"], abs=1.0)
+
+
+def test_a_sentence_that_only_turns_is_a_turn_on_the_spot(model):
+    result = model.stylize(content="a soldier turns to face the opposite direction", style="normal", seconds=6.0, seed=0)
+    assert result.content.source == "grounded" and result.generation.path["kind"] == "spot_turn"
+    assert abs(C.net_turn(result.generation.joints.astype(float))) >= 0.8 * 180
+
+
+def test_a_one_shot_action_is_read_whole_from_its_segment(model):
+    # a window from the middle of the squat looped and ended mid-squat
+    result = model.stylize(content="a person squats down and stands back up", style="normal", seconds=6.0, seed=0)
+    joints = result.generation.joints.astype(float)
+    assert C.pelvis_drops(joints, 0.25) and C.rises_again(joints)
+
+
+def test_the_facing_of_a_fast_spin_is_read_at_a_fraction_of_a_second():
+    from smoogpt.motion.representation import facing_yaw, forward_directions, rotate_about_y
+
+    rest = np.zeros((22, 3))
+    rest[:, 0] = np.linspace(-0.2, 0.2, 22)          # an across axis: left on +X, facing +Z
+    angles = np.radians(np.linspace(0.0, 720.0, 60))  # two whole turns in 3 s
+    spinning = np.stack([rotate_about_y(rest, -a) for a in angles])
+    turned = np.degrees(angles[50] - angles[10])       # 480° between frames 10 and 50
+    quick = np.degrees(facing_yaw(spinning))
+    assert abs(abs(quick[50] - quick[10]) - turned) < 5.0
+    smoothed = forward_directions(spinning)             # the features' 1-s heading loses most of it
+    heading = np.degrees(np.unwrap(np.arctan2(smoothed[:, 0], smoothed[:, 2])))
+    assert abs(abs(heading[50] - heading[10]) - turned) > 30.0
+
+
+def test_a_one_shot_action_shorter_than_the_clip_holds_its_end(model):
+    # DeepMimic's get-up is 3-4 s: looped to fill 6 s it lay down again and got up a second time
+    result = model.stylize(content="a person stands up from the ground", style="normal", seconds=6.0, seed=0)
+    joints = result.generation.joints.astype(float)
+    assert C.starts_low(joints) and C.rises_again(joints)
+    standing = C.standing_pelvis_height(joints)
+    last_two_seconds = C.pelvis_above_floor(joints)[-40:]
+    assert last_two_seconds.min() > 0.8 * standing, last_two_seconds.min() / standing

@@ -163,7 +163,7 @@ def test_every_known_contents_own_aliases_still_ground_to_it(reasoner):
     known = load_content_lexicon()
     unknown = load_content_lexicon(DEFAULT_UNKNOWN_CONTENTS)
     unknown_words = {w.lower() for e in unknown for w in (e.name, *e.aliases)}
-    assert len(unknown) >= 85    # 100 in session 17; the 12 the open sources now hold moved to the known
+    assert len(unknown) >= 84    # 100 in session 17; the 14 the open sources now hold (climb too) and sitting down (composed) moved to the known
     for entry in known:
         assert not unknown_words & {w.lower() for w in (entry.name, *entry.aliases)}
         answer = reasoner.reason(entry.definition)

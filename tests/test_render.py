@@ -421,3 +421,17 @@ def test_renderers_are_kept_and_remade_when_more_sizes_are_asked_than_kept(walk)
         render_frames(walk[:1], size=(64 + 16 * k, 64))
     assert len(_render_thread._renderers) <= _render_thread.MAX_RENDERERS
     np.testing.assert_array_equal(render_frames(walk[:2], size=SIZE), reference)
+
+
+@pytest.mark.skipif(not hasattr(os, "setpriority"), reason="per-thread niceness is a Linux/Unix facility")
+def test_render_thread_runs_below_the_request_threads(walk):
+    """The render thread (and so the llvmpipe threads and ffmpeg it starts) is niced, so the
+    short stages of other requests get the cores first while a video renders."""
+    from smoogpt.render import skeleton_video
+    from smoogpt.render.skeleton_video import RenderConfig as Config, _render_thread
+
+    render_frames(walk[:1], size=SIZE)
+    niceness = _render_thread.run(SIZE, Config(),
+                                  lambda renderer: os.getpriority(os.PRIO_PROCESS, threading.get_native_id()))
+    here = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    assert niceness == min(19, here + skeleton_video.RENDER_NICENESS) and niceness > here

@@ -253,3 +253,20 @@ def test_deepmimic_upload_and_bad_json(tmp_path):
     _refused(bad, "frame 7, column 9 is NaN or inf")
     bad.write_text(json.dumps({"Loop": "wrap"}))
     _refused(bad, "\"Frames\" list")
+
+
+def test_the_describer_reads_a_real_climb_and_the_climb_segment_is_cut_from_it(tmp_path):
+    """CMU 01_08 ("playground - climb, sit, dangle legs ..."): its 1.5–7.5 s segment climbs onto
+    the frame (pelvis and feet end higher up), and the describer says so."""
+    from smoogpt.data.open_contents import SEGMENTS
+    from smoogpt.motion.kinematics import measure
+    from smoogpt.text.describer import describe
+
+    root = _unpack(tmp_path, "cmu-iclone", ["bvh/001_08.bvh", "cmu_index.csv"])
+    _, joints, _ = _read(cmu_iclone, root, "001_08")
+    (content, first, end), = SEGMENTS["cmu-iclone/001_08"]
+    canonical = joints_from_features(features_from_joints(joints))
+    segment = canonical[int(first * sk.FPS):int(end * sk.FPS)]
+    assert content == "climb" and measure(segment).actions.climbs
+    assert describe(segment)["parts"]["root"].startswith("climbs up onto")
+    assert not measure(canonical[:int(first * sk.FPS)]).actions.climbs     # standing before it climbs

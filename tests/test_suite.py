@@ -218,7 +218,7 @@ def test_quick_bench_on_a_tiny_pipeline(pipeline, takes, encoder, evaluators, tm
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["quick"] is True
     rows = {(r["method"], r["protocol"]): r for r in data["rows"]}
-    text_methods = {"real", "smoogpt", "smoogpt-no-compose", "global-text", "retrieval"}
+    text_methods = {"real", "smoogpt", "smoogpt-no-constraints", "smoogpt-no-compose", "global-text", "retrieval"}
     for protocol in protocols.PROTOCOLS:
         expected = text_methods if protocol.startswith("text") else text_methods - {"global-text", "retrieval"}
         assert {m for m, p in rows if p == protocol} == expected, protocol
@@ -247,7 +247,18 @@ def test_quick_bench_on_a_tiny_pipeline(pipeline, takes, encoder, evaluators, tm
         assert table.title in markdown and (tmp_path / f"results_{table.name}.png").stat().st_size > 0
     assert "smoogpt-no-pretrain" in markdown and "## Discussion" in markdown and "quick run" in markdown
     assert "as the tokenizer and rigid fit ship them" in markdown
-    assert set(written) >= {"json", "markdown", "figure_text", "figure_motion", "figure_ablations"}
+    assert set(written) >= {"json", "markdown", "figure_text", "figure_motion", "figure_ablations", "figure_confusion"}
+    assert "## Style confusion of generated motions" in markdown and "results_confusion.png" in markdown
+    assert {t["name"] for t in data["targets"]} >= {f"{p} SRA-L of smoogpt minus smoogpt-no-constraints"
+                                                    for p in protocols.PROTOCOLS} | {
+        "text-heldout: generated elderly walks the style classifier reads as elderly or old"}
+
+
+def test_the_confusion_matrix_counts_what_the_classifier_read():
+    row = {"predicted_styles_locomotion": {"elderly->old": 2, "elderly->masculine": 1, "active->active": 3}}
+    asked, said, counts = suite_report.confusion_of(row)
+    assert asked == ["active", "old"] and said == ["active", "old", "masculinity"]   # families merged
+    assert counts.tolist() == [[3, 0, 0], [0, 2, 1]]
 
 
 def test_ablation_rows_run_when_their_models_are_given(pipeline, takes, encoder, evaluators):

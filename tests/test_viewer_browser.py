@@ -1,5 +1,6 @@
 """The 3D skeleton viewer in a real browser (Chromium through Playwright, WebGL on
-SwiftShader), on the tiny untrained pipeline: the viewer plays the joints of "Do it all",
+SwiftShader), on the tiny untrained pipeline: a gallery example opens in the viewer on its
+click, the viewer plays the joints of "Do it all",
 the camera turns when dragged, the slider scrubs, and regenerating an edited left arm
 changes exactly that arm's joints in the viewer, with the last result kept as the ghost.
 One app launch, one browser: the whole flow is one test (each launch costs seconds).
@@ -22,7 +23,7 @@ os.environ.setdefault("GRADIO_ANALYTICS_ENABLED", "False")
 os.environ.setdefault("NO_PROXY", "127.0.0.1,localhost")
 
 from smoogpt import skeleton as sk  # noqa: E402
-from tests.test_app_browser import CHROMIUM, chromium_page, open_app, set_slider, textbox  # noqa: E402
+from tests.test_app_browser import CHROMIUM, chromium_page, click_example, open_app, set_slider, textbox  # noqa: E402
 from tests.tiny import serve, tiny_pipeline  # noqa: E402
 
 pytestmark = pytest.mark.browser
@@ -74,11 +75,17 @@ def server(tmp_path_factory):
 def test_viewer_plays_turns_scrubs_and_updates_only_the_edited_arm(server):
     with chromium_page() as page:
         requested = open_app(page, server)
+        # A gallery example opens in the viewer on its click, before any Do it all (4 s at 20 fps).
+        click_example(page, "walk × old")
+        wait_for_motion(page, 1)
+        assert viewer_state(page)["frames"] == 80
+        page.wait_for_function("() => document.querySelector('#texts-used').innerText.includes('example')")
+
         textbox(page, "content-text").fill("a person walks forward")
         textbox(page, "style-text").fill("old")
         set_slider(page, "seconds", 2.0)
         page.click("#do-it-all")
-        wait_for_motion(page, 1)
+        wait_for_motion(page, 2)
         state = viewer_state(page)
         assert state["canvas"] and state["playing"] and state["frames"] == 40      # 2 s at 20 fps
         assert any("/viewer.js" in u for u in requested) and any("three-bundle.min.js" in u for u in requested)
@@ -105,7 +112,7 @@ def test_viewer_plays_turns_scrubs_and_updates_only_the_edited_arm(server):
         box_text.fill(EDITED_LEFT_ARM)
         box_text.blur()
         page.click("#regenerate")
-        wait_for_motion(page, 2)
+        wait_for_motion(page, 3)
         changes = joint_changes(page)
         arm = set(sk.PART_JOINTS["left_arm"])
         assert max(changes[j] for j in arm) > 0.01, changes
@@ -115,6 +122,31 @@ def test_viewer_plays_turns_scrubs_and_updates_only_the_edited_arm(server):
         page.locator("#viewer .smoo-ghost").check()
         page.wait_for_timeout(200)
         assert viewer_state(page)["ghostVisible"]
+
+
+def test_payload_carries_the_joints_to_the_millimetre_and_unchanged_joints_bit_for_bit():
+    """The viewer's compact payload (base64 float32) decodes to the motion rounded to 1 mm; a
+    motion with one arm changed decodes to exactly the same numbers everywhere else, so the
+    viewer draws the unchanged parts identically."""
+    import json
+
+    import numpy as np
+
+    from smoogpt.render.synthetic import synthetic_walk
+    from ui.viewer import decode_joints, viewer_payload
+
+    walk = synthetic_walk(frames=60)
+    payload = json.loads(json.dumps(viewer_payload(walk)))          # what travels to the page
+    decoded = decode_joints(payload)
+    assert decoded.shape == walk.shape and np.abs(decoded - walk).max() <= 0.0005 + 1e-6
+    assert len(payload["contacts"]["left"]) == len(walk) and set(payload["contacts"]["left"]) <= {"0", "1"}
+    edited = walk.copy()
+    arm = list(sk.PART_JOINTS["left_arm"])
+    edited[:, arm, 1] += 0.3
+    other = [j for j in range(sk.NUM_JOINTS) if j not in arm]
+    changed = decode_joints(viewer_payload(edited))
+    assert np.array_equal(changed[:, other], decoded[:, other])
+    assert np.abs(changed[:, arm, 1] - decoded[:, arm, 1]).min() > 0.29
 
 
 # --- screenshots from the real model ----------------------------------------------------------------

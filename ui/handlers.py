@@ -18,6 +18,7 @@ import functools
 import inspect
 import json
 import logging
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,6 +30,7 @@ from smoogpt.errors import InputError
 from smoogpt.memory.store import UPLOAD_TAKE
 from smoogpt.motion.io import LoadedMotion, load_motion_file
 from smoogpt.timing import Timer
+from smoogpt.pipeline import MAX_STYLE_STRENGTH as MAX_STYLE_STRENGTH_OF_STYLE
 from smoogpt.pipeline import (DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE, LEXICON_ANSWER_SCORE, GenerationConfig,
                               check_parts, check_seconds)
 from smoogpt.refine.constraints import value_label
@@ -42,10 +44,15 @@ STYLE_FROM = ("text", "motion file")
 MAX_VARIATIONS = 4                 # render_side_by_side draws at most four panels
 MIN_TEMPERATURE, MAX_TEMPERATURE = 0.0, 1.5
 MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH = 0.0, 3.0
-SINGLE_VIDEO_SIZE = (640, 480)
+MAX_STYLE_AMOUNT = MAX_STYLE_STRENGTH_OF_STYLE     # the style amount slider: GenerationConfig.style_strength
+SINGLE_VIDEO_SIZE = (512, 384)     # the in-app video (multiples of 16); `smoogpt render` keeps 640×480
 PANEL_SIZE = (384, 288)            # one panel of a side-by-side video (multiples of 16)
 FILMSTRIP_FRAMES = 8
 MAX_SEED = 2**31 - 1
+# Motion generation is CPU-bound: at most this many requests generate at once (two cores).
+# Rendering the video happens outside these slots (on the render thread, one video at a time),
+# so a request that only needs its motion never waits behind another request's video.
+GENERATION_SLOTS = threading.BoundedSemaphore(2)
 
 
 def new_session() -> dict:
@@ -287,6 +294,8 @@ class AppHandlers:
     def __init__(self, pipeline, workspace: Workspace | None = None):
         self.pipeline = pipeline
         self.workspace = workspace or Workspace()
+        self._example_viewers: dict[tuple, dict] = {}
+        self._example_lock = threading.Lock()
 
     @property
     def has_diffusion(self) -> bool:
@@ -398,7 +407,7 @@ class AppHandlers:
 
     def generate(self, session: dict, parts: dict, seconds, seed, temperature=GENERATE_TEMPERATURE, variations=1,
                  style_strength=DEFAULT_STYLE_GUIDANCE, generator=None, progress=None,
-                 render: bool = True) -> Outputs | Draft:
+                 render: bool = True, style_amount: float = 1.0) -> Outputs | Draft:
         """Six part texts → N motions (seeds seed … seed+N−1), rendered and exported
         (with render=False: a `Draft`, whose `publish()` renders and exports later)."""
         progress = progress or (lambda *a, **k: None)
@@ -407,27 +416,39 @@ class AppHandlers:
         seed = check_seed(seed)
         temperature, variations = self._sampling(temperature, variations)
         style_strength = check_range(style_strength, "the style strength", MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH)
-        config = GenerationConfig(generator=self._generator(generator), temperature=temperature,
-                                  style_guidance=style_strength)
+        # style_amount: GenerationConfig.style_strength (0 the content alone … 1.5 exaggerated)
+        config = self._config(generator, temperature, style_strength, style_amount)
         timings: dict[str, float] = {}
         results = []
-        for i in range(variations):
-            progress(0.05 + 0.5 * i / variations, desc=f"Generating motion {i + 1} of {variations}")
-            generation = self.pipeline.generate(parts, seconds=seconds, seed=seed + i,
-                                                style_motion=self._style_reference(session),
-                                                style_hint=self._style_hint(session),
-                                                content_hint=(session.get("content") or {}).get("grounded_to"),
-                                                config=config)
-            for name, value in generation.timings.items():
-                timings[name] = round(timings.get(name, 0.0) + value, 3)
-            results.append(generation)
+        with GENERATION_SLOTS:
+            for i in range(variations):
+                progress(0.05 + 0.5 * i / variations, desc=f"Generating motion {i + 1} of {variations}")
+                results.append(self._generate_one(session, parts, config, timings, seconds=seconds, seed=seed + i))
         session["results"] = [_remembered(g) for g in results]
         session["seconds"] = results[0].seconds
         session["sampling"] = {"temperature": temperature, "style_strength": style_strength}
         return self._finish(session, results, timings, progress, render)
 
+    def _generate_one(self, session: dict, parts: dict, config: GenerationConfig, timings: dict, **settings):
+        """One motion from `parts` with the session's style motion, style and content hints; its
+        stage timings are added to `timings`."""
+        generation = self.pipeline.generate(parts, style_motion=self._style_reference(session),
+                                            style_hint=self._style_hint(session),
+                                            content_hint=(session.get("content") or {}).get("grounded_to"),
+                                            config=config, **settings)
+        for name, value in generation.timings.items():
+            timings[name] = round(timings.get(name, 0.0) + value, 3)
+        return generation
+
+    def _config(self, generator, temperature: float, style_strength: float, style_amount) -> GenerationConfig:
+        """The generation settings of one click (style_strength: the style adapter's guidance,
+        style_amount: how much of the named style, GenerationConfig.style_strength)."""
+        style_amount = check_range(style_amount, "the style amount", 0.0, MAX_STYLE_AMOUNT)
+        return GenerationConfig(generator=self._generator(generator), temperature=temperature,
+                                style_guidance=style_strength, style_strength=style_amount)
+
     def regenerate(self, session: dict, parts: dict, temperature=GENERATE_TEMPERATURE, style_strength=DEFAULT_STYLE_GUIDANCE,
-                   generator=None, progress=None, render: bool = True) -> Outputs | Draft:
+                   generator=None, progress=None, render: bool = True, style_amount: float = 1.0) -> Outputs | Draft:
         """Generate again only the parts whose text changed since the last generation; the
         other parts keep exactly their motion tokens (for every variation shown). With
         render=False: a `Draft`, as for `generate`."""
@@ -437,28 +458,59 @@ class AppHandlers:
         parts = check_parts(parts, "the composed part texts (Step 2)")
         temperature = check_range(temperature, "the temperature", MIN_TEMPERATURE, MAX_TEMPERATURE)
         style_strength = check_range(style_strength, "the style strength", MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH)
-        config = GenerationConfig(generator=self._generator(generator), temperature=temperature,
-                                  style_guidance=style_strength)
+        config = self._config(generator, temperature, style_strength, style_amount)
         changed = changed_parts(session["results"][0]["parts"], parts)
         if not changed:
             raise InputError("no part text changed since the last generation: edit a part text in Step 2 first "
                              "(or press Generate for a fresh motion)")
         timings: dict[str, float] = {}
         results = []
-        for i, previous in enumerate(session["results"]):
-            progress(0.05 + 0.5 * i / len(session["results"]),
-                     desc=f"Regenerating {', '.join(sk.PART_LABELS[p] for p in changed)}")
-            generation = self.pipeline.generate(parts, seed=previous["seed"], keep_tokens=previous["tokens"],
-                                                regenerate=changed, style_motion=self._style_reference(session),
-                                                style_hint=self._style_hint(session),
-                                                content_hint=(session.get("content") or {}).get("grounded_to"),
-                                                config=config)
-            for name, value in generation.timings.items():
-                timings[name] = round(timings.get(name, 0.0) + value, 3)
-            results.append(generation)
+        with GENERATION_SLOTS:
+            for i, previous in enumerate(session["results"]):
+                progress(0.05 + 0.5 * i / len(session["results"]),
+                         desc=f"Regenerating {', '.join(sk.PART_LABELS[p] for p in changed)}")
+                results.append(self._generate_one(session, parts, config, timings, seed=previous["seed"],
+                                                  keep_tokens=previous["tokens"], regenerate=changed))
         session["results"] = [_remembered(g) for g in results]
         session["sampling"] = {"temperature": temperature, "style_strength": style_strength}
         return self._finish(session, results, timings, progress, render)
+
+    # Gallery previews ----------------------------------------------------------------------
+    def example_viewer(self, content_from, content_text, content_motion, style_from, style_text, style_motion,
+                       seconds, seed) -> dict:
+        """A gallery example's motion for the viewer: reason → compose → generate with the page's
+        default settings in a throwaway session (no video, no files), kept per example so a
+        click shows it at once (`preview_examples` fills the cache when the app starts)."""
+        key = (content_from, content_text, content_motion, style_from, style_text, style_motion, float(seconds),
+               int(seed))
+        with self._example_lock:
+            cached = self._example_viewers.get(key)
+        if cached is not None:
+            return cached
+        session = new_session()
+        content, style, _ = self.reason(session, content_from, content_text, content_motion, style_from, style_text,
+                                        style_motion, seed)
+        composed, _ = self.compose(session, content["parts"], style["parts"], seed=seed)
+        viewer = self.generate(session, composed, seconds, seed, render=False).viewer
+        with self._example_lock:
+            self._example_viewers[key] = viewer
+        return viewer
+
+    def preview_examples(self, rows: list[list]) -> threading.Thread:
+        """Compute every gallery row's viewer motion in a background thread (one after another,
+        inside the generation slots, so requests still come first at most half the time)."""
+        def run():
+            from smoogpt.render.skeleton_video import lower_thread_priority
+
+            lower_thread_priority()   # behind every request: previews only fill the cache
+            for row in rows:
+                try:
+                    self.example_viewer(*row)
+                except Exception as error:  # a broken example must not stop the app; its click says why
+                    log.warning("gallery example %s could not be previewed: %s", row[:6], error)
+        thread = threading.Thread(target=run, name="smoogpt-example-previews", daemon=True)
+        thread.start()
+        return thread
 
     # Rendering and files ---------------------------------------------------------------------
     def _finish(self, session: dict, results: list, timings: dict, progress, render: bool) -> Outputs | Draft:

@@ -18,10 +18,11 @@ from smoogpt.errors import InputError
 from smoogpt.pipeline import DEFAULT_STYLE_GUIDANCE, GENERATE_TEMPERATURE, MAX_SECONDS, MIN_SECONDS
 from ui.examples import EXAMPLES_DIR, gallery
 from ui.footer import FOOTER_MARKDOWN
-from ui.handlers import (CONTENT_FROM, MAX_STYLE_STRENGTH, MAX_TEMPERATURE, MAX_VARIATIONS, MIN_STYLE_STRENGTH,
+from ui.handlers import (CONTENT_FROM, MAX_STYLE_AMOUNT, MAX_STYLE_STRENGTH, MAX_TEMPERATURE, MAX_VARIATIONS, MIN_STYLE_STRENGTH,
                          MIN_TEMPERATURE, PARTS, SOURCE_INPUTS_A_MODE_SKIPS, STYLE_FROM, AppHandlers,
                          format_timings, named_inputs, new_session, parts_from_values, user_facing_errors, describe_reasoning)
 from ui.viewer import viewer_component
+from ui.timeline import timeline_panel
 from ui.workspace import Workspace
 
 DEFAULT_SECONDS = 4.0
@@ -29,6 +30,14 @@ DEFAULT_TEMPERATURE = GENERATE_TEMPERATURE
 DELETE_CACHE = (600, 1800)   # Gradio's copies of result files: checked every 10 min, removed after 30
 DEFINITION_CHARS = 70
 SESSION_TTL_S = 2 * 3600     # a session's uploaded motions and tokens are dropped after this
+# The events that generate and render share one queue of MOTION_CONCURRENCY running requests:
+# the generation inside is limited to two at a time (handlers.GENERATION_SLOTS) and videos render
+# one at a time on the render thread, so a request waiting only for its motion is not held
+# behind other requests' videos; beyond this, requests wait in Gradio's queue (position shown).
+EXAMPLE_PREVIEW_NOTE = ("*The example's motion plays in the viewer above; press ▶ Do it all for its texts, "
+                        "video and downloads.*")
+MOTION_CONCURRENCY = 4
+MOTION_QUEUE = {"concurrency_limit": MOTION_CONCURRENCY, "concurrency_id": "motion"}
 
 INTRO = f"""
 # SMooGPT — stylized motion through body-part text
@@ -113,6 +122,10 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                                                label="Style strength (style adapter guidance)", interactive=adapter,
                                                elem_id="style-strength")
                     gr.Markdown(strength_note, elem_id="style-strength-note")
+                    style_amount = gr.Slider(0.0, MAX_STYLE_AMOUNT, value=1.0, step=0.1, label="Style amount",
+                                             elem_id="style-amount",
+                                             info="0 = the content alone, 1 = the style as described, up to 1.5 = "
+                                                  "exaggerated (the style's retrieval weight and constraint targets)")
                     generator = gr.Radio(list(handlers.generators), value=handlers.default_generator,
                                          label="Generator", elem_id="generator",
                                          info="retrieval: real part motion from the memory of recorded takes, chosen "
@@ -124,9 +137,11 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                 example_inputs = [content_from, content_text, content_motion, style_from, style_text, style_motion,
                                   seconds, seed]
                 rows = gallery(examples_dir)
-                gr.Examples([r.row() for r in rows], inputs=example_inputs, example_labels=[r.label for r in rows],
-                            label="Examples — click one to fill the inputs above, then press ▶ Do it all",
-                            examples_per_page=len(rows), elem_id="examples", api_visibility="private")
+                examples = gr.Examples([r.row() for r in rows], inputs=example_inputs,
+                                       example_labels=[r.label for r in rows],
+                                       label="Examples — click one to see it in the viewer and fill the inputs "
+                                             "above, then press ▶ Do it all",
+                                       examples_per_page=len(rows), elem_id="examples", api_visibility="private")
 
             with gr.Column(scale=6):
                 viewer = viewer_component()
@@ -171,6 +186,8 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
         with gr.Row():
             generate_button = gr.Button("3 · Generate", variant="primary", elem_id="generate")
             regenerate_button = gr.Button("Regenerate edited parts only", elem_id="regenerate")
+        with gr.Accordion("Timeline · several actions in a row, up to 60 s", open=False, elem_id="timeline-panel"):
+            timeline_panel(pipeline, handlers.workspace)
         gr.Markdown(FOOTER_MARKDOWN, elem_id="footer")
 
         # API-only endpoint: the whole chain with a compact answer (hidden outputs).
@@ -219,6 +236,10 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
             return [outputs.video, outputs.filmstrip, outputs.files, outputs.texts_markdown,
                     format_timings(outputs.timings), outputs.viewer, state]
 
+        def viewer_first(draft):
+            """Only the viewer's new motion: the page has one component to update before it plays."""
+            return [gr.skip()] * (len(result_components) - 2) + [draft.viewer, gr.skip()]
+
         def draft_outputs(draft, state):
             """The motion in the viewer at once; the last result's video and files cleared until
             the new ones are rendered."""
@@ -226,19 +247,22 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
 
         @user_facing_errors("Generate")
         def generate_event(*values):
-            *texts, seconds_value, seed_value, temperature_value, variations_value, strength, generator_value, state, \
-                progress = values
+            *texts, seconds_value, seed_value, temperature_value, variations_value, strength, generator_value, amount, \
+                state, progress = values
             draft = handlers.generate(state, parts_from_values(texts, "composed part texts"), seconds_value,
                                       seed_value, temperature_value, variations_value, strength,
-                                      generator=generator_value, progress=progress, render=False)
+                                      generator=generator_value, progress=progress, render=False, style_amount=amount)
+            yield viewer_first(draft)
             yield draft_outputs(draft, state)
             yield result_outputs(draft.publish(progress), state)
 
         @user_facing_errors("Regenerate")
         def regenerate_event(*values):
-            *texts, temperature_value, strength, generator_value, state, progress = values
+            *texts, temperature_value, strength, generator_value, amount, state, progress = values
             draft = handlers.regenerate(state, parts_from_values(texts, "composed part texts"), temperature_value,
-                                        strength, generator=generator_value, progress=progress, render=False)
+                                        strength, generator=generator_value, progress=progress, render=False,
+                                        style_amount=amount)
+            yield viewer_first(draft)
             yield draft_outputs(draft, state)
             yield result_outputs(draft.publish(progress), state)
 
@@ -246,15 +270,15 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
             """Reason → compose → generate. With keep_going_after_reason, a later step's input
             error becomes a warning and (content, style, None, None) is returned, so the page
             still shows Step 1's texts to edit. With render=False the last item is a Draft."""
-            *sources, seconds_value, seed_value, temperature_value, variations_value, strength, generator_value, state, \
-                progress = values
+            *sources, seconds_value, seed_value, temperature_value, variations_value, strength, generator_value, amount, \
+                state, progress = values
             content, style, spent = handlers.reason(state, *sources, seed_value, progress=_scaled(progress, 0, 0.3))
             try:
                 composed, compose_spent = handlers.compose(state, content["parts"], style["parts"], seed=seed_value,
                                                            progress=_scaled(progress, 0.3, 0.5))
                 outputs = handlers.generate(state, composed, seconds_value, seed_value, temperature_value,
                                             variations_value, strength, generator=generator_value,
-                                            progress=_scaled(progress, 0.5, 1.0), render=render)
+                                            progress=_scaled(progress, 0.5, 1.0), render=render, style_amount=amount)
             except InputError as error:
                 if not keep_going_after_reason:
                     raise
@@ -272,7 +296,10 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                 yield [*reason_outputs(content, style), *unchanged, state]
                 return
             steps = [*reason_outputs(content, style), *[composed[p] for p in PARTS], *[False] * len(PARTS)]
-            yield [*steps, *draft_outputs(draft, state)]       # the viewer plays while the video renders
+            # The viewer's motion alone first (the page updates one component), then the texts;
+            # the viewer plays while the video renders.
+            yield [*[gr.skip()] * len(steps), *viewer_first(draft)]
+            yield [*steps, *draft_outputs(draft, state)]
             yield [*steps, *result_outputs(draft.publish(values[-1]), state)]
 
         @user_facing_errors("Stylize")
@@ -282,8 +309,8 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
             bvh = next(f for f in outputs.files if f.endswith(".bvh"))
             return outputs.video, bvh, outputs.texts_json
 
-        settings_names = ["seconds", "seed", "temperature", "variations", "style_strength", "generator"]
-        settings = [seconds, seed, temperature, variations, style_strength, generator]
+        settings_names = ["seconds", "seed", "temperature", "variations", "style_strength", "generator", "style_amount"]
+        settings = [seconds, seed, temperature, variations, style_strength, generator, style_amount]
         result_components = [video, filmstrip, downloads, texts_used, timings, viewer, session]
         reason_components = [content_global, *content_boxes, *style_boxes, grounding]
         sources = [content_from, content_text, content_motion, style_from, style_text, style_motion]
@@ -302,18 +329,31 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
         generate_button.click(
             named_inputs(generate_event, [f"composed_{p}" for p in part_names] + settings_names + ["session"]),
             [*composed_boxes, *settings, session], result_components, api_name="generate", show_progress_on=[video],
-            scroll_to_output=True)
+            scroll_to_output=True, **MOTION_QUEUE)
         regenerate_button.click(
             named_inputs(regenerate_event, [f"composed_{p}" for p in part_names]
-                         + ["temperature", "style_strength", "generator", "session"]),
-            [*composed_boxes, temperature, style_strength, generator, session], result_components, api_name="regenerate",
-            show_progress_on=[video], scroll_to_output=True)
+                         + ["temperature", "style_strength", "generator", "style_amount", "session"]),
+            [*composed_boxes, temperature, style_strength, generator, style_amount, session], result_components,
+            api_name="regenerate",
+            show_progress_on=[video], scroll_to_output=True, **MOTION_QUEUE)
         do_all_event_handle = do_all.click(
             named_inputs(do_it_all_event, [*source_names, *settings_names, "session"],
                          optional=SOURCE_INPUTS_A_MODE_SKIPS),
             [*sources, *settings, session],
             [*reason_components, *composed_boxes, *keep_boxes, *result_components], api_name="do_it_all",
-            show_progress_on=[video])
+            show_progress_on=[video], **MOTION_QUEUE)
+        # A gallery example opens in the viewer at once (its motion computed when the app started;
+        # one not ready yet is generated inside the generation slots).
+        @user_facing_errors("Example")
+        def example_preview(*values):
+            *row, _progress = values
+            return handlers.example_viewer(*row), EXAMPLE_PREVIEW_NOTE
+
+        examples.load_input_event.then(named_inputs(example_preview, [c.elem_id.replace("-", "_") for c in example_inputs]),
+                                       example_inputs, [viewer, texts_used], api_visibility="private",
+                                       show_progress="hidden", concurrency_limit=None)   # a cache look-up
+        handlers.preview_examples([r.row() for r in rows])
+
         # An unknown content: its nearest known contents, one click away (they fill the content text).
         def nearest_contents(state):
             understanding = ((state or {}).get("content") or {}).get("understanding") or {}
@@ -328,5 +368,5 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
                             api_visibility="private", concurrency_limit=None)
         stylize_button.click(
             named_inputs(stylize_event, [*source_names, *settings_names], optional=SOURCE_INPUTS_A_MODE_SKIPS),
-            [*sources, *settings], [api_video, api_bvh, api_texts], api_name="stylize")
+            [*sources, *settings], [api_video, api_bvh, api_texts], api_name="stylize", **MOTION_QUEUE)
     return demo

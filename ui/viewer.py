@@ -10,14 +10,18 @@ CDN. three.js is committed as one tree-shaken, minified ES module
     return viewer_payload(joints, motion_id)    # from a handler, as the viewer's new value
 
 The payload: {"id", "fps", "frames", "parents", "joint_part", "parts": [{"name", "label",
-"color"}], "joints": flat (T·22·3) list in metres rounded to 1 mm, "contacts": {"left",
-"right"}: 0/1 per frame, "contact_colors", "feet", "hips", "head", "ground", "regenerated"}.
+"color"}], "joints_b64": the (T, 22, 3) positions in metres, rounded to 1 mm, as base64 of
+little-endian float32 (`decode_joints` reads it back), "contacts": {"left", "right"}: a
+string of "0"/"1" per frame, "contact_colors", "feet", "hips", "head", "ground",
+"regenerated"}. One string instead of thousands of JSON numbers: Gradio's page copies and
+compares a component's value on every update, and a 12-s clip is 15,840 numbers.
 Part colours follow the video's sides (`RenderConfig`): left parts warm, right parts cool,
 the arm in the side's colour and the leg a darker shade of it; spine slate, root teal.
 """
 
 from __future__ import annotations
 
+import base64
 import uuid
 from pathlib import Path
 
@@ -30,7 +34,7 @@ from smoogpt.render.geometry import RenderConfig, floor_height
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 VIEWER_MODULE = STATIC_DIR / "viewer.js"
-JOINT_DECIMALS = 3            # 1 mm: finer than the models' accuracy, and a 12-s clip stays ~100 kB
+JOINT_DECIMALS = 3            # 1 mm: finer than the models' accuracy; unchanged joints stay bit-identical
 LEG_SHADE = 0.72              # a leg is its side's colour darkened, so arm and leg differ on each side
 
 
@@ -71,8 +75,8 @@ def viewer_payload(joints: np.ndarray, motion_id: str | None = None, regenerated
         "parents": list(sk.PARENTS),
         "joint_part": _joint_parts(),
         "parts": [{"name": p, "label": sk.PART_LABELS[p], "color": colors[p]} for p in sk.PART_NAMES],
-        "joints": np.round(joints, JOINT_DECIMALS).reshape(-1).tolist(),
-        "contacts": {side: [int(v) for v in contacts[side]] for side in ("left", "right")},
+        "joints_b64": base64.b64encode(np.round(joints, JOINT_DECIMALS).astype("<f4").tobytes()).decode("ascii"),
+        "contacts": {side: "".join("1" if v else "0" for v in contacts[side]) for side in ("left", "right")},
         "contact_colors": {"left": colors["left_leg"], "right": colors["right_leg"]},
         "feet": {"left": J["left_foot"], "right": J["right_foot"]},
         "hips": {"left": J["left_hip"], "right": J["right_hip"]},
@@ -81,6 +85,12 @@ def viewer_payload(joints: np.ndarray, motion_id: str | None = None, regenerated
         "floor": {"light": _hex(config.floor_light), "dark": _hex(config.floor_dark), "tile": config.tile_size},
         "regenerated": list(regenerated),
     }
+
+
+def decode_joints(payload: dict) -> np.ndarray:
+    """The payload's joints as (T, NUM_JOINTS, 3) float32 (what the browser decodes)."""
+    flat = np.frombuffer(base64.b64decode(payload["joints_b64"]), dtype="<f4")
+    return flat.reshape(payload["frames"], len(payload["parents"]), 3)
 
 
 TEMPLATE = """

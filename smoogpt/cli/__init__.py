@@ -34,6 +34,7 @@ COMMAND_MODULES = (
     "smoogpt.cli.memory_commands",
     "smoogpt.cli.fidelity_commands",
     "smoogpt.cli.content_commands",
+    "smoogpt.cli.timeline_commands",
     "smoogpt.cli.study_commands",
 )
 

@@ -3,6 +3,8 @@
     python -m smoogpt bench all --quick --json docs/results.json --markdown docs/results.md
     python -m smoogpt bench all --json docs/results.json --markdown docs/results.md \
         --no-pretrain-lm runs/lm_no_pretrain/export
+    python -m smoogpt bench all --tables open --json docs/results.json --markdown docs/results.md
+        # the open contents' section alone: docs/results_open.json, docs/results_open.md
 
 Trains nothing: loads the shipped pipeline (assets/lm, assets/tokenizer, assets/diffusion
 when present) and evaluators (assets/evaluators), generates every method × protocol,
@@ -52,7 +54,37 @@ def register(commands, train, bench) -> None:
                    help="labels per protocol and seed (default 3 with --quick, else 20)")
     b.add_argument("--seeds", type=int, nargs="+", default=None, help="seeds (default 0 1 2)")
     b.add_argument("--cache", type=Path, default=None, help="built dataset folder")
+    b.add_argument("--tables", nargs="+", choices=("paper", "open"), default=["paper", "open"],
+                   help="which sections: the paper's tables and/or the open contents' section "
+                   "(smoogpt.eval.bench.open_contents_suite, written beside --json/--markdown as <stem>_open.*)")
+    b.add_argument("--open-retrieval", type=Path, default=Path("assets/evaluators/retrieval-open"),
+                   help="the open contents' retrieval evaluator folder")
     b.set_defaults(func=run_bench_all)
+
+
+def run_open_section(args, pipeline) -> None:
+    """The open contents' section of bench all: <json stem>_open.json, <markdown stem>_open.md
+    (+ its bar chart), and a link block in the markdown."""
+    from smoogpt.cli import CommandError
+    from smoogpt.errors import InputError
+    from smoogpt.eval.bench.open_contents_suite import DEFAULT_SEEDS, run_open_contents, write_open_outputs
+    from smoogpt.eval.retrieval import TextMotionRetrieval
+
+    try:
+        retrieval = TextMotionRetrieval.from_pretrained(args.open_retrieval)
+    except InputError as error:
+        raise CommandError(str(error)) from None
+    if pipeline.style_grounder is not None:
+        retrieval.sentence_encoder = pipeline.style_grounder.encoder
+    section = run_open_contents(pipeline, retrieval, seeds=tuple(args.seeds or DEFAULT_SEEDS))
+    written = write_open_outputs(
+        section, args.json.with_name(args.json.stem + "_open.json") if args.json else None,
+        args.markdown.with_name(args.markdown.stem + "_open.md") if args.markdown else None,
+        results_markdown=args.markdown)
+    for target in section["targets"]:
+        print(f"{target['target']}: {target['value']} ({target['threshold']})")
+    for what, path in written.items():
+        log.info("wrote open contents %s: %s", what, path)
 
 
 def run_bench_all(args) -> int:
@@ -77,6 +109,9 @@ def run_bench_all(args) -> int:
         pipeline = SMooGPT.from_pretrained(args.assets)
     except FileNotFoundError as error:
         raise CommandError(str(error)) from None
+    if "paper" not in args.tables:
+        run_open_section(args, pipeline)
+        return 0
     no_pretrain = None
     if args.no_pretrain_lm is not None:
         from smoogpt.lm.model import SMooGPTLanguageModel
@@ -103,4 +138,6 @@ def run_bench_all(args) -> int:
         print(f"{table.title}\n{suite_report.table_markdown(results, table)}")
     for what, path in written.items():
         log.info("wrote %s: %s", what, path)
+    if "open" in args.tables:
+        run_open_section(args, pipeline)
     return 0

@@ -7,6 +7,8 @@
     generate --content "a person walks forward" --style old --out out/ [--seconds 6] [--seed 0]
     generate --content-motion walk.bvh --style-motion zombie.bvh --out out/ --no-video
     generate --parts-json composed.json --out out/              (skip reasoning and composition)
+    generate --content "a person walks forward" --then "a person waves" --out out/   (a timeline)
+    generate --timeline walk_then_wave.json --style old --out out/                   (smoogpt/timeline.py)
 
 `generate` writes out/motion.npy (T, 263), joints.npy (T, 22, 3), motion.bvh, parts.json
 (content, style and composed parts), timings.json and video.mp4 (unless --no-video), all
@@ -59,6 +61,10 @@ def register(commands, train, bench) -> None:
     style.add_argument("--style-motion", type=Path, help="style as a BVH or .npy motion file")
     generate.add_argument("--parts-json", type=Path,
                           help="six part texts to generate from directly (reasoning and composition are skipped)")
+    generate.add_argument("--timeline", type=Path,
+                          help="a timeline file (JSON segments, smoogpt/timeline.py): one motion of up to 60 s")
+    generate.add_argument("--then", action="append", metavar="CONTENT",
+                          help="a content that follows --content (repeat for more), each --seconds long")
     generate.add_argument("--seconds", type=float, default=6.0, help="clip length, 1-12 s (default 6)")
     generate.add_argument("--out", type=Path, required=True, help="output folder")
     generate.add_argument("--no-video", dest="video", action="store_false", help="do not render video.mp4")
@@ -73,6 +79,9 @@ def register(commands, train, bench) -> None:
                           help=f"motion-token sampling temperature (default {GENERATE_TEMPERATURE}; 0 = greedy)")
     generate.add_argument("--top-k", type=int, default=GENERATE_TOP_K,
                           help=f"with sampling: keep the k most likely codes (default {GENERATE_TOP_K})")
+    generate.add_argument("--style-strength", type=float, default=1.0,
+                          help="how much of the style: 0 the content alone, 1 as described (default), up to 1.5 "
+                               "exaggerated (scales the style's retrieval weight and its constraint targets)")
     generate.add_argument("--style-guidance", type=float, default=DEFAULT_STYLE_GUIDANCE,
                           help="style adapter guidance weight for --style-motion (default 0: the shipped "
                                "adapter does not help yet, see docs/diffusion.md)")
@@ -162,10 +171,20 @@ def _compose(args) -> int:
     return 0
 
 
+def _generation_config(args) -> GenerationConfig:
+    return GenerationConfig(generator=args.generator, use_diffusion=args.diffusion, temperature=args.temperature,
+                            top_k=args.top_k, style_guidance=args.style_guidance, pace_control=args.pace_control,
+                            constraints=args.constraints, composer=args.composer, style_strength=args.style_strength)
+
+
 def _generate(args) -> int:
     from smoogpt.outputs import write_generation_files
     from smoogpt.pipeline import check_seconds, check_text
 
+    if args.timeline is not None or args.then:
+        from smoogpt.cli.timeline_commands import generate_timeline_files
+
+        return generate_timeline_files(args, _load_pipeline, _generation_config(args))
     check_seconds(args.seconds)
     parts = None
     if args.parts_json is not None:
@@ -187,9 +206,7 @@ def _generate(args) -> int:
     start = time.perf_counter()
     pipeline = _load_pipeline(args)
     load_seconds = time.perf_counter() - start
-    config = GenerationConfig(generator=args.generator, use_diffusion=args.diffusion, temperature=args.temperature,
-                              top_k=args.top_k, style_guidance=args.style_guidance, pace_control=args.pace_control,
-                              constraints=args.constraints, composer=args.composer)
+    config = _generation_config(args)
     if parts is not None:
         generation = pipeline.generate(parts, seconds=args.seconds, seed=args.seed, style_motion=args.style_motion,
                                        config=config)

@@ -63,9 +63,14 @@ SEGMENTS = {
     "cmu-iclone/001_01": [("jump", 2.0, 8.0), ("jump", 10.0, 16.0), ("jump", 18.0, 22.9)],  # forward jumps, turns between
     "cmu-iclone/002_06": [("pick up", 0.0, 16.0)],                                  # bend over, scoop up, rise
     "cmu-m21/jump": [("jump", 0.0, 4.0), ("jump", 10.0, 17.3)],                    # between: a deep crouch
+    "cmu-iclone/001_08": [("climb", 1.5, 7.5)],      # playground: hands onto the frame, climbs up to stand on it
+    "cmu-iclone/001_14": [("climb", 2.0, 5.0)],      # test take: climbs up onto the bars (then drops down)
 }
 CYCLIC = ("deepmimic/jog", "deepmimic/spin", "deepmimic/dance_a", "deepmimic/dance_b", "deepmimic/dance_spin",
           "deepmimic/crawl", "deepmimic/stealthy_walk")
+# Contents that end in another state than they begin (down on the floor, up on a frame): a clip longer
+# than their segment holds the end instead of doing it again (smoogpt.memory.Retriever).
+END_STATE_CONTENTS = ("lie down", "get up", "climb")
 # Feature channels that are velocities (root yaw rate, root XZ velocity, local joint velocities):
 # zero on a held pose.
 _VELOCITY_CHANNELS = np.r_[0:3, 193:259]

@@ -18,6 +18,9 @@ Names (kept stable: the results tables and study files use them):
   out of retrieval's candidates (only the memory's train takes answer): what copying the
   upload's parts adds.
 - `smoogpt-no-diffusion`: the same without the diffusion head ("w/o DF").
+- `smoogpt-no-constraints`: the default chain without the text constraints and pace control
+  (`GenerationConfig(constraints=False, pace_control=False)`): the motion as retrieved. The
+  constraints must not lose a style this row keeps (issue 35: smoogpt ≥ it on SRA-L).
 - `smoogpt-no-compose`: content and style part texts concatenated per part instead of
   composed by the model ("w/o composition").
 - `global-text`: content and style merged into one sentence by a fixed template and the
@@ -99,6 +102,7 @@ METHODS: dict[str, MethodFn] = {name: _named(name, fn) for name, fn in {
     "smoogpt-no-style-prior": _stylize(GenerationConfig(style_prior=False, content_prior=False)),
     "smoogpt-content-prior": _stylize(GenerationConfig(content_prior=True)),
     "smoogpt-no-upload-windows": _stylize(GenerationConfig(upload_candidates=False)),
+    "smoogpt-no-constraints": _stylize(GenerationConfig(constraints=False, pace_control=False)),
     "smoogpt-no-compose": _no_compose, "global-text": _global_text,
     "retrieval": retrieval_method}.items()}
 

@@ -143,12 +143,12 @@ EVALUATOR_LICENSE = ("CC BY-NC 4.0 (trained on the Bandai Namco Research Motion 
 def write_pretrained(directory: str | Path, model: nn.Module, format_name: str, version: int,
                      config: dict, dtype: torch.dtype, keep_float32: tuple[str, ...] = ("mean", "std"),
                      extra_meta: dict | None = None) -> Path:
-    """Save an evaluator (smoogpt.checkpoint's format, with the evaluators' licence note)
-    and its normaliser (mean.npy, std.npy); floating weights in `dtype`, `keep_float32` as
-    they are."""
+    """Save an evaluator (smoogpt.checkpoint's format, with the evaluators' licence note, which
+    extra_meta["license"] replaces for one trained on other data) and its normaliser (mean.npy,
+    std.npy); floating weights in `dtype`, `keep_float32` as they are."""
     state = model.state_dict()
     low = {name for name, t in state.items() if t.is_floating_point() and name not in keep_float32}
     directory = checkpoint.write_pretrained(directory, state, format_name, version, config, dtype, low,
-                                            {**(extra_meta or {}), "license": EVALUATOR_LICENSE})
+                                            {"license": EVALUATOR_LICENSE, **(extra_meta or {})})
     Normalizer(model.mean.cpu().numpy(), model.std.cpu().numpy()).save(directory)
     return directory

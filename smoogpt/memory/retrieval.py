@@ -169,8 +169,15 @@ class Retrieved:
 class Retriever:
     """Scores memory windows against part texts; see the module docstring."""
 
-    def __init__(self, memory: PartMemory, encoder, tokenizer=None):
+    def __init__(self, memory: PartMemory, encoder, tokenizer=None, whole_actions: bool = False,
+                 held_contents: tuple[str, ...] = ()):
         self.memory = memory
+        # An open shard's takes are labelled segments, each one whole action (a squat down and up):
+        # a window shorter than the clip grows over the rest of its segment; then it loops (another
+        # roll, another arm circle), unless its content ends somewhere else than it began
+        # (`held_contents`: lying down stays down, a climb stays up), which holds its last code.
+        self.whole_actions = whole_actions
+        self.held_contents = frozenset(held_contents)
         self.encoder = encoder
         self.tokenizer = tokenizer
         if encoder.fingerprint != memory.encoder_fingerprint:
@@ -281,15 +288,16 @@ class Retriever:
 
     # -- choosing ---------------------------------------------------------------------------------
     def _pick(self, scores: np.ndarray, rng: np.random.Generator, styles: tuple[str, ...],
-              contents: tuple[str, ...] = ()) -> int:
-        """The window to use: the preferred style's best within STYLE_MARGIN of the best, then
+              contents: tuple[str, ...] = (), style_margin: float | None = None) -> int:
+        """The window to use: the preferred style's best within `style_margin` of the best, then
         the preferred content's best within CONTENT_MARGIN of that, then the seed among ties."""
+        style_margin = STYLE_MARGIN if style_margin is None else style_margin   # read at call time
         best = float(scores.max())
         if not np.isfinite(best):
             raise InputError("no memory window is left to retrieve from")
         allowed = np.isfinite(scores)
         for style in styles:   # in order of preference
-            styled = allowed & (scores >= best - STYLE_MARGIN) & (self._take_styles == style)
+            styled = allowed & (scores >= best - style_margin) & (self._take_styles == style)
             if styled.any():   # the style's best windows are the ties
                 allowed, best = styled, float(scores[styled].max())
                 break
@@ -303,7 +311,7 @@ class Retriever:
     def retrieve(self, parts: dict[str, str], length: int, seed: int = 0,
                  style: str | tuple[str, ...] | None = None, only: tuple[str, ...] | None = None,
                  exclude_take: str | None = None, content: str | tuple[str, ...] | None = None,
-                 require_content: str | None = None) -> Retrieved:
+                 require_content: str | None = None, style_margin: float | None = None) -> Retrieved:
         """Six token streams of `length` tokens for six part texts (see the module docstring).
         style: a memory style label preferred within STYLE_MARGIN of the best, or several in
         order of preference (an upload's own windows, then the style it is nearest to); None:
@@ -313,7 +321,9 @@ class Retriever:
         language model's training references come from other takes than their target).
         require_content: a memory content label every part must come from, when the memory holds
         it (the pipeline asks it for a content only the open sources' shards hold — a jump, a
-        squat — whose windows the part texts alone do not single out)."""
+        squat — whose windows the part texts alone do not single out). style_margin: how far
+        below the best the named style's windows still win (the pipeline's style strength
+        scales it: 0 gives the style no weight)."""
         if length < 1:
             raise InputError(f"length must be at least one token, got {length}")
         from smoogpt.text.path_clauses import retrieval_parts
@@ -344,7 +354,7 @@ class Retriever:
             tokens, sources = {}, {}
             for p in only:
                 w = self._pick(self._best_for(p, totals, recalls, locomotion, self.action_windows(p, parts[p])), rng, styles,
-                               contents)
+                               contents, style_margin)
                 tokens[p] = self._read_streams(w, length, body=body)[p]
                 sources[p] = self._source(w, totals[p][w], recalls[p][w], "best window for this part")
             return Retrieved(tokens, sources, float(np.mean([totals[p].max() for p in only])))
@@ -354,7 +364,7 @@ class Retriever:
             # a bow is done by the whole body (hips back, knees): the body comes from a bowing window
             kept = np.where(actions["backbone"], scores, -np.inf)
             scores = kept if np.isfinite(kept).any() else scores
-        w = self._pick(scores, rng, styles, contents)
+        w = self._pick(scores, rng, styles, contents, style_margin)
         tokens = self._read_streams(w, length, body=body)
         sources = {p: self._source(w, totals[p][w], recalls[p][w], "whole-body window") for p in sk.PART_NAMES}
         for p in REPLACEABLE:
@@ -368,7 +378,7 @@ class Retriever:
                 if candidates is None:
                     continue
                 why = f"the asked style's own, fitting the text as well as the body's \"{body_text}\""
-            other = self._pick(candidates, rng, styles, contents)
+            other = self._pick(candidates, rng, styles, contents, style_margin)
             shift = self._phase_shift(w, other, length) if p.endswith("_arm") else 0
             tokens[p] = self._read_streams(other, length, shift, body=body)[p]
             sources[p] = self._source(other, totals[p][other], recalls[p][other],
@@ -518,9 +528,15 @@ class Retriever:
         n = len(streams[sk.PART_NAMES[0]])
         first, end = self._span(window, body)
         first, end = int(np.clip(first + shift, 0, n - 1)), int(np.clip(end + shift, 1, n))
+        if self.whole_actions and end - first < length:
+            end = min(n, first + length)
+            first = max(0, end - length)
         if end - first >= length:
             return {p: s[first:first + length] for p, s in streams.items()}
         span = {p: s[first:end] for p, s in streams.items()}
+        if self.whole_actions and str(m.take_contents[take]) in self.held_contents:
+            index = np.minimum(np.arange(length), end - first - 1)
+            return {p: s[index] for p, s in span.items()}
         k = self._loop_point(take, first, span)
         order = list(range(end - first))
         while len(order) < length:

@@ -82,6 +82,8 @@ class ActionThresholds:
     squat_ratio: float = 0.6         # pelvis height / standing pelvis height below this → squatting
     squat_knee_deg: float = 80.0     # knee flexion (180 − the knee angle) above this while squatting
     risen_ratio: float = 0.85        # ... above this → standing again
+    climb_rise: float = 0.3          # m: climbing: the pelvis ends this much above where it started ...
+    climb_feet_rise: float = 0.25    # m: ... with both feet this far above their starting floor (standing on what it climbed)
     jump_guard_s: float = 0.5        # a dip this close before a take-off or after a landing is part of the jump
     sit_ratio: float = 0.72          # pelvis low for sitting ...
     sit_behind: float = 0.25         # m: ... and this far behind the ankles (only a seat holds that)
@@ -138,6 +140,17 @@ class ArmActions:
     reaches_up: bool          # stretched straight up, on the toes
 
 
+def _climbs(j: np.ndarray, held_frames: int, th) -> bool:
+    """Climbed up onto something: over the clip's last `held_frames` the pelvis is `climb_rise`
+    above its height over the first ones and both feet `climb_feet_rise` above their first floor
+    (a jump comes down again; standing on the frame it climbed does not)."""
+    n = max(1, min(held_frames, len(j) // 4))
+    feet = np.minimum(j[:, J["left_ankle"], 1], j[:, J["right_ankle"], 1])
+    pelvis_rise = float(np.median(j[-n:, J["pelvis"], 1]) - np.median(j[:n, J["pelvis"], 1]))
+    feet_rise = float(np.median(feet[-n:]) - np.median(feet[:n]))
+    return pelvis_rise >= th.climb_rise and feet_rise >= th.climb_feet_rise
+
+
 @dataclass(frozen=True)
 class LegActions:
     side: str
@@ -173,6 +186,7 @@ class ActionStats:
     claps: int                # hands meeting in front of the chest
     two_hand_throws: int      # both hands thrown together from the chest or over the head
     inverted_share: float     # share of frames with the head below the pelvis
+    climbs: bool              # ends higher up, standing on something (a frame, a ledge): climbed onto it
     flip: str                 # "backward", "forward", "sideways" (cartwheel) or "" — the body's rotation
     left_arm: ArmActions
     right_arm: ArmActions
@@ -575,4 +589,5 @@ def measure_actions(joints: np.ndarray, forward: np.ndarray, standing: float, fl
         gets_down=_edge_state(risen, held_frames, False) and _edge_state(down, held_frames, True),
         crawl_share=float(on_all_fours.mean()), crawl_speed=crawl_speed, bend_to_floor=bend_to_floor,
         claps=claps if claps >= th.min_claps else 0, two_hand_throws=two_hand_throws, inverted_share=float(inverted.mean()), flip=flip,
+        climbs=_climbs(j, held_frames, th),
         left_arm=arms["left"], right_arm=arms["right"], left_leg=legs["left"], right_leg=legs["right"])

@@ -26,6 +26,9 @@ calibrated on the Bandai Namco takes (see its docstring).
 
 from __future__ import annotations
 
+import hashlib
+import threading
+from collections import OrderedDict
 from dataclasses import asdict, dataclass
 from typing import Sequence
 
@@ -866,12 +869,38 @@ def _measure_leg(b: _Body, side: str, th: Thresholds) -> LegStats:
         still=bool(np.percentile(ankle_speed, 90) < th.still_leg_speed))
 
 
+_MEASURED: "OrderedDict[tuple, MotionStats]" = OrderedDict()
+_MEASURED_SIZE = 64
+_MEASURED_LOCK = threading.Lock()
+
+
 def measure(joints: np.ndarray, thresholds: Thresholds = THRESHOLDS,
             action_thresholds: ActionThresholds = ACTION_THRESHOLDS) -> MotionStats:
     """Measure a motion: joints (T, 22, 3) in metres, Y up, at FPS → MotionStats.
 
-    Raises MotionFileError for a badly shaped or non-finite array.
+    Raises MotionFileError for a badly shaped or non-finite array. The last few results are
+    kept by the joints' bytes: one generation measured 17 distinct motions 131 times (the
+    constraints re-check every claim on the same edit), 12 ms each; MotionStats is frozen.
     """
+    array = np.asarray(joints)
+    key = None
+    if isinstance(array, np.ndarray) and array.dtype.kind == "f":
+        digest = hashlib.blake2b(np.ascontiguousarray(array).view(np.uint8).reshape(-1), digest_size=16).digest()
+        key = (digest, array.shape, array.dtype.str, thresholds, action_thresholds)
+        with _MEASURED_LOCK:
+            if key in _MEASURED:
+                _MEASURED.move_to_end(key)
+                return _MEASURED[key]
+    stats = _measure(joints, thresholds, action_thresholds)
+    if key is not None:
+        with _MEASURED_LOCK:
+            _MEASURED[key] = stats
+            while len(_MEASURED) > _MEASURED_SIZE:
+                _MEASURED.popitem(last=False)
+    return stats
+
+
+def _measure(joints: np.ndarray, thresholds: Thresholds, action_thresholds: ActionThresholds) -> MotionStats:
     b = _prepare(joints, thresholds)
     standing = _standing_pelvis_height(b)
     actions = measure_actions(b.joints, b.forward, standing, b.flat_ankle, action_thresholds)

@@ -72,6 +72,16 @@ def forward_directions(joints: np.ndarray, smooth: bool = True) -> np.ndarray:
     return forward / np.linalg.norm(forward, axis=-1, keepdims=True).clip(1e-8)
 
 
+def facing_yaw(joints: np.ndarray, smoothing_frames: float = 3.0) -> np.ndarray:
+    """(T,) unwrapped facing yaw, radians, + = to the body's left (+Z turning towards +X),
+    from hips and shoulders smoothed over `smoothing_frames` only: the features' heading
+    (σ = HEADING_SMOOTHING_FRAMES, as HumanML3D's) averages a spin's facings to nothing."""
+    facing = forward_directions(joints, smooth=False)
+    if smoothing_frames > 0 and len(facing) > 1:
+        facing = gaussian_filter1d(facing, smoothing_frames, axis=0, mode="nearest")
+    return np.unwrap(np.arctan2(facing[:, 0], facing[:, 2]))
+
+
 # --- skeleton canonicalisation ----------------------------------------------------------
 def validate_joints(joints: np.ndarray, min_frames: int = 2) -> np.ndarray:
     """Check a (T, 22, 3) joint array and return it as float64; MotionFileError otherwise."""

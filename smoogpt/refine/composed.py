@@ -37,6 +37,12 @@ HOP_HELD_UP = 0.30            # m: ... and this far above the standing leg's ank
 KNEEL_SECONDS = 1.0           # going down onto the knee
 KNEEL_FOOT_FORWARD = 0.45     # m: the front foot ahead of its hip
 KNEEL_CLEARANCE = 0.04        # m: the kneeling knee above the floor
+SIT_START_SECONDS = 0.5       # standing before sitting down ...
+SIT_SECONDS = 1.5             # ... then going down onto the seat over this
+SIT_SEAT_HEIGHT = 0.42        # m: the seat above the toe joints' floor (about 3 cm above the ground): a 0.45 m chair
+SIT_PELVIS_ABOVE_SEAT = 0.08  # m: the pelvis joint above the seat it sits on
+SIT_LEAN_DEG = 30.0           # the trunk leans forward this far halfway down (the weight over the feet) ...
+SIT_SEATED_LEAN_DEG = 5.0     # ... and sits nearly upright
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -63,11 +69,17 @@ def _pose_arm(out: np.ndarray, side: str, wrist: np.ndarray, pole: np.ndarray) -
     out[:, J[f"{side}_wrist"]] = wrist
 
 
-def _pose_leg(out: np.ndarray, side: str, ankle: np.ndarray, pole: np.ndarray) -> None:
+def _leg_bones(out: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
+    return _bone(out, f"{side}_hip", f"{side}_knee"), _bone(out, f"{side}_knee", f"{side}_ankle")
+
+
+def _pose_leg(out: np.ndarray, side: str, ankle: np.ndarray, pole: np.ndarray,
+              bones: tuple[np.ndarray, np.ndarray] | None = None) -> None:
     """Knee by two-bone IK towards `pole`, the ankle to `ankle` (clamped to the leg's reach),
-    the foot carried along rigidly with the ankle."""
+    the foot carried along rigidly with the ankle. bones: (thigh, shin) lengths, measured before
+    the hips were moved (after, hip → knee is no longer the thigh)."""
     hip = out[:, J[f"{side}_hip"]]
-    thigh, shin = _bone(out, f"{side}_hip", f"{side}_knee"), _bone(out, f"{side}_knee", f"{side}_ankle")
+    thigh, shin = bones if bones is not None else _leg_bones(out, side)
     reach = ankle - hip
     distance = np.linalg.norm(reach, axis=-1, keepdims=True)
     ankle = hip + reach * np.minimum(1.0, (thigh + shin)[:, None] * 0.999 / distance.clip(1e-9))
@@ -97,14 +109,19 @@ class ComposedContent:
     def body_override(self) -> tuple[str, ...]:
         return tuple(p for p in sk.PART_NAMES if self.parts[p] != self.body[p])
 
-    def apply(self, joints: np.ndarray) -> tuple[np.ndarray, dict]:
+    def apply(self, joints: np.ndarray, parts: dict[str, str] | None = None) -> tuple[np.ndarray, dict]:
+        """The composed parts made on `joints`, as the request's texts `parts` say (the side a hop
+        stands on, the knee a kneel goes down on); without them, as the content's own texts."""
         out = np.array(joints, dtype=np.float64, copy=True)
+        parts = self.parts if parts is None else parts
         if self.name == "clap":
             out = _clap(out)
         elif self.name == "hop":
-            out = _hop(out, self.parts)
+            out = _hop(out, parts)
         elif self.name == "kneel":
-            out = _kneel(out, self.parts)
+            out = _kneel(out, parts)
+        elif self.name == "sit down":
+            out = _sit_down(out)
         return out.astype(np.float32), {"content": self.name, "parts_made": list(self.edited),
                                         "from": dict(self.sources)}
 
@@ -156,6 +173,20 @@ def _kneel_side(parts: dict[str, str]) -> str:
     return "left"
 
 
+def _above_floor(base: np.ndarray, end: np.ndarray, length: np.ndarray, forward: np.ndarray,
+                 lowest: float) -> np.ndarray:
+    """`end` of a bone from `base`, swung back (against `forward`) where it went below `lowest`,
+    its length kept: a shin going down onto the floor lies back along it, not through it."""
+    below = end[:, 1] < lowest
+    if not below.any():
+        return end
+    out = end.copy()
+    dy = np.maximum(lowest - base[below, 1], -length[below])
+    flat = np.sqrt(np.maximum(length[below] ** 2 - dy ** 2, 0.0))
+    out[below] = base[below] - forward[below] * flat[:, None] + UP * dy[:, None]
+    return out
+
+
 def _kneel(out: np.ndarray, parts: dict[str, str]) -> np.ndarray:
     down = _kneel_side(parts)
     front = "right" if down == "left" else "left"
@@ -172,6 +203,8 @@ def _kneel(out: np.ndarray, parts: dict[str, str]) -> np.ndarray:
              {J[f"{s}_{n}"] for s in SIDES for n in ("knee", "ankle", "foot")}]
     planted = {s: out[:, J[f"{s}_ankle"]].copy() for s in SIDES}
     feet = {s: out[:, J[f"{s}_foot"]] - out[:, J[f"{s}_ankle"]] for s in SIDES}
+    thigh_now = _bone(out, f"{down}_hip", f"{down}_knee")      # before the hips go down without the knees
+    front_bones = _leg_bones(out, front)
     out[:, upper, 1] -= drop[:, None]
     # the kneeling leg: the knee goes down to the floor under the hip (set on the thigh's length,
     # not left to the IK's bend), the shin lies back along the floor, the toes behind it
@@ -181,30 +214,85 @@ def _kneel(out: np.ndarray, parts: dict[str, str]) -> np.ndarray:
     knee_goal = hip - forward * 0.05
     knee_goal[:, 1] = floor + KNEEL_CLEARANCE
     knee = standing_knee * (1.0 - w)[:, None] + knee_goal * w[:, None]
-    thigh_now = _bone(out, f"{down}_hip", f"{down}_knee")
     knee = hip + _unit(knee - hip) * thigh_now[:, None]
     standing_shin = out[:, J[f"{down}_ankle"]] - standing_knee
     lying_shin = -forward * np.sqrt(np.maximum(shin ** 2 - 0.03 ** 2, 1e-6))[:, None] + UP * 0.03
     shin_dir = _unit(standing_shin * (1.0 - w)[:, None] + lying_shin * w[:, None])
     out[:, J[f"{down}_knee"]] = knee
-    out[:, J[f"{down}_ankle"]] = knee + shin_dir * shin[:, None]
-    toe = np.linalg.norm(feet[down], axis=-1)[:, None]
+    ankle = _above_floor(knee, knee + shin_dir * shin[:, None], shin, forward, floor + KNEEL_CLEARANCE)
+    out[:, J[f"{down}_ankle"]] = ankle
+    toe = np.linalg.norm(feet[down], axis=-1)
     toe_dir = _unit(feet[down] * (1.0 - w)[:, None] + (-forward - UP * 0.2) * w[:, None])
-    out[:, J[f"{down}_foot"]] = out[:, J[f"{down}_ankle"]] + toe_dir * toe
+    out[:, J[f"{down}_foot"]] = _above_floor(ankle, ankle + toe_dir * toe[:, None], toe, forward, floor)
     # the front leg: the foot planted ahead, the knee bent up and forward
     hip = out[:, J[f"{front}_hip"]]
     ahead = hip + forward * KNEEL_FOOT_FORWARD
     ahead[:, 1] = planted[front][:, 1]
     ankle = planted[front] * (1.0 - w)[:, None] + ahead * w[:, None]
-    _pose_leg(out, front, ankle, forward)
+    _pose_leg(out, front, ankle, forward, front_bones)
     out[:, J[f"{front}_foot"]] = out[:, J[f"{front}_ankle"]] + feet[front]
     return out
+
+
+def _rotate_about(points: np.ndarray, centre: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(T, K, 3) points turned about per-frame unit axes (T, 3) through centres (T, 3) by angles (T,)
+    (Rodrigues' formula)."""
+    v = points - centre[:, None]
+    k = axis[:, None]
+    cos, sin = np.cos(angle)[:, None, None], np.sin(angle)[:, None, None]
+    return (centre[:, None] + v * cos + np.cross(k, v) * sin
+            + k * np.sum(k * v, axis=-1, keepdims=True) * (1.0 - cos))
+
+
+def _sit_down(out: np.ndarray) -> np.ndarray:
+    """Sitting down on a chair behind: the feet stay planted, the pelvis goes back and down onto
+    the seat (thighs level, shins upright) while the trunk leans forward over the feet and
+    straightens again; the knees follow by two-bone IK."""
+    floor = _floor(out)
+    forward = forward_directions(out)
+    t = np.arange(len(out)) / sk.FPS
+    w = _smoothstep_unit((t - SIT_START_SECONDS) / SIT_SECONDS)
+    lean = np.radians(SIT_SEATED_LEAN_DEG * w + (SIT_LEAN_DEG - SIT_SEATED_LEAN_DEG) * np.sin(np.pi * w))
+    legs = {J[f"{s}_{n}"] for s in SIDES for n in ("knee", "ankle", "foot")}
+    upper = [j for j in range(sk.NUM_JOINTS) if j not in legs]
+    planted = {s: out[:, J[f"{s}_ankle"]].copy() for s in SIDES}
+    feet = {s: out[:, J[f"{s}_foot"]] - out[:, J[f"{s}_ankle"]] for s in SIDES}
+    thigh = float(np.median([_bone(out, f"{s}_hip", f"{s}_knee") for s in SIDES]))
+    bones = {s: _leg_bones(out, s) for s in SIDES}
+    pelvis = out[:, J["pelvis"]]
+    # Seated: the hips a thigh's length behind the ankles (the knees above them), at the seat.
+    ankles = 0.5 * (planted["left"] + planted["right"])
+    along = np.sum((pelvis - ankles) * forward, axis=-1)            # the pelvis ahead of the ankles now
+    back = (thigh + along)[:, None] * forward
+    down = (pelvis[:, 1] - floor - SIT_SEAT_HEIGHT - SIT_PELVIS_ABOVE_SEAT).clip(0.0)
+    shift = -back * w[:, None] - UP * (down * w)[:, None]
+    out[:, upper] += shift[:, None]
+    # The trunk (spine and above) leans forward about the pelvis: about the body's left axis.
+    trunk = [j for j in upper if j not in (J["pelvis"], J["left_hip"], J["right_hip"])]
+    left = _unit(np.cross(UP, forward))
+    out[:, trunk] = _rotate_about(out[:, trunk], out[:, J["pelvis"]], left, lean)
+    for side in SIDES:
+        _pose_leg(out, side, planted[side], forward, bones[side])
+        out[:, J[f"{side}_foot"]] = out[:, J[f"{side}_ankle"]] + feet[side]
+    return out
+
+
+def _smoothstep_unit(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
 
 
 _IDLE = {"root": "stays in place", "backbone": "upright", "left_arm": "hangs relaxed at the side",
          "right_arm": "hangs relaxed at the side", "left_leg": "stands still, leg straight",
          "right_leg": "stands still, leg straight"}
 COMPOSED_CONTENTS = {
+    "sit down": ComposedContent(
+        "sit down", {**_IDLE, "root": "sits down", "left_leg": "seated with the knee bent",
+                     "right_leg": "seated with the knee bent"},
+        _IDLE, None, ("root", "backbone", "left_leg", "right_leg"),
+        {"body": "the memory's calm standing idle", "sitting": "made here: the pelvis back and down onto a "
+         f"{SIT_SEAT_HEIGHT:g} m seat, the trunk leaning forward and straightening, the feet planted "
+         "(two-bone IK for the knees)"}),
     "clap": ComposedContent(
         "clap", {**_IDLE, "left_arm": "hands meet in front of the chest several times",
                  "right_arm": "hands meet in front of the chest several times"},

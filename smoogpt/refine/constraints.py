@@ -44,6 +44,11 @@ Enforcement, per failing claim:
   which the arm keeps part of its own movement unless the text says it is held, and the
   elbow is placed by two-bone IK (`smoogpt.motion.gait.two_bone_ik`) bending the way it bent
   before, so the upper arm and forearm keep their lengths.
+With a style named (`enforce_claims(..., style=...)`), every graded claim and the lean are bound
+by what that style's real train takes show (`styled_claims`, smoogpt.refine.style_bands): a
+claim acts only where the motion is outside both its clause's band and the style's, and the
+report carries the style's signature (the statistics separating its real takes from normal
+ones) before and after. `scale_signature` scales that signature for the style strength.
 The feet are never moved. (An optimisation of the part decoders' latents was tried
 first: 60 Adam steps through the six decoders took 27-57 s for a 6-s clip on this CPU.)
 
@@ -61,6 +66,7 @@ from scipy.spatial.transform import Rotation
 
 from smoogpt import skeleton as sk
 from smoogpt.motion.kinematics import THRESHOLDS, measure
+from smoogpt.refine.claims import Claim
 
 HELD_SHARE, DEFAULT_SHARE, RAISE_SHARE = 0.8, 0.6, 0.2
 # A gesture the describer reads as "holds / keeps the hand raised above the head / at
@@ -108,28 +114,6 @@ SLOW_WAVE_MIN_DEG, SMALL_WAVE_HZ = 50.0, 2.0
 WAVE_RAMP_SECONDS = 0.25
 
 J = sk.JOINT_INDEX
-
-
-@dataclass(frozen=True)
-class Claim:
-    """One checkable claim of a part text."""
-
-    part: str
-    clause: str
-    quantity: str        # "lean_deg", "pelvis_ratio", "above_head", "hand_level", "head_level",
-                         # "reach_forward", "reach_side", "on_hip", "folded"; events: "kicks", "punches"
-    low: float
-    high: float
-    share: float
-
-    @property
-    def side(self) -> str | None:
-        return self.part.split("_")[0] if self.part.endswith(("_arm", "_leg")) else None
-
-    def to_json(self) -> dict:
-        return {"part": self.part, "clause": self.clause, "quantity": self.quantity,
-                "range": [None if not np.isfinite(self.low) else round(self.low, 3),
-                          None if not np.isfinite(self.high) else round(self.high, 3)], "share": self.share}
 
 
 _DEGREES = re.compile(r"about (\d+) degrees")
@@ -742,18 +726,109 @@ def _graded_edit(joints: np.ndarray, claim: Claim, claims: list[Claim], enforced
 class ConstraintReport:
     claims: list[dict]
     enforced: list[str]
+    # The style whose real takes bound the targets, and its signature before and after
+    # (`style_signature`): None without a style.
+    style: dict | None = None
 
     def to_json(self) -> dict:
-        return {"claims": self.claims, "enforced_parts": self.enforced}
+        out = {"claims": self.claims, "enforced_parts": self.enforced}
+        if self.style is not None:
+            out["style"] = self.style
+        return out
 
 
-def recheck(report: dict, joints: np.ndarray, parts: dict[str, str]) -> tuple[dict, list[str]]:
+def styled_claims(parts: dict[str, str], joints: np.ndarray, style: str | None,
+                  strength: float = 1.0) -> list[Claim]:
+    """`parse_claims(parts)` bound by what `style`'s real takes show (smoogpt.refine.style_bands):
+    every claim carries the style (a graded claim's band is then its grade's band intersected
+    with the style's, `smoogpt.refine.graded.within_style`), and a lean's range is intersected
+    likewise with the style's median lean in this motion's family. strength: the style
+    strength the style's bands are scaled by (StyleBands.band)."""
+    claims = parse_claims(parts)
+    if style is None:
+        return claims
+    from dataclasses import replace
+
+    from smoogpt.refine.graded import style_band, within_style
+
+    stats = measure(np.asarray(joints, dtype=np.float32))
+    out = []
+    for claim in claims:
+        claim = replace(claim, style=style, strength=float(strength))
+        if claim.quantity == "lean_deg":
+            band = within_style(claim.low, claim.high, style_band(claim, stats), stats.backbone.lean_deg)
+            claim = replace(claim, low=band[0], high=band[1])
+        out.append(claim)
+    return out
+
+
+def style_signature(style: str | None, joints: np.ndarray) -> dict[str, float]:
+    """The style's signature statistics on `joints`: per statistic that separates the style's
+    real takes from normal ones, the motion's shift toward the style (0 = normal's median,
+    1 = the style's; smoogpt.refine.style_bands.StyleBands.signature_values); {} without one."""
+    from smoogpt.refine.style_bands import load_style_bands
+
+    bands = load_style_bands()
+    if style is None or bands is None:
+        return {}
+    return bands.signature_values(style, joints)
+
+
+# Signature statistics the style strength scales, and the parts whose graded edit moves each
+# (smoogpt.refine.graded.move_to_grade).
+STRENGTH_PARTS = {"bounce": ("root",), "sway": ("root",), "hunch_deg": ("backbone",),
+                  "head_pitch_deg": ("backbone",), "twist_range_deg": ("backbone",), "roll_range_deg": ("backbone",),
+                  "elbow_deg": ("left_arm", "right_arm"), "arm_swing": ("left_arm", "right_arm"),
+                  "knee_flexion_deg": ("left_leg", "right_leg"), "stance_width": ("left_leg",)}
+STRENGTH_TOLERANCE = 0.1      # of the style's distance from normal: a scaled statistic this near its aim is kept
+
+
+def scale_signature(joints: np.ndarray, style: str | None, strength: float) -> np.ndarray:
+    """Joints whose style signature follows the style strength: each signature statistic the
+    graded edits can move (`STRENGTH_PARTS`) goes from its value v to normal + strength × (v −
+    normal), normal's median of real takes of the motion's family (smoogpt.refine.style_bands):
+    below 1 toward normal, above 1 exaggerated. Strength 1 (or no style) returns `joints` itself."""
+    from smoogpt.refine.graded import _statistic, move_to_grade
+    from smoogpt.refine.style_bands import NORMAL, load_style_bands
+    from smoogpt.text.calibration import family_of
+
+    bands = load_style_bands()
+    if style is None or strength == 1.0 or bands is None:
+        return joints
+    out = np.asarray(joints, dtype=np.float64)
+    family = family_of(measure(out.astype(np.float32)))
+    if not bands.has(NORMAL, family):
+        return joints
+    for signature in bands.signature(style, family):
+        tolerance = STRENGTH_TOLERANCE * abs(signature.style_median - signature.normal_median)
+        normal = bands.median(NORMAL, family, signature.statistic)
+        for part in STRENGTH_PARTS.get(signature.statistic, ()):
+            probe = Claim(part, "style strength", f"stat:{signature.statistic}", 0.0, 0.0, 1.0)
+            value = _statistic(probe, measure(out.astype(np.float32)))
+            aim = normal + strength * (value - normal)
+            if abs(aim - value) <= tolerance:
+                continue
+            claim = Claim(part, f"style strength {strength:g}", f"stat:{signature.statistic}",
+                          aim - tolerance, aim + tolerance, 1.0)
+            out = move_to_grade(out, claim)
+    return out.astype(np.float32)
+
+
+def _style_report(style: str | None, before: np.ndarray, after: np.ndarray) -> dict | None:
+    if style is None:
+        return None
+    return {"name": style, "signature_before": style_signature(style, before),
+            "signature_after": style_signature(style, after)}
+
+
+def recheck(report: dict, joints: np.ndarray, parts: dict[str, str],
+            style: str | None = None, strength: float = 1.0) -> tuple[dict, list[str]]:
     """`report` (ConstraintReport.to_json() of these `parts`) with every claim's after-share,
     and an enforced whole-clip claim's value_after, measured again on `joints`; and the
     clauses that held in the report but fail on `joints`. The pipeline fits the edited motion
     to one rigid skeleton last (smoogpt.pipeline.finalise_motion): the report must say what
     the shipped motion does, and a claim the fit undid must be known."""
-    claims = parse_claims(parts)
+    claims = styled_claims(parts, joints, style, strength)
     if [c.clause for c in claims] != [row["clause"] for row in report["claims"]]:
         raise ValueError("the constraint report was not made from these part texts")
     rows, broken = [], []
@@ -766,7 +841,23 @@ def recheck(report: dict, joints: np.ndarray, parts: dict[str, str]) -> tuple[di
         if row.get("enforced") and _whole_clip(claim):
             row["value_after"] = round(float(quantity(claim, joints)[0]), 2)
         rows.append(row)
-    return {**report, "claims": rows}, broken
+    out = {**report, "claims": rows}
+    if style is not None and "style" in report:
+        out["style"] = {**report["style"], "signature_after": style_signature(style, joints)}
+    return out, broken
+
+
+def _band_note(claim: Claim, stats) -> dict:
+    """For a claim its style bounds: the style's band and the target band used."""
+    if stats is None or claim.style is None or not _graded(claim):
+        return {}
+    from smoogpt.refine.graded import _band, style_band
+
+    band = style_band(claim, stats)
+    if band is None:
+        return {}
+    low, high = _band(claim, stats)
+    return {"style_band": [round(band[0], 3), round(band[1], 3)], "target_band": [round(low, 3), round(high, 3)]}
 
 
 def _wave_share(joints: np.ndarray, part: str) -> float:
@@ -775,15 +866,23 @@ def _wave_share(joints: np.ndarray, part: str) -> float:
     return sum(p.frames for p in phases if p.label == "wave") / max(1, len(joints))
 
 
-def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarray, ConstraintReport]:
+def enforce_claims(joints: np.ndarray, parts: dict[str, str], style: str | None = None,
+                   strength: float = 1.0) -> tuple[np.ndarray, ConstraintReport]:
     """Joints (T, 22, 3) that meet the texts' claims, and a report of every claim with its
     share of frames in range before and after. The input comes back unchanged (the same
-    array) when every claim already holds."""
+    array) when every claim already holds.
+
+    style: a memory style label (smoogpt.refine.style_bands): each claim's target band is
+    then its clause's band intersected with what that style's real train takes show
+    (`styled_claims`), so a claim acts only where the motion is outside both, and the report
+    carries the style's signature before and after. strength: the style strength those
+    bands are scaled by (`scale_signature` makes the motion's own signature follow it)."""
     from smoogpt.refine.graded import gesturing, target_value
 
-    claims = parse_claims(parts)
+    claims = styled_claims(parts, joints, style, strength)
     before = claim_shares(claims, joints)
-    rows = [{**c.to_json(), "before": round(s, 3)} for c, s in zip(claims, before)]
+    measured = measure(np.asarray(joints, dtype=np.float32)) if style is not None else None
+    rows = [{**c.to_json(), **_band_note(c, measured), "before": round(s, 3)} for c, s in zip(claims, before)]
     failing = [c for c, share in zip(claims, before) if share < c.share]
     out = joints
     enforced: list[Claim] = []     # the failing claims whose edit was kept
@@ -885,4 +984,4 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str]) -> tuple[np.ndarra
             row.update(value_before=round(float(quantity(claim, joints)[0]), 2),
                        value_after=round(float(quantity(claim, out)[0]), 2))
     edited = {c.part for c in enforced}
-    return out, ConstraintReport(rows, sorted(edited, key=sk.PART_NAMES.index))
+    return out, ConstraintReport(rows, sorted(edited, key=sk.PART_NAMES.index), _style_report(style, joints, out))

@@ -28,6 +28,12 @@ foot lower) move the feet, so a planted foot stays planted. The target is the mi
 grade's band (past the edge, by a quarter of the boundaries' spread, for the open first and
 last grades; a clearance claim aims at CLEARANCE_AIM × its threshold).
 
+With a style (a claim's `style`, issue 35), the band is the grade's band intersected with
+what that style's real train takes show (`smoogpt.refine.style_bands`, `within_style`); where
+the two do not meet, the style's real takes contradict the words and either is met, so a real
+style's bounce, sway or arm carriage is never pulled toward normal. A failing claim with a
+style band is moved the least that meets it (`STYLE_AIM` inside the band), not to its middle.
+
 Written by hand: the describer's grades are this project's own vocabulary.
 """
 
@@ -41,6 +47,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from smoogpt import skeleton as sk
 from smoogpt.motion.kinematics import THRESHOLDS, MotionStats, measure
+from smoogpt.refine.claims import Claim
 
 J = sk.JOINT_INDEX
 HUNCHED = "hunched"
@@ -105,7 +112,6 @@ _GESTURE = re.compile(r"\b(?:raises|lifts|holds the \w+ (?:hand|arm)|keeps the \
 
 def graded_claims(parts: dict[str, str]) -> list:
     """The graded claims of six part texts (clauses of the module docstring's table)."""
-    from smoogpt.refine.constraints import Claim
     from smoogpt.text.composition import split_clauses
 
     claims = []
@@ -160,8 +166,68 @@ def _statistic(claim, stats: MotionStats) -> float:
     return float(limb.swing if statistic == "arm_swing" else getattr(limb, statistic))
 
 
+# Statistics a style's real takes bound (smoogpt.refine.style_bands, by the same names).
+STYLE_BOUND = frozenset({"bounce", "sway", "hunch_deg", "head_pitch_deg", "twist_range_deg", "roll_range_deg",
+                         "elbow_deg", "arm_swing", "knee_flexion_deg", "stance_width", "lean_deg"})
+STYLE_AIM = 0.2          # a failing claim with a style band is moved this share of the band inside it
+
+
+def style_band(claim, stats: MotionStats) -> tuple[float, float] | None:
+    """(q10, q90) of the claim's statistic over its style's real train windows of this
+    motion's family, or None (no style, no band for it, or a statistic no band bounds)."""
+    statistic = claim.quantity.split(":", 1)[-1]
+    if getattr(claim, "style", None) is None or statistic not in STYLE_BOUND:
+        return None
+    from smoogpt.refine.style_bands import load_style_bands
+
+    bands = load_style_bands()
+    return None if bands is None else bands.band(claim.style, _family(stats), statistic,
+                                                 getattr(claim, "strength", 1.0))
+
+
+def within_style(low: float, high: float, band: tuple[float, float] | None,
+                 value: float | None = None) -> tuple[float, float]:
+    """The clause's band [low, high) intersected with the style's. Where they do not meet, the
+    style's real takes contradict the words, and either is met: the one nearer `value` is the
+    band (so a motion is moved only when it is outside both, and then the least)."""
+    if band is None:
+        return low, high
+    inner = max(low, band[0]), min(high, band[1])
+    if inner[0] < inner[1]:
+        return inner
+    style = float(band[0]), float(band[1])
+    if value is None:
+        return style
+
+    def distance(b: tuple[float, float]) -> float:
+        return 0.0 if b[0] <= value < b[1] else min(abs(value - b[0]), abs(value - b[1]))
+
+    return min(((low, high), style), key=distance)
+
+
 def _band(claim, stats: MotionStats) -> tuple[float, float]:
-    """[low, high) of the claim's statistic for its grade, in this motion's family."""
+    """[low, high) of the claim's statistic for its grade, in this motion's family, within
+    what its style's real takes show (`within_style`)."""
+    band = style_band(claim, stats)
+    value = None if band is None else _statistic(claim, stats)
+    return within_style(*_clause_band(claim, stats), band, value)
+
+
+def _style_target(claim, stats: MotionStats, value: float) -> float | None:
+    """With a style band: the nearest value inside the claim's band, STYLE_AIM of its width
+    in (the least move that meets the claim, so the style's own value is kept as far as the
+    words allow); None without one."""
+    if style_band(claim, stats) is None:
+        return None
+    low, high = _band(claim, stats)
+    if not (np.isfinite(low) and np.isfinite(high)):
+        return None         # the clause's own open band was nearer: its usual target
+    margin = STYLE_AIM * (high - low)
+    return float(np.clip(value, low + margin, high - margin))
+
+
+def _clause_band(claim, stats: MotionStats) -> tuple[float, float]:
+    """[low, high) of the claim's statistic for its grade's words alone."""
     statistic = claim.quantity.split(":", 1)[1]
     if claim.quantity.startswith("stat:"):
         return claim.low, claim.high
@@ -211,6 +277,9 @@ def _target(low: float, high: float, spread: float, statistic: str) -> float:
 def target_value(claim, joints: np.ndarray, stats: MotionStats | None = None) -> float:
     """The value an edit aims the claim's statistic at, for this motion's family."""
     stats = stats or measure(np.asarray(joints, dtype=np.float32))
+    aimed = _style_target(claim, stats, _statistic(claim, stats))
+    if aimed is not None:
+        return aimed
     low, high = _band(claim, stats)
     return _target(low, high, _spread(claim, stats), claim.quantity.split(":", 1)[1])
 
@@ -565,7 +634,9 @@ def move_to_grade(joints: np.ndarray, claim) -> np.ndarray:
         held_twist = _held_twist(claim, stats)
         if low <= value < high and not held_twist:
             break
-        target = _target(low, high, _spread(claim, stats), statistic)
+        target = _style_target(claim, stats, value)
+        if target is None:
+            target = _target(low, high, _spread(claim, stats), statistic)
         if statistic == "hunch_deg":
             out = _pitch_subtree(out, "spine3", target - value)
         elif statistic == "head_pitch_deg":

@@ -44,7 +44,7 @@ from scipy.ndimage import gaussian_filter1d
 from smoogpt import skeleton as sk
 from smoogpt.motion.gait import two_bone_ik
 from smoogpt.motion.kinematics import THRESHOLDS, Thresholds, foot_contacts, measure
-from smoogpt.motion.representation import forward_directions, rotate_about_y, validate_joints
+from smoogpt.motion.representation import facing_yaw, forward_directions, rotate_about_y, validate_joints
 from smoogpt.text.path_clauses import PathClause, read_path
 
 J = sk.JOINT_INDEX
@@ -53,6 +53,7 @@ _LEGS = {"left": ("left_hip", "left_knee", "left_ankle", "left_foot"),
 HEADING_SMOOTHING_S = 0.4      # σ of the source facing's smoothing (the gait's wobble stays in the body)
 TREND_SMOOTHING_S = 0.5        # σ of the pelvis path's slow part (sway and bob are the rest)
 SPOT_TURN_SPAN = (0.15, 0.85)  # a turn on the spot happens over this share of the clip
+SPOT_TURN_ENDS = 10            # frames the source's start and end facing are averaged over
 SIDEWAYS_SPEED_SHARE = 0.3     # side-steps travel at this share of the source walk's speed ...
 SIDEWAYS_MIN_SPEED = 0.2       # m/s ... and no slower (a slow source gave 0.3 m in 6 s: no side-step)
 BACKWARD_SPEED_SHARE = 0.45     # ...backward steps at this share
@@ -316,7 +317,18 @@ def impose_path(joints: np.ndarray, root_text: str | None,
     speed = np.linalg.norm(np.gradient(trend, axis=0), axis=-1) * sk.FPS         # (T,) m/s
     sway = rotate_about_y(_ground(source[:, J["pelvis"]]) - trend, -source_yaw)    # in the body frame
     turn_so_far = _turn_profile(path, n, speed)
-    heading = source_yaw[0] + turn_so_far
+    if path.kind == "spot_turn":
+        # Only the turn the source lacks is added, smoothly, to the facing it has: a spin that
+        # already turns as far keeps its own quick turns (replacing them by the smooth profile
+        # left a flip of over 180° in a few frames that the features read backward). The
+        # source's turn is read at 0.15 s (`facing_yaw`): the 1-s heading averages a spin away.
+        quick = facing_yaw(source)
+        ends = max(1, min(n // 4, SPOT_TURN_ENDS))
+        source_turn = float(quick[-ends:].mean() - quick[:ends].mean())
+        missing = max(0.0, 1.0 - source_turn / np.radians(path.degrees))
+        heading = source_yaw + turn_so_far * missing
+    else:
+        heading = source_yaw[0] + turn_so_far
     velocity = _travel_velocity(path, heading, speed)
     slow_path = trend[0] + np.concatenate([np.zeros((1, 3)), np.cumsum(velocity[:-1], axis=0) / sk.FPS])
     root = slow_path + rotate_about_y(sway, heading)

@@ -55,6 +55,10 @@ X264_PRESET = "veryfast"  # leaves CPU for the renderer, which runs at the same 
 # Lifts above the ground so the shadow and trail do not z-fight with each other (metres).
 TRAIL_LIFT = 0.004
 SHADOW_LIFT = 0.008
+# The render thread (and the llvmpipe threads and ffmpeg it starts, which inherit it) runs at
+# this niceness, so the short stages of other requests (and a browser on the same machine)
+# get the cores first while a video renders. 0 leaves the priority alone.
+RENDER_NICENESS = int(os.environ.get("SMOOGPT_RENDER_NICENESS", "10"))
 
 
 @dataclass
@@ -243,6 +247,18 @@ def _composite(rgba: np.ndarray, depth: np.ndarray, floor: geometry.FloorImage, 
     return out
 
 
+def lower_thread_priority(niceness: int = RENDER_NICENESS) -> None:
+    """Raise the calling thread's niceness by `niceness` (Linux: per thread, and inherited by the
+    threads and processes it starts; a no-op where that is not available or not permitted)."""
+    if niceness <= 0 or not hasattr(os, "setpriority"):
+        return
+    try:
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + niceness))
+    except OSError:   # not permitted here: run at the normal priority
+        logger.debug("could not lower the priority of thread %s", threading.current_thread().name, exc_info=True)
+
+
 class _RenderThread:
     """The one thread that owns every pyrender renderer of the process, kept between calls.
 
@@ -254,7 +270,8 @@ class _RenderThread:
     MAX_RENDERERS = 6
 
     def __init__(self):
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="smoogpt-render")
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="smoogpt-render",
+                                        initializer=lower_thread_priority)
         self._renderers: OrderedDict[tuple, _FrameRenderer] = OrderedDict()
         self._ident: int | None = None
 

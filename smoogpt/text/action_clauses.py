@@ -50,6 +50,8 @@ def root_action(a: ActionStats, rng: random.Random) -> list[str]:
         out.append(_pick(rng, (f"lies {face}", f"lies on the floor {face}")))
     if a.crawl_share >= 0.5:
         out.append(_pick(rng, ("crawls forward on hands and knees", "crawls on hands and knees")))
+    if a.climbs:
+        out.append(_pick(rng, ("climbs up onto a ledge", "climbs up onto something")))
     if a.inverted_share > 0:
         how = {"sideways": " in a cartwheel", "backward": " in a backflip", "forward": " in a forward flip"}.get(a.flip, "")
         out.append(_pick(rng, ("turns upside down", "goes upside down")) + how)
@@ -199,7 +201,7 @@ _REPLACED = {
                       r"|quick steps|slow steps|^shuffles|^drags|^limps|lifts the knee high|raises the knee high"),
 }
 # Which parts' ordinary clauses an action clause replaces (arms keep theirs unless the arm acts).
-_WHOLE_BODY = re.compile(r"jump|hop|crawl|lies|upside|squat|sits|stands up|gets up|kneels|leave the ground|"
+_WHOLE_BODY = re.compile(r"jump|hop|crawl|climbs|lies|upside|squat|sits|stands up|gets up|kneels|leave the ground|"
                          r"over the head|on the floor|knee deeply|seated")
 
 

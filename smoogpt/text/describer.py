@@ -26,7 +26,7 @@ import random
 import re
 from contextvars import ContextVar
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -34,19 +34,17 @@ from smoogpt import skeleton as sk
 from smoogpt.errors import MotionFileError
 from smoogpt.motion.representation import joints_from_features
 from smoogpt.motion.kinematics import ARM_LEVELS, THRESHOLDS, ArmStats, LegStats, MotionStats, Thresholds, measure
+# The word limit of a six-text set and the side swap are the clause grammar's (the module
+# below the describer that composition, the lexicon and calibration also read).
+from smoogpt.text.clause_grammar import SET_WORD_LIMIT, fit_word_limit, swap_sides  # noqa: F401
 from smoogpt.text.action_clauses import action_clauses, global_phrases, merge_part_text
 from smoogpt.text.path_clauses import leg_phrase, path_phrase
 
-if TYPE_CHECKING:
-    from smoogpt.text.calibration import Calibration
+from smoogpt.text.grades import Calibration, load_calibration
 
 ARM_PARTS = {"left": "left_arm", "right": "right_arm"}
 LEG_PARTS = {"left": "left_leg", "right": "right_leg"}
 MAX_CLAUSES = 4
-# A six-text set a person reads and edits stays under this many words (issue 16); the
-# least important clauses go first (smoogpt.text.composition.fit_word_limit).
-SET_WORD_LIMIT = 60
-_SIDE_WORD = re.compile(r"\b(left|right)\b")
 # Paths no Bandai take has (smoogpt.text.path_clauses): a circle is travel whose facing turns
 # at least this far over at least this much ground; stepping on the spot is both feet landing
 # after a swing at least this often with the toes this high, without travelling.
@@ -69,11 +67,6 @@ def motion_to_joints(motion: np.ndarray) -> np.ndarray:
         return joints_from_features(motion)
     raise MotionFileError(f"expected joints of shape (T, {sk.NUM_JOINTS}, 3) or features of shape "
                           f"(T, {sk.FEATURE_DIM}), got an array of shape {motion.shape}")
-
-
-def swap_sides(text: str) -> str:
-    """Swap the words "left" and "right" (what mirroring a motion does to its texts)."""
-    return _SIDE_WORD.sub(lambda m: "right" if m.group(1) == "left" else "left", text)
 
 
 def _rng(seed: int, key: str, frames: int) -> random.Random:
@@ -110,8 +103,6 @@ class _Grader:
     against the train-split distribution of the motion's family (smoogpt.text.calibration)."""
 
     def __init__(self, stats: MotionStats, th: Thresholds, calibration: "Calibration | None"):
-        from smoogpt.text.calibration import family_of, load_calibration
-
         self.calibration = calibration if calibration is not None else load_calibration()
         self.family = family_of(stats, th)
 
@@ -260,6 +251,14 @@ def _in_place_gait(stats: MotionStats, th: Thresholds) -> str:
 def travels_in(stats: MotionStats, th: Thresholds = THRESHOLDS) -> bool:
     """Whether the measured motion travels (public for smoogpt.text.calibration)."""
     return _travels(stats, th)
+
+
+def family_of(stats: MotionStats, th: Thresholds = THRESHOLDS) -> str:
+    """"walk", "run" or "in_place" for a measured motion (its root's gait and travel): the
+    family whose calibrated grades the describer reads it against."""
+    if not travels_in(stats, th):
+        return "in_place"
+    return "run" if stats.root.gait == "run" else "walk"
 
 
 def _travel_share(stats: MotionStats, th: Thresholds) -> float:
@@ -801,8 +800,6 @@ def describe_stats(stats: MotionStats, seed: int = 0, thresholds: Thresholds = T
     finally:
         _CLAUSE_LIMIT.reset(token)
     if max_words is not None:
-        from smoogpt.text.composition import fit_word_limit   # composition reads the describer's words
-
         texts["parts"] = fit_word_limit(texts["parts"], max_words)
     return texts
 

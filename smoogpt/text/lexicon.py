@@ -35,7 +35,7 @@ from typing import Any, Generic, Iterable, Iterator, Mapping, Sequence, TypeVar
 from smoogpt.paths import ASSETS_DIR
 from smoogpt.errors import InputError
 from smoogpt.skeleton import MIRROR_PARTS, PART_NAMES
-from smoogpt.text.describer import SET_WORD_LIMIT
+from smoogpt.text.clause_grammar import NEUTRAL_PART_TEXT, SET_WORD_LIMIT
 
 logger = logging.getLogger(__name__)
 
@@ -44,7 +44,6 @@ DEFAULT_STYLE_LEXICON = LEXICON_DIR / "styles.json"
 DEFAULT_CONTENT_LEXICON = LEXICON_DIR / "contents.json"
 
 SOURCES: tuple[str, ...] = ("bandai-1", "bandai-2", "100style", "extra", "cmu", "deepmimic", "hdm05")
-NEUTRAL_PART_TEXT = "moves as the content needs"
 MAX_PART_SENTENCES = 2
 MAX_PART_TEXT_CHARS = 200  # "one or two short sentences"
 LEXICON_FORMAT_VERSION = 1

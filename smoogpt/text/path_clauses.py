@@ -122,6 +122,7 @@ def leg_phrase(gait: str = "walk") -> str:
 
 
 _ROOT_TRAVEL = re.compile(r"\b(moves|travels|goes)\b")
+_ROOT_STAYS = re.compile(r"\bstays in place\b")
 
 
 def retrieval_parts(parts: dict) -> dict:
@@ -135,7 +136,8 @@ def retrieval_parts(parts: dict) -> dict:
     if path is not None and path.kind in SYNTHETIC_KINDS:
         clauses = [c.strip() for c in re.split(r",\s*", root) if c.strip()]
         kept = [c for c in clauses if read_path(c) is None or read_path(c).kind not in SYNTHETIC_KINDS]
-        if not any(_ROOT_TRAVEL.search(c) for c in kept):
+        # An action turning in place (a spin) is asked for as it stays; a gait's path, as its walk.
+        if not any(_ROOT_TRAVEL.search(c) or _ROOT_STAYS.search(c) for c in kept):
             kept.insert(0, "moves forward")
         out["root"] = ", ".join(kept)
     for leg in ("left_leg", "right_leg"):

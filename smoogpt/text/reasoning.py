@@ -47,6 +47,7 @@ from smoogpt.errors import InputError
 from smoogpt.paths import ASSETS_DIR
 from smoogpt.skeleton import PART_NAMES
 from smoogpt.text.composition import with_tempo_clause
+from smoogpt.text.sequence import split_sequence
 from smoogpt.text.path_clauses import leg_phrase, path_phrase
 
 DEFAULT_TEMPLATES = ASSETS_DIR / "lexicon" / "content_templates.json"
@@ -521,6 +522,13 @@ IDLE_PARTS = {"root": "stays in place", "backbone": "upright",
 
 
 _STAYS_PUT = re.compile(r"\b(?:on the spot|in place|on one spot|up and down|where (?:he|she|they) stands?)\b", re.I)
+# A sentence that is only a turn or steps on the spot: its subject, then the verb, and no "and".
+# The verb takes no object ("turns a cartwheel" is a cartwheel): a direction, an adverb of the turn, or nothing.
+_PURE_PATH = re.compile(r"^(?:(?:a|an|the|one|some)\s+)?\w+\s+(?:turns?|pivots?|rotates?|steps?|marches|treads?)"
+                        r"(?:\s+(?:around|round|about|back|away|to|towards|left|right|on|in|half|a\s+quarter|quarter|"
+                        r"fully|all\s+the\s+way|slowly|quickly|sharply|twice|once|three\s+times)\b|\s*$|\s*,)"
+                        r"(?!.*\band\b)")
+PATH_OVER_WEAK_CONTENT = 0.65   # a path in the sentence wins over a non-locomotion content grounded below this
 _CLAUSE_SPLIT = re.compile(r"\s*(?:,|\bwhile\b|\bwhilst\b|\band then\b|\bthen\b|\band\b|\bas\b|\bwith\b|(?=\b(?:waving|raising|lifting)\b))\s*")
 
 
@@ -653,7 +661,16 @@ class ContentReasoner:
                 # (the one normal kick and slash takes of the data step about while they act).
                 parts = hold_in_place(parts)
                 edits.append("stays in place")
-            if mods.turn is None and not mods.turn_degrees and "turn" not in content and not real:
+            if mods.path == "spot_turn":
+                # A spin or a twirl in place: the turn is a path (smoogpt.refine.paths imposes it on
+                # what the window does: the data's spins turn far less than a whole turn).
+                kept = [c.text for c in split_clauses("root", parts["root"]) if c.slot not in ("turn", "travel")]
+                signed = -abs(mods.turn_degrees or 180) if mods.turn == "right" else abs(mods.turn_degrees or 180)
+                if not any(_STAYS_PUT.search(c) or c.startswith("stays") for c in kept):
+                    kept.insert(0, "stays in place")
+                parts = {**parts, "root": ", ".join([*kept, path_phrase("spot_turn", signed)])}
+                edits.append(f"path: {read_path_phrase(parts['root'])}")
+            elif mods.turn is None and not mods.turn_degrees and "turn" not in content and not real:
                 # Nor does it turn unless the sentence turns it: the data's kick, punch and slash
                 # takes turn about between repetitions, and a turn asked for sends retrieval to
                 # the windows that also travel.
@@ -702,10 +719,32 @@ class ContentReasoner:
         return parts, edits
 
     def reason(self, sentence: str) -> ReasonedContent:
+        """The sentence as one content (its modifiers written in). A sentence of several actions in
+        sequence ("walks forward, then waves") is still one clip here, and the note says so: the
+        timeline (`smoogpt.timeline`, the app's Timeline panel, `generate --then`) makes them in order."""
+        answer = self._reason_one(sentence)
+        pieces = split_sequence(sentence)
+        if len(pieces) < 2:
+            return answer
+        u = answer.understanding
+        note = (f"{u.note} The sentence holds {len(pieces)} actions in sequence ({' | '.join(pieces)}): "
+                f"this is one clip of it; the Timeline panel (or `generate --then`) makes them one after another.")
+        return replace(answer, understanding=replace(u, note=note, details={**u.details, "sequence": pieces}))
+
+    def _reason_one(self, sentence: str) -> ReasonedContent:
         mods = parse_modifiers(sentence)
         result, unknown = self._ground(sentence)
         nearest = tuple((n, float(s)) for n, s in result.matches[:3])
         best, score = result.matches[0][0], float(result.matches[0][1])
+        pure_path = bool(_PURE_PATH.match(sentence.lower().strip()))
+        if mods.path in ("spot_turn", "in_place") and best != "spin" and \
+                (pure_path or (best not in self.locomotion and score < PATH_OVER_WEAK_CONTENT)):
+            # "turns to face the other way", "steps in place lifting the knees": the sentence is a
+            # path of the body (made from a walk), not the action it is weakly nearest to.
+            if best not in self.locomotion:
+                best = "walk" if "walk" in self.templates else next(iter(self.locomotion), best)
+            score = max(score, PATH_OVER_WEAK_CONTENT)
+            result, unknown = replace(result, known=True), None
         if not result.known or (unknown is not None and unknown[1] > score + UNKNOWN_MARGIN):
             why = (f"closer to \"{unknown[0]}\" ({unknown[1]:.2f}), which the data does not have"
                    if unknown is not None and unknown[1] > score else "nothing known is close")

@@ -26,6 +26,8 @@ folder (`text_embeddings.npz`). With `part_text_share` > 0 a sample is instead p
 that probability, with its take's six body-part texts from the kinematic describer
 (`smoogpt.text.describer.describe`, joined by `join_part_texts`; cached in
 `part_texts.json`): composed part texts then land near the motions they describe.
+A recipe with `"data": "open"` (configs/retrieval_open.json) trains the same model on the
+open shard's CMU and DeepMimic segments instead (`open_retrieval_takes`; HDM05 never).
 
 Style classifier: takes split by `classifier_split`; each sample draws a (dataset, style)
 group uniformly (Bandai-1's 11-take styles weigh as much as Bandai-2's 300-take styles),
@@ -56,7 +58,7 @@ from smoogpt.checkpoint import config_from_dict, read_recipe
 from smoogpt.errors import InputError
 from smoogpt.eval.retrieval import (LabelTexts, RetrievalConfig, TextMotionRetrieval,
                                     cached_sentence_embeddings, evaluation_texts, info_nce,
-                                    join_part_texts, retrieval_validity)
+                                    join_part_texts, retrieval_validity, training_data_record)
 from smoogpt.evaluators.encoders import pad_batch
 from smoogpt.eval.bench.evaluators import plot_confusion
 from smoogpt.eval.style_classifier import classifier_validity, generated_form_validity
@@ -69,6 +71,11 @@ from smoogpt.train import loop
 log = logging.getLogger(__name__)
 
 TEXT_CACHE_FILE = "text_embeddings.npz"
+RETRIEVAL_DATA = ("bandai", "open")
+OPEN_EVALUATOR_LICENSE = ("trained on CMU Graphics Lab Motion Capture Database segments (mocap.cs.cmu.edu, "
+                          "funded by NSF EIA-0196217; free to use, not to be resold as data) and the DeepMimic "
+                          "reference motions (MIT licence, Copyright (c) 2018 Xue Bin Peng); no Bandai Namco or "
+                          "HDM05 data")
 PART_TEXT_CACHE_FILE = "part_texts.json"
 CONFUSION_FILE = "confusion.png"
 
@@ -114,11 +121,16 @@ class RetrievalTrainConfig(EvaluatorTrainConfig):
     group_balance: float = 0.5    # take weight = (takes in its label group) ** -group_balance
     pool_size: int = 32           # R-Precision pools (validation)
     part_text_share: float = 0.0  # share of samples paired with the take's part texts
+    # "bandai": the built Bandai takes; "open": the open shard's labelled segments (CMU and
+    # DeepMimic, `open_retrieval_takes`; never HDM05, whose CC BY-SA licence no shipped model takes).
+    data: str = "bandai"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if not 0 < self.min_seconds <= self.max_seconds:
             raise InputError("retrieval train config needs 0 < min_seconds <= max_seconds")
+        if self.data not in RETRIEVAL_DATA:
+            raise InputError(f"retrieval train config data must be one of {RETRIEVAL_DATA}, got {self.data!r}")
         if not 0 <= self.part_text_share <= 1:
             raise InputError("retrieval train config part_text_share must lie in [0, 1]")
 
@@ -302,6 +314,21 @@ def _normalizer(cache_dir, takes: dict | None) -> Normalizer:
     return load_normalizer(cache_dir)
 
 
+def open_retrieval_takes(cache_dir=None) -> dict[str, list]:
+    """The open shard's labelled segments (`smoogpt.data.open_contents`, CMU and DeepMimic) as
+    retrieval takes, {"train": [...], "test": [...]} by the frozen per-source split. HDM05 (CC
+    BY-SA 3.0) is not in that shard; a segment of a share-alike source reaching it anyway is an
+    error, so no evaluator trained here can be derived from it."""
+    from smoogpt.data.open_contents import open_content_segments
+    from smoogpt.data.open_sources import SHARE_ALIKE_SOURCES
+
+    takes = {split: open_content_segments(split, shard="open", cache_dir=cache_dir) for split in ("train", "test")}
+    leaked = [t.take_id for split in takes.values() for t in split if t.source in SHARE_ALIKE_SOURCES]
+    if leaked:
+        raise InputError(f"share-alike segments reached the open evaluator's data: {leaked[:3]}")
+    return takes
+
+
 def _part_texts(takes: Sequence, cache_path: Path) -> list[str]:
     """The describer's six part texts of each take (seed 0), joined by `join_part_texts`;
     cached by take id in a JSON file, since describing 2,000 takes takes minutes."""
@@ -332,20 +359,26 @@ def train_retrieval(config: RetrievalConfig, train_cfg: RetrievalTrainConfig,
         the test measurement and export happen only once train_cfg.steps is reached.
     takes: {"train": [...], "val": [...], split: [...]} of `Take`-like objects instead of
         the built dataset (tests); the normaliser is then fitted on takes["train"].
+        With train_cfg.data "open" and no takes: the open shard's segments
+        (`open_retrieval_takes`, CMU + DeepMimic), cache_dir naming the open sources' cache.
     sentence_encoder: anything with .encode(list[str]) → (N, 384) and .fingerprint
         (default: a `SentenceEncoder`).
     Runs unchanged under torchrun: each process takes its share of every step's batch
     (the contrastive loss then sees that share's negatives); rank 0 writes every file."""
+    licence = None
+    if takes is None and train_cfg.data == "open":
+        # cache_dir names the open sources' cache here (default .cache/smoogpt-open).
+        takes, cache_dir, licence = open_retrieval_takes(cache_dir), None, OPEN_EVALUATOR_LICENSE
     ctx = _setup(train_cfg)
     try:
         return _train_retrieval(ctx, config, train_cfg, Path(out_dir), resume, export_dir, cache_dir, max_steps,
-                                takes, label_texts, sentence_encoder, eval_splits)
+                                takes, label_texts, sentence_encoder, eval_splits, licence)
     finally:
         ddp.shutdown(ctx)
 
 
 def _train_retrieval(ctx, config, train_cfg, out_dir, resume, export_dir, cache_dir, max_steps, takes,
-                     label_texts, sentence_encoder, eval_splits) -> EvaluatorTrainResult:
+                     label_texts, sentence_encoder, eval_splits, licence=None) -> EvaluatorTrainResult:
     begin = time.perf_counter()
     device = ctx.device
     label_texts = label_texts or LabelTexts()
@@ -378,6 +411,8 @@ def _train_retrieval(ctx, config, train_cfg, out_dir, resume, export_dir, cache_
     model = TextMotionRetrieval(config, normalizer.mean, normalizer.std).to(device)
     model.sentence_encoder = sentence_encoder
     model.text_encoder_fingerprint = getattr(sentence_encoder, "fingerprint", None)
+    model.licence = licence
+    model.trained_on = training_data_record(train_takes)
     batches = RetrievalBatches(
         [normalizer.normalize(t.features).astype(np.float32) for t in train_takes],
         np.array([label_index[(t.content, t.style)] for t in train_takes]),

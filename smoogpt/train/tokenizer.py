@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +83,9 @@ class TokenizerTrainConfig:
     # checkpoint is trained on CC BY-SA data), each repeated this many times (0: Bandai only);
     # their test segments join the validation takes.
     open_repeat: int = 0
+    # ...and the segments of these contents this many times more (a cartwheel is 2.4 s of some
+    # 300,000 frames: sampled by length, the codebooks never learn a body upside down).
+    content_repeat: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "window", "val_every", "checkpoint_every", "log_every"):
@@ -242,12 +245,13 @@ def _write_curve(history: list[dict], val: list[dict], path: Path) -> None:
                     val_keys=("val_mpjpe_mm",), log_scale=True, val_title="val MPJPE, root-aligned (mm)")
 
 
-def _open_segments(split: str) -> list[np.ndarray]:
+def _open_segments(split: str, repeat: int = 1, content_repeat: dict | None = None) -> list[np.ndarray]:
     from smoogpt.data.open_contents import open_content_segments
-    return [s.features for s in open_content_segments(split, "open")]
+    extra = content_repeat or {}
+    return [s.features for s in open_content_segments(split, "open") for _ in range(repeat + extra.get(s.content, 0))]
 
 
-def _load_data(cache_dir, synthetic: int, seed: int, open_repeat: int = 0):
+def _load_data(cache_dir, synthetic: int, seed: int, open_repeat: int = 0, content_repeat: dict | None = None):
     """→ (normalizer, train takes, val takes), features unnormalised (T, 263) float32."""
     if synthetic:
         takes = synthetic_features(synthetic, seed=seed)
@@ -258,7 +262,7 @@ def _load_data(cache_dir, synthetic: int, seed: int, open_repeat: int = 0):
     train = [t.features for t in load_takes("train", cache_dir=cache_dir)]
     val = [t.features for t in load_takes("val", cache_dir=cache_dir)]
     if open_repeat:
-        train += _open_segments("train") * open_repeat
+        train += _open_segments("train", open_repeat, content_repeat)
         val += _open_segments("test")
     return load_normalizer(cache_dir), train, val
 
@@ -300,7 +304,8 @@ def _train(ctx, config, train_cfg, out_dir, resume, export_dir, cache_dir, max_s
     ddp.seed_everything(train_cfg.seed, ctx.rank)
     local_batch = train_cfg.batch_size // ctx.world_size
 
-    normalizer, train_raw, val_raw = _load_data(cache_dir, synthetic_takes, train_cfg.seed, train_cfg.open_repeat)
+    normalizer, train_raw, val_raw = _load_data(cache_dir, synthetic_takes, train_cfg.seed, train_cfg.open_repeat,
+                                                  train_cfg.content_repeat)
     init = None
     if train_cfg.init_from:
         init = PartTokenizer.from_pretrained(train_cfg.init_from)

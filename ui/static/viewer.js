@@ -29,12 +29,16 @@ const TARGET_HEIGHT = 0.9;        // the camera looks at this height above the g
 const FLOOR_SIZE = 30;            // metres: the checker floor, kept centred under the body
 const UP = new Vector3(0, 1, 0);
 
+// joints_b64: base64 of little-endian float32 (T, 22, 3); contacts: a "0"/"1" string per foot.
 function decode(data) {
   const frames = data.frames;
-  const joints = Float32Array.from(data.joints);
+  const bytes = Uint8Array.from(atob(data.joints_b64), (c) => c.charCodeAt(0));
+  const joints = new Float32Array(bytes.buffer);
   const count = data.parents.length;
   if (joints.length !== frames * count * 3) throw new Error("viewer: joints do not match frames × joints × 3");
-  return { ...data, joints, count };
+  const contacts = {};
+  for (const side of ["left", "right"]) contacts[side] = Array.from(data.contacts[side], (c) => c === "1");
+  return { ...data, joints, contacts, count };
 }
 
 function jointAt(motion, t, j, out) {
@@ -133,6 +137,11 @@ class Viewer {
     this.camera.position.set(3, 1.8, 3);
     this.controls = new OrbitControls(this.camera, this.renderer.domElement);
     this.controls.target.set(0, TARGET_HEIGHT, 0);
+    // Draw only when something changed (a new frame, the camera, the size): the clip has 20
+    // frames a second and a software-rendered WebGL canvas at 60 Hz would take the CPU the
+    // server needs for the video.
+    this.dirty = true;
+    this.controls.addEventListener("change", () => { this.dirty = true; });
     this.scene.add(new HemisphereLight(0xffffff, 0x8a8f99, 2.2));
     const sun = new DirectionalLight(0xffffff, 1.6);
     sun.position.set(-2, 5, 3);
@@ -187,10 +196,11 @@ class Viewer {
     this.renderer.setSize(width, height, false);
     this.camera.aspect = width / height;
     this.camera.updateProjectionMatrix();
+    this.dirty = true;
   }
 
   setMotion(data) {
-    if (!data || !data.joints) return;
+    if (!data || !data.joints_b64) return;
     if (this.motion && data.id === this.motion.id) return;
     const motion = decode(data);
     this.previous = this.motion;
@@ -352,6 +362,7 @@ class Viewer {
       `frame ${t + 1} / ${motion.frames} · ${(t / motion.fps).toFixed(2)} s`;
     this.element.dataset.frame = String(t);
     this.element.dataset.motionId = String(motion.id);
+    this.dirty = true;
     if (t > 0 && this.stats.firstMoveAt === null) this.stats.firstMoveAt = performance.now();
   }
 
@@ -377,7 +388,8 @@ class Viewer {
         this.drawFrame();
       }
     }
-    this.controls.update();
+    if (!this.dirty) return;
+    this.dirty = false;
     this.renderer.render(this.scene, this.camera);
   }
 }

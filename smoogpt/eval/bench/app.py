@@ -283,10 +283,13 @@ def app_latency_markdown(results: dict) -> str:
         lines += ["", f"Load average (1 min) during the runs: {min(loads):.1f}–{max(loads):.1f}."]
     ab = results.get("render_ab")
     if ab:   # added by hand from a separate A/B run of the renderer (see its note)
+        medians = ("; median: render {:.1f} → {:.1f}, render + encode {:.1f} → {:.1f}".format(
+            ab["old"]["render_fps_median"], ab["new"]["render_fps_median"], ab["old"]["render_encode_fps_median"],
+            ab["new"]["render_encode_fps_median"]) if "render_fps_median" in ab["old"] else "")
         lines += ["", "Renderer before → after (" + ab["note"] + "): render "
                   f"{ab['old']['render_fps_best']:.1f} → {ab['new']['render_fps_best']:.1f} frames/s, render + encode "
-                  f"{ab['old']['render_encode_fps_best']:.1f} → {ab['new']['render_encode_fps_best']:.1f} (best), "
-                  f"load average {ab['load_average_1min']:.1f}."]
+                  f"{ab['old']['render_encode_fps_best']:.1f} → {ab['new']['render_encode_fps_best']:.1f} (best)"
+                  f"{medians}, load average {ab['load_average_1min']:.1f}."]
     load = results["load_test"]
     if isinstance(load, dict):
         loaded = load["loaded"] or {"median": float("nan"), "max": float("nan")}
@@ -305,5 +308,7 @@ def app_latency_markdown(results: dict) -> str:
         lines += ["", f"Load test: {load}."]
     if "app_log_errors" in results:
         lines += ["", f"Error lines in the app's log: {len(results['app_log_errors'])}."]
+    for note in results.get("notes", []):   # added by hand after a run (what the numbers mean, what limits them)
+        lines += ["", note]
     lines.append("")
     return "\n".join(lines)

@@ -34,7 +34,7 @@ from tqdm import tqdm
 
 from smoogpt import skeleton as sk
 from smoogpt.eval.bench.fidelity import PREDICATES as FIDELITY_PREDICATES, Predicate, kicks, max_drift, stays_in_place
-from smoogpt.motion.representation import forward_directions, heading_angle
+from smoogpt.motion.representation import facing_yaw, forward_directions, heading_angle
 from smoogpt.paths import ASSETS_DIR
 
 DEFAULT_SENTENCES = ASSETS_DIR / "bench" / "content_sentences.json"
@@ -58,6 +58,8 @@ HORIZONTAL_DEG = 60.0       # trunk (pelvis → neck) this far from vertical lie
 HORIZONTAL_FRAMES = 20      # ... for a second
 INVERTED_MARGIN = 0.10      # m: the head this far below the pelvis is upside down
 TURN_SHARE = 0.8            # a turn of N degrees holds at 0.8 N
+FACING_SMOOTHING_FRAMES = 3  # σ of the facing a turn is read from (0.15 s: a spin stays a spin)
+TURN_ENDS_SECONDS = 0.5     # the start and end facing are averaged over this
 CIRCLE_DEG = 300.0          # a circle turns at least this far while it walks ...
 CIRCLE_MIN_PATH = 2.0       # m ... along a path at least this long ...
 CIRCLE_CLOSE_SHARE = 0.35   # ... and ends within this share of its length from its start
@@ -141,14 +143,17 @@ def start_drop(joints: np.ndarray) -> float:
 
 
 def yaw_degrees(joints: np.ndarray) -> np.ndarray:
-    """Facing per frame, unwrapped, degrees (+ = to the left, as `RootStats.turn_deg`): the facing
-    turning left goes from +Z towards +X (left is +X when facing +Z), which lowers `heading_angle`."""
-    return -np.degrees(np.unwrap(heading_angle(forward_directions(joints))))
+    """Facing per frame, unwrapped, degrees (+ = to the left, as `RootStats.turn_deg`), smoothed
+    over FACING_SMOOTHING_FRAMES only (`facing_yaw`: the features' 1-s heading smoothing reads a
+    dancer's full turn in 4 s as 0°)."""
+    return np.degrees(facing_yaw(joints, FACING_SMOOTHING_FRAMES))
 
 
 def net_turn(joints: np.ndarray) -> float:
+    """End facing − start facing, each averaged over TURN_ENDS_SECONDS (a step's wobble)."""
     yaw = yaw_degrees(joints)
-    return float(yaw[-1] - yaw[0])
+    ends = max(1, min(len(yaw) // 4, int(round(TURN_ENDS_SECONDS * sk.FPS))))
+    return float(yaw[-ends:].mean() - yaw[:ends].mean())
 
 
 def trunk_tilt_deg(joints: np.ndarray) -> np.ndarray:

@@ -62,7 +62,8 @@ from smoogpt.eval.protocols import PROTOCOLS, Prompt, build_prompts, reference_m
 log = logging.getLogger(__name__)
 
 METHODS = ("real", "smoogpt", "smoogpt-no-style-prior", "smoogpt-content-prior", "smoogpt-no-upload-windows",
-           "smoogpt-lm", "global-text", "retrieval", "smoogpt-no-pretrain", "smoogpt-no-diffusion", "smoogpt-no-compose")
+           "smoogpt-no-constraints", "smoogpt-lm", "global-text", "retrieval", "smoogpt-no-pretrain",
+           "smoogpt-no-diffusion", "smoogpt-no-compose")
 TEXT_ONLY_METHODS = ("global-text", "retrieval")
 # metric key → (column title, higher is better)
 METRICS = {
@@ -85,6 +86,7 @@ SRA_L_RATIO_TARGET = 1.3
 FS_RATIO_TO_REAL_TARGET = 1.2
 # A judge that cannot see the style of a real take once it is tokenized caps every generated row.
 GENERATED_FORM_LOCOMOTION_TARGET = 0.80
+ELDERLY_READ_TARGET = 0.70      # issue 35: held-out elderly walks recognised as elderly (or old)
 
 
 @dataclass(frozen=True)
@@ -108,11 +110,13 @@ TABLES = (
           "motion-heldout is zero-shot: no generator saw those styles."),
     Table("ablations", "Table 3: ablations", PROTOCOLS,
           ("smoogpt", "smoogpt-lm", "smoogpt-no-style-prior", "smoogpt-content-prior",
-           "smoogpt-no-upload-windows", "smoogpt-no-pretrain", "smoogpt-no-diffusion", "smoogpt-no-compose",
+           "smoogpt-no-upload-windows", "smoogpt-no-constraints", "smoogpt-no-pretrain", "smoogpt-no-diffusion",
+           "smoogpt-no-compose",
            "global-text"),
           "the language model as the generator instead of retrieval, retrieval without its label priors "
           "(neither the named style nor the grounded content breaks ties: the text space alone), with the "
-          "content prior on, without an upload's own windows, w/o pre-training (stage 2 only), w/o "
+          "content prior on, without an upload's own windows, without the text constraints and pace "
+          "control (the motion as retrieved), w/o pre-training (stage 2 only), w/o "
           "diffusion head, w/o composition (content and style part texts concatenated), and global-text, "
           "which is also the paper's \"w/o body-part space\"."),
 )
@@ -296,7 +300,7 @@ class Scorer:
 # --- running --------------------------------------------------------------------------------
 def _method_plan(pipeline, no_pretrain_pipeline) -> tuple[list[str], list[dict]]:
     """The methods to run and the rows that cannot be (with why)."""
-    run, missing = ["smoogpt"], []
+    run, missing = ["smoogpt", "smoogpt-no-constraints"], []
     if getattr(pipeline, "retriever", None) is not None:
         run += ["smoogpt-no-style-prior", "smoogpt-content-prior", "smoogpt-no-upload-windows", "smoogpt-lm"]
         missing.append({"method": "smoogpt-no-upload-windows", "protocols": [p for p in PROTOCOLS if p.startswith("text")],
@@ -365,7 +369,7 @@ def _row(method: str, protocol: str, clips: Sequence[Clip], scorer: Scorer, seed
     if not good:
         return None
     per_seed_metrics: dict[str, list] = {k: [] for k in METRICS}
-    seeds_scored, predicted = [], Counter()
+    seeds_scored, predicted, predicted_locomotion = [], Counter(), Counter()
     for seed in seeds:
         these = [c for c in good if c.prompt.seed == seed]
         if not these:
@@ -375,6 +379,8 @@ def _row(method: str, protocol: str, clips: Sequence[Clip], scorer: Scorer, seed
         for key in METRICS:
             per_seed_metrics[key].append(scores[key])
         predicted.update(f"{c.prompt.style}->{p}" for c, p in zip(these, scores["predicted"]))
+        predicted_locomotion.update(f"{c.prompt.style}->{p}" for c, p in zip(these, scores["predicted"])
+                                    if c.prompt.locomotion)
     row: dict = {"method": method, "protocol": protocol}
     for key in METRICS:
         row[key], row[f"{key}_ci"] = _summary(per_seed_metrics[key])
@@ -385,6 +391,7 @@ def _row(method: str, protocol: str, clips: Sequence[Clip], scorer: Scorer, seed
                      for k, values in per_seed_metrics.items()},
         "seconds_per_clip": (round(float(np.mean([c.seconds for c in good])), 3) if method != "real" else None),
         "predicted_styles": dict(sorted(predicted.items())),
+        "predicted_styles_locomotion": dict(sorted(predicted_locomotion.items())),
     })
     if protocol.endswith("heldout"):   # the issue's "SRA on held-out styles" column, by name
         row["sra_heldout"], row["sra_heldout_ci"] = row["sra"], row["sra_ci"]
@@ -507,6 +514,19 @@ def check_targets(rows: Sequence[dict], evaluators: dict) -> list[dict]:
     out.append({"name": "text-heldout FS-Ratio of smoogpt / real", "value": fs_ratio,
                 "threshold": f"<= {FS_RATIO_TO_REAL_TARGET}",
                 "met": None if fs_ratio is None else bool(fs_ratio <= FS_RATIO_TO_REAL_TARGET)})
+    for protocol in PROTOCOLS:      # issue 35: the constraints never lose a style the motion as retrieved has
+        ours, base = value("smoogpt", protocol, "sra_l"), value("smoogpt-no-constraints", protocol, "sra_l")
+        out.append({"name": f"{protocol} SRA-L of smoogpt minus smoogpt-no-constraints",
+                    "value": None if ours is None or base is None else ours - base, "threshold": ">= 0",
+                    "met": None if ours is None or base is None else bool(ours >= base - 1e-9)})
+    row = by_key.get(("smoogpt", "text-heldout"))
+    asked = {k: n for k, n in ((row or {}).get("predicted_styles_locomotion") or {}).items()
+             if k.split("->")[0] == "elderly"}
+    read_old = sum(n for k, n in asked.items() if style_family(k.split("->")[1]) == "old")
+    share = read_old / sum(asked.values()) if asked else None
+    out.append({"name": "text-heldout: generated elderly walks the style classifier reads as elderly or old",
+                "value": share, "threshold": f">= {ELDERLY_READ_TARGET:.2f}",
+                "met": None if share is None else bool(share >= ELDERLY_READ_TARGET)})
     rp = evaluators.get("retrieval_r_precision_top3_real")
     out.append({"name": "evaluator: retrieval R-P top-3 on real test takes", "value": rp,
                 "threshold": ">= 0.80", "met": None if rp is None else bool(rp >= 0.80)})

@@ -13,6 +13,8 @@ from smoogpt.eval.bench.suite_latency import latency_markdown
 from smoogpt.eval.bench.report import write_report
 from smoogpt.eval.protocols import PROTOCOLS
 
+CONFUSION_METHOD = "smoogpt"        # the row whose generated clips the confusion plot reads
+
 log = logging.getLogger(__name__)
 
 
@@ -103,8 +105,8 @@ def discussion(results: dict) -> list[str]:
         if sentence:
             lines.append(sentence)
     for protocol in PROTOCOLS:
-        for other in ("smoogpt-lm", "smoogpt-no-style-prior", "smoogpt-content-prior", "smoogpt-no-upload-windows", "smoogpt-no-pretrain",
-                      "smoogpt-no-diffusion", "smoogpt-no-compose"):
+        for other in ("smoogpt-lm", "smoogpt-no-style-prior", "smoogpt-content-prior", "smoogpt-no-upload-windows",
+                      "smoogpt-no-constraints", "smoogpt-no-pretrain", "smoogpt-no-diffusion", "smoogpt-no-compose"):
             sentence = _verdict_sentence(results, protocol, other)
             if sentence:
                 lines.append(sentence)
@@ -195,6 +197,12 @@ def results_markdown(results: dict, figures: dict[str, str] | None = None) -> st
             out += ["Rows not measured:", "", *missing, ""]
         if table.name in figures:
             out += [f"![{table.title}]({figures[table.name]})", ""]
+    if "confusion" in figures:
+        out += ["## Style confusion of generated motions", "",
+                f"What the style classifier reads on the `{CONFUSION_METHOD}` row's locomotion clips (those "
+                "SRA-L scores), per protocol: rows are the styles asked, columns the styles read, counts "
+                "over all seeds (style families merged as for SRA); the counts are in the JSON rows as "
+                "`predicted_styles_locomotion`.", "", f"![Style confusion]({figures['confusion']})", ""]
     ev = results["evaluators"]
     acc = ev.get("style_accuracy_real", {})
     gen = ev.get("style_accuracy_generated_form") or {}
@@ -268,6 +276,64 @@ def plot_tables(results: dict, directory: str | Path, stem: str = "results") -> 
     return out
 
 
+def confusion_of(row: dict) -> tuple[list[str], list[str], "np.ndarray"]:
+    """(requested styles, predicted styles, counts (R, P)) of a row's locomotion clips (SRA-L's),
+    both in style families (old/elderly, tired/exhausted, masculinity/masculine as one)."""
+    import numpy as np
+
+    from smoogpt.eval.bench.suite import style_family
+
+    pairs = Counter()
+    for key, n in (row.get("predicted_styles_locomotion") or {}).items():
+        asked, said = key.split("->")
+        pairs[(style_family(asked), style_family(said))] += n
+    asked = sorted({a for a, _ in pairs})
+    said = asked + sorted({s for _, s in pairs} - set(asked))
+    counts = np.zeros((len(asked), len(said)), dtype=np.int64)
+    for (a, s), n in pairs.items():
+        counts[asked.index(a), said.index(s)] += n
+    return asked, said, counts
+
+
+def plot_confusion(results: dict, directory: str | Path, stem: str = "results",
+                   method: str = CONFUSION_METHOD) -> Path | None:
+    """The style classifier's confusion matrix on `method`'s generated locomotion clips, one
+    panel per protocol (rows: the style asked, columns: the style read; shares of the row,
+    counts written in): `directory/{stem}_confusion.png`, or None without those rows."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    rows = {r["protocol"]: r for r in results["rows"] if r["method"] == method}
+    panels = [(p, confusion_of(rows[p])) for p in PROTOCOLS if p in rows and rows[p].get("predicted_styles_locomotion")]
+    if not panels:
+        return None
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 5.0), squeeze=False)
+    for ax, (protocol, (asked, said, counts)) in zip(axes[0], panels):
+        shares = counts / counts.sum(axis=1, keepdims=True).clip(1)
+        ax.imshow(shares, cmap="Blues", vmin=0, vmax=1, aspect="auto")
+        for i in range(len(asked)):
+            for j in range(len(said)):
+                if counts[i, j]:
+                    ax.text(j, i, str(counts[i, j]), ha="center", va="center", fontsize=7,
+                            color="white" if shares[i, j] > 0.6 else "black")
+        ax.set_xticks(range(len(said)), said, rotation=60, ha="right", fontsize=7)
+        ax.set_yticks(range(len(asked)), asked, fontsize=7)
+        right = int(sum(counts[i, said.index(a)] for i, a in enumerate(asked)))
+        ax.set_title(f"{protocol}: {right}/{int(counts.sum())} read as asked", fontsize=9)
+        ax.set_xlabel("style the classifier reads", fontsize=8)
+        ax.set_ylabel("style asked", fontsize=8)
+    fig.suptitle(f"Style classifier on `{method}` locomotion clips (SRA-L's){' (quick run)' if results['quick'] else ''}")
+    fig.tight_layout()
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / f"{stem}_confusion.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def write_outputs(results: dict, json_path: str | Path | None = None, markdown_path: str | Path | None = None,
                   figure_dir: str | Path | None = None) -> dict[str, Path]:
     """Write the JSON, the markdown and the figures (next to the markdown unless
@@ -280,7 +346,11 @@ def write_outputs(results: dict, json_path: str | Path | None = None, markdown_p
         markdown_dir = Path(markdown_path).parent if markdown_path is not None else None
         target = Path(figure_dir) if figure_dir is not None else markdown_dir
         stem = Path(markdown_path).stem if markdown_path is not None else "results"
-        for name, path in plot_tables(results, target, stem).items():
+        plotted = plot_tables(results, target, stem)
+        confusion = plot_confusion(results, target, stem)
+        if confusion is not None:
+            plotted["confusion"] = confusion
+        for name, path in plotted.items():
             written[f"figure_{name}"] = path
             figures[name] = (str(Path(path).resolve().relative_to(markdown_dir.resolve()))
                              if markdown_dir is not None and Path(path).resolve().is_relative_to(markdown_dir.resolve())

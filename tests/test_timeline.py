@@ -1,0 +1,176 @@
+"""The content timeline (smoogpt/timeline.py) and the sequence splitter (smoogpt/text/sequence.py):
+the shipped model makes a three-segment request, each segment does its action inside its own
+span, the root carries on across the joins, regenerating one segment keeps the others, and a
+bad request changes nothing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from smoogpt import skeleton as sk
+from smoogpt.errors import InputError
+from smoogpt.text.sequence import split_sequence
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("the man walks ahead and then turns to his left", ["the man walks ahead", "the man turns to his left"]),
+    ("a person walks forward, then turns left, then waves with the right hand",
+     ["a person walks forward", "a person turns left", "a person waves with the right hand"]),
+    ("someone jogs in place. after that kicks with the left leg, and finally bows",
+     ["someone jogs in place", "someone kicks with the left leg", "someone bows"]),
+    ("a person walks forward, turns left and waves", ["a person walks forward", "a person turns left",
+                                                      "a person waves"]),
+    # one action, or two done at once, or an action and its own ending: one segment
+    ("a person walks forward", ["a person walks forward"]),
+    ("a person walks and waves", ["a person walks and waves"]),
+    ("a person walks forward with long strides, arms swinging", ["a person walks forward with long strides, arms swinging"]),
+    ("a person bows and then straightens", ["a person bows, then straightens"]),
+])
+def test_the_splitter_finds_the_actions_in_order(text, expected):
+    assert split_sequence(text) == expected
+
+
+@pytest.fixture(scope="module")
+def model():
+    from smoogpt.pipeline import SMooGPT
+
+    torch.set_num_threads(1)
+    return SMooGPT.from_pretrained()
+
+
+@pytest.fixture(scope="module")
+def three(model):
+    from smoogpt.timeline import Timeline, generate_timeline
+
+    timeline = Timeline.from_text("a person walks forward, then turns left, then waves with the right hand",
+                                  seconds=[4.0, 3.0, 4.0])
+    return generate_timeline(model, timeline)
+
+
+def test_each_segment_does_its_action_inside_its_own_span(three):
+    from smoogpt.eval.bench.fidelity import evaluate, travel_distance
+
+    assert [s.segment.content for s in three.segments] == [
+        "a person walks forward", "a person turns left", "a person waves with the right hand"]
+    checks = [{"name": "travels", "args": {"direction": "forward"}}, {"name": "turns", "args": {"side": "left"}},
+              {"name": "waves", "args": {"side": "right"}}]
+    for (start, end), check in zip(three.spans, checks):
+        assert evaluate(three.joints[start:end], check)["holds"], (check, start, end)
+    # in order: the walk is done before the turn, the wave only in its own span
+    walk, turn, wave = (three.joints[s:e] for s, e in three.spans)
+    assert travel_distance(walk, "forward") > 1.5
+    assert not evaluate(walk, checks[2])["holds"]
+    assert not evaluate(turn, checks[0])["holds"]
+    # the spans tile the motion and last about what was asked
+    assert three.spans[0][0] == 0 and three.spans[-1][1] == len(three.joints)
+    assert all(a[1] == b[0] for a, b in zip(three.spans, three.spans[1:]))
+    for (start, end), seconds in zip(three.spans, (4.0, 3.0, 4.0)):
+        assert abs((end - start) / sk.FPS - seconds) <= 0.85
+
+
+def test_the_root_carries_on_across_the_joins(three):
+    joints = three.joints
+    step = np.linalg.norm(np.diff(joints[:, 0, [0, 2]], axis=0), axis=-1)          # m per frame
+    walk_steps = step[three.spans[0][0] + 5:three.spans[0][1] - 10]
+    for join in three.joins:
+        window = step[join.start - 2:join.end + 2]
+        # no jump: no pelvis step at a join longer than the walk's own fastest steps
+        assert window.max() <= 1.2 * walk_steps.max(), (join.to_json(), window.max(), walk_steps.max())
+    # the turn starts where the walk stopped, facing the way it walked: the pelvis 1.5 m or
+    # more ahead of the start at the join, and the wave stays where the turn left it
+    first = three.joins[0].frame
+    assert np.linalg.norm(joints[first, 0, [0, 2]] - joints[0, 0, [0, 2]]) > 1.5
+    wave_start, wave_end = three.spans[2]
+    assert np.linalg.norm(joints[wave_end - 1, 0, [0, 2]] - joints[wave_start, 0, [0, 2]]) < 0.5
+    # the heading at each join is carried: the facing changes no faster there than the turn itself turns
+    from smoogpt.motion.representation import forward_directions, heading_angle
+
+    heading = np.unwrap(heading_angle(forward_directions(joints)))
+    rate = np.abs(np.diff(heading))
+    turn_rate = rate[three.spans[1][0]:three.spans[1][1]].max()
+    for join in three.joins:
+        assert rate[join.start:join.end].max() <= 1.2 * turn_rate
+    # one skeleton: every bone keeps its length through the windows
+    bones = np.linalg.norm(joints[:, 1:] - joints[:, list(sk.PARENTS[1:])], axis=-1)
+    assert np.abs(bones - sk.BONE_LENGTHS[1:]).max() < 1e-3
+
+
+def test_regenerating_one_segment_keeps_the_others_bit_identical(model, three):
+    from smoogpt.timeline import Segment, regenerate_segment
+
+    again = regenerate_segment(model, three, 1, segment=Segment(content="a person turns right", seconds=3.0))
+    assert again.segments[0] is three.segments[0] and again.segments[2] is three.segments[2]
+    assert again.segments[1].texts["root"] != three.segments[1].texts["root"]
+    # the first segment's frames up to its window: the same bits, features and joints
+    keep = three.joins[0].start
+    assert again.joins[0].start == keep
+    assert np.array_equal(again.features[:keep], three.features[:keep])
+    assert np.array_equal(again.joints[:keep], three.joints[:keep])
+    # the last segment's frames after its window: the same features (it stands where the new turn left it)
+    after, after_again = three.joins[1].end, again.joins[1].end
+    assert len(three.features) - after == len(again.features) - after_again
+    assert np.array_equal(again.features[after_again:], three.features[after:])
+    # the timeline given back says what changed, the one given in did not change
+    assert three.timeline.segments[1].content == "a person turns left"
+    assert again.timeline.segments[1].content == "a person turns right"
+
+
+@pytest.mark.parametrize("request_, message", [
+    ([], "at least one segment"),
+    ({"segments": [{"content": "a person walks forward", "seconds": 10}] * 7}, "at most 60"),
+    ({"segments": [{"content": "a person walks forward", "seconds": 4, "colour": "red"}]}, "unknown keys"),
+    ({"segments": [{"content": "a person walks forward"}], "tempo": 2}, "unknown timeline keys"),
+    ({"segments": [{"content": "a person walks forward", "seconds": 11}]}, "seconds"),
+    ({"segments": [{"content": "a person walks forward", "parts": {"tail": "wags"}}]}, "unknown parts"),
+    ({"segments": [{"seconds": 3}]}, "needs a content"),
+])
+def test_a_bad_request_is_refused_and_changes_nothing(model, three, request_, message):
+    from smoogpt.timeline import generate_timeline, regenerate_segment
+
+    before = three.features.copy()
+    with pytest.raises(InputError, match=message):
+        generate_timeline(model, request_)
+    with pytest.raises(InputError, match="segment index"):
+        regenerate_segment(model, three, 3)
+    assert np.array_equal(three.features, before)
+    assert len(three.segments) == 3
+
+
+def test_the_command_line_reads_a_timeline_and_refuses_a_bad_one(tmp_path, capsys):
+    import json
+
+    from smoogpt.cli import main
+
+    assert main(["timeline", "split", "--text", "a person walks forward and then waves the right hand",
+                 "--seconds", "3"]) == 0
+    written = json.loads(capsys.readouterr().out)
+    assert [s["content"] for s in written["segments"]] == ["a person walks forward", "a person waves the right hand"]
+    assert [s["seconds"] for s in written["segments"]] == [3.0, 3.0]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"segments": [{"content": "a person walks forward", "speed": 2}]}))
+    out = tmp_path / "out"
+    assert main(["generate", "--timeline", str(bad), "--out", str(out), "--no-video"]) == 2
+    assert "unknown keys" in capsys.readouterr().err
+    assert main(["generate", "--then", "a person waves", "--out", str(out), "--no-video"]) == 2
+    assert "--then follows a first content" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_the_app_panel_rows_become_a_timeline():
+    from ui.timeline import add_row, move_row, remove_row, split_rows, timeline_from_rows
+
+    rows = split_rows("a person walks forward, then turns left, then waves with the right hand", seconds=3)
+    assert [r[0] for r in rows] == ["a person walks forward", "a person turns left", "a person waves with the right hand"]
+    rows = move_row(rows, 3, -1)
+    assert [r[0] for r in rows][1:] == ["a person waves with the right hand", "a person turns left"]
+    rows = remove_row(add_row(rows), 4)
+    rows[0][2] = "old"
+    timeline = timeline_from_rows(rows, "proud", 2)
+    assert [s.style for s in timeline.segments] == ["old", None, None] and timeline.style == "proud"
+    assert timeline.seed == 2 and timeline.seconds == 9.0
+    with pytest.raises(InputError, match="segment 2: seconds"):
+        timeline_from_rows([rows[0], ["a person bows", "long", ""]], "normal", 0)
+    with pytest.raises(InputError, match="no segment 5"):
+        move_row(rows, 5, 1)
