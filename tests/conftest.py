@@ -59,6 +59,34 @@ def convert_bandai1_takes(names: dict[str, str], folder: Path) -> list:
     return takes
 
 
+def convert_bandai_takes(dataset: int, names: dict[str, str], folder: Path) -> list:
+    """Takes of Bandai dataset 1 or 2 named like "walk_active_001" (→ split), unpacked into `folder`
+    and converted as the dataset build does → `smoogpt.data.Take`s (for tests that need a few real
+    takes of a style on a machine without the built dataset cache)."""
+    from smoogpt.data import Take
+    from smoogpt.motion.representation import features_from_joints, joints_from_features
+    from smoogpt.motion.retarget import load_motion_joints
+
+    files = {f"dataset-{dataset}_{name}.bvh" for name in names}
+    archive = _require(BANDAI / f"dataset-{dataset}.tar.xz")
+    with tarfile.open(archive) as tar:
+        for member in tar:
+            base = member.name.rsplit("/", 1)[-1]
+            if base in files:
+                member.name = base
+                tar.extract(member, folder, filter="data")
+                files.discard(base)
+                if not files:
+                    break
+    takes = []
+    for name, split in names.items():
+        content, style, _ = name.split("_")
+        features = features_from_joints(load_motion_joints(folder / f"dataset-{dataset}_{name}.bvh"))
+        takes.append(Take(f"dataset-{dataset}_{name}", dataset, content, style, split, features,
+                          joints_from_features(features)))
+    return takes
+
+
 def unpack_bandai1(wanted: set[str], folder: Path) -> dict[str, Path]:
     """The Bandai-1 files named in `wanted` ("dataset-1_walk_normal_001.bvh") unpacked flat
     into `folder` → {file name: path} (the 7 MB archive unpacks in about a second)."""

@@ -19,12 +19,16 @@ ACTIVE_WALK_BOUNCE = 0.07        # m: the issue's real active walk
 
 
 @pytest.fixture(scope="module")
-def train_walks():
+def train_walks(tmp_path_factory):
+    """The built dataset's train walks of three styles, or (a clean clone: no cache) a few real
+    Bandai-2 walks of them converted from the shared archive."""
     from smoogpt import data
+    from tests.conftest import convert_bandai_takes
 
-    if not (data.default_cache_dir() / "manifest.json").exists():
-        pytest.skip("needs the built Bandai dataset (python -m smoogpt data build)")
-    return data.load_takes("train", contents=("walk",), styles=("active", "normal", "feminine"))
+    if (data.default_cache_dir() / "manifest.json").exists():
+        return data.load_takes("train", contents=("walk",), styles=("active", "normal", "feminine"))
+    names = {f"walk_{style}_{i:03d}": "train" for style in ("active", "normal", "feminine") for i in (1, 2, 3)}
+    return convert_bandai_takes(2, names, tmp_path_factory.mktemp("bandai2_walks"))
 
 
 @pytest.fixture(scope="module")
