@@ -46,17 +46,7 @@ BANDAI_TEST_TAKES = {
 def convert_bandai1_takes(names: dict[str, str], folder: Path) -> list:
     """Bandai-1 takes named like "walk_sad_001" (→ split) unpacked into `folder` and converted
     as the dataset build does (BVH → 20 fps features, joints) → `smoogpt.data.Take`s."""
-    from smoogpt.data import Take
-    from smoogpt.motion.representation import features_from_joints, joints_from_features
-    from smoogpt.motion.retarget import load_motion_joints
-
-    unpack_bandai1({f"dataset-1_{name}.bvh" for name in names}, folder)
-    takes = []
-    for name, split in names.items():
-        content, style, _ = name.split("_")
-        features = features_from_joints(load_motion_joints(folder / f"dataset-1_{name}.bvh"))
-        takes.append(Take(f"dataset-1_{name}", 1, content, style, split, features, joints_from_features(features)))
-    return takes
+    return convert_bandai_takes(1, names, folder)
 
 
 def convert_bandai_takes(dataset: int, names: dict[str, str], folder: Path) -> list:
@@ -67,17 +57,7 @@ def convert_bandai_takes(dataset: int, names: dict[str, str], folder: Path) -> l
     from smoogpt.motion.representation import features_from_joints, joints_from_features
     from smoogpt.motion.retarget import load_motion_joints
 
-    files = {f"dataset-{dataset}_{name}.bvh" for name in names}
-    archive = _require(BANDAI / f"dataset-{dataset}.tar.xz")
-    with tarfile.open(archive) as tar:
-        for member in tar:
-            base = member.name.rsplit("/", 1)[-1]
-            if base in files:
-                member.name = base
-                tar.extract(member, folder, filter="data")
-                files.discard(base)
-                if not files:
-                    break
+    unpack_bandai(dataset, {f"dataset-{dataset}_{name}.bvh" for name in names}, folder)
     takes = []
     for name, split in names.items():
         content, style, _ = name.split("_")
@@ -90,7 +70,13 @@ def convert_bandai_takes(dataset: int, names: dict[str, str], folder: Path) -> l
 def unpack_bandai1(wanted: set[str], folder: Path) -> dict[str, Path]:
     """The Bandai-1 files named in `wanted` ("dataset-1_walk_normal_001.bvh") unpacked flat
     into `folder` → {file name: path} (the 7 MB archive unpacks in about a second)."""
-    archive = _require(BANDAI / "dataset-1.tar.xz")
+    return unpack_bandai(1, wanted, folder)
+
+
+def unpack_bandai(dataset: int, wanted: set[str], folder: Path) -> dict[str, Path]:
+    """The files of Bandai dataset 1 or 2 named in `wanted` unpacked flat into `folder` →
+    {file name: path}; the archive is read only until the last one is found."""
+    archive = _require(BANDAI / f"dataset-{dataset}.tar.xz")
     found = {}
     with tarfile.open(archive) as tar:
         for member in tar:
@@ -99,6 +85,8 @@ def unpack_bandai1(wanted: set[str], folder: Path) -> dict[str, Path]:
                 member.name = base
                 tar.extract(member, folder, filter="data")
                 found[base] = folder / base
+                if len(found) == len(wanted):
+                    break
     return found
 
 
