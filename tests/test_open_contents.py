@@ -165,3 +165,20 @@ def test_a_one_shot_action_shorter_than_the_clip_holds_its_end(model):
     standing = C.standing_pelvis_height(joints)
     last_two_seconds = C.pelvis_above_floor(joints)[-40:]
     assert last_two_seconds.min() > 0.8 * standing, last_two_seconds.min() / standing
+
+
+def test_no_result_json_looks_like_a_file_to_gradio(model):
+    # gradio_client downloads every JSON object with a string "path" as a file: the modifiers'
+    # {"path": "spot_turn"} failed every /stylize of a turn or circle with a 403.
+    def file_like(value) -> list:
+        if isinstance(value, dict):
+            found = [value] if isinstance(value.get("path"), str) else []
+            return found + [f for v in value.values() for f in file_like(v)]
+        if isinstance(value, list):
+            return [f for v in value for f in file_like(v)]
+        return []
+
+    for sentence in ("a man turns around", "a person walks in a circle", "a person marches on the spot"):
+        result = model.stylize(content=sentence, style="normal", seconds=3.0, seed=0)
+        assert result.content.understanding["modifiers"]["path_kind"]
+        assert not file_like(result.texts_json()), sentence

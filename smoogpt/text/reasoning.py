@@ -84,7 +84,10 @@ class Modifiers:
     path: str | None = None           # circle | spot_turn | in_place (smoogpt.text.path_clauses)
 
     def to_json(self) -> dict:
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items() if v is not None}
+        # "path" is written "path_kind": a JSON object with a string "path" is a file to Gradio's
+        # client, which then tried to download "spot_turn" from the app (403) and failed the call.
+        return {("path_kind" if k == "path" else k): (list(v) if isinstance(v, tuple) else v)
+                for k, v in self.__dict__.items() if v is not None}
 
 
 _RUN_WORDS = re.compile(r"\b(runs?|running|jogs?|jogging|sprints?|sprinting|dash(?:es|ing)?|races?|racing|"
@@ -726,6 +729,12 @@ class ContentReasoner:
         pieces = split_sequence(sentence)
         if len(pieces) < 2:
             return answer
+        if answer.understanding.gesture is None:
+            # "walks forward and then waves": the bare "waves" after the split has no subject to
+            # ground by; with each action's own subject the wave's arms join the walk in one clip.
+            joined = self._reason_one(" and ".join(pieces))
+            if joined.understanding.gesture is not None:
+                answer = joined
         u = answer.understanding
         note = (f"{u.note} The sentence holds {len(pieces)} actions in sequence ({' | '.join(pieces)}): "
                 f"this is one clip of it; the Timeline panel (or `generate --then`) makes them one after another.")
