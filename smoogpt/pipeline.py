@@ -61,6 +61,7 @@ from smoogpt.memory.retrieval import STYLE_MARGIN
 from smoogpt.memory.store import UPLOAD_STYLE
 from smoogpt.motion.io import LoadedMotion, load_motion_array, load_motion_file
 from smoogpt.motion.bvh import rigid_motion
+from smoogpt.motion.gait import hold_sliding_feet
 from smoogpt.motion.representation import features_from_joints, joints_from_features
 from smoogpt.refine.composed import COMPOSED_CONTENTS
 from smoogpt.refine.pace import control_pace, feasible_gait_texts
@@ -184,6 +185,7 @@ class GenerationConfig:
     content_prior: bool = False           # retrieval: ...then the grounded content (measured: no gain; off)
     upload_candidates: bool = True        # retrieval: a style motion's own windows join the memory's
     style_strength: float = 1.0           # stylize: 0 content only, 1 as described, up to 1.5 exaggerated
+    hold_feet: bool = True                # a foot on the floor may creep, never slide (smoogpt.motion.gait)
 
     def __post_init__(self) -> None:
         if self.generator is not None and self.generator not in GENERATORS:
@@ -399,6 +401,7 @@ class Generation:
     tempo: dict | None = None        # smoogpt.refine.tempo.TempoRequest.to_json() when an action's tempo was set
     path: dict | None = None         # smoogpt.refine.paths.PathReport.to_json() when the Root text names a path
     composed: dict | None = None     # smoogpt.refine.composed: which parts were made and from what (a clap, a hop)
+    feet: dict | None = None         # smoogpt.motion.gait.FootHold.to_json(): the sliding feet held on the floor
 
 
 @dataclass
@@ -1074,6 +1077,13 @@ class SMooGPT:
 
             with Timer(timings, "style_strength"):
                 joints = scale_signature(joints, style_name, config.style_strength)
+        # Decoded feet slide where the real take's stood (the root and the legs are separate token
+        # streams): a foot on the floor is held there; nothing that does not slide moves.
+        feet = None
+        if config.hold_feet:
+            with Timer(timings, "hold_feet"):
+                joints, hold = hold_sliding_feet(joints)
+            feet = hold.to_json()
         features, joints, constraint_report = finalise_motion(joints, claimed if constraints else None, timings,
                                                               style=style_name, strength=config.style_strength)
         joints = place_like(joints, anchor)
@@ -1082,7 +1092,7 @@ class SMooGPT:
                           None if tempo is None else {**tempo.to_json(), "source_tokens": int(length),
                                                       "clip_tokens": int(clip_length),
                                                       "source_seconds": length * self.frames_per_token / sk.FPS},
-                          path=path, composed=composed)
+                          path=path, composed=composed, feet=feet)
 
     def _rag_tokens(self, parts, references, fixed, temperature, top_k, seed) -> dict[str, np.ndarray]:
         """One "edit the reference <part> motion" prompt per part: its text and the stream

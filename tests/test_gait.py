@@ -9,7 +9,7 @@ import pytest
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.eval.metrics import fs_ratio
-from smoogpt.motion.gait import change_tempo, gait_variant, scale_stride
+from smoogpt.motion.gait import change_tempo, gait_variant, hold_sliding_feet, scale_stride
 from smoogpt.motion.representation import features_from_joints, joints_from_features
 from smoogpt.motion.retarget import load_motion_joints
 from smoogpt.text.describer import describe
@@ -145,3 +145,40 @@ def test_a_walk_extended_by_its_gait_cycle_continues_like_the_recording(walk):
     with pytest.raises(InputError, match="gait period"):
         extend_walk(walk[:cut], cut + 10, 0)
     assert gait_period(walk[:10], cadence) == 0
+
+
+def _bone_lengths(joints: np.ndarray) -> np.ndarray:
+    return np.stack([np.linalg.norm(joints[:, j] - joints[:, sk.PARENTS[j]], axis=-1)
+                     for j in range(1, sk.NUM_JOINTS)], axis=1)
+
+
+_LEG_JOINTS = [J[n] for side in ("left", "right") for n in (f"{side}_knee", f"{side}_ankle", f"{side}_foot")]
+
+
+def test_holding_feet_leaves_a_real_walk_as_it_is(walk):
+    held, report = hold_sliding_feet(walk)
+    others = [j for j in range(sk.NUM_JOINTS) if j not in _LEG_JOINTS]
+    np.testing.assert_array_equal(held[:, others], walk[:, others])     # nothing above the knees moves
+    assert max(report.max_offset_m.values()) < 0.04                     # a real foot is barely touched
+    assert fs_ratio(held) <= fs_ratio(walk) + 1e-9
+    np.testing.assert_allclose(_bone_lengths(held), _bone_lengths(walk), atol=1e-4)
+
+
+def test_holding_feet_stops_a_sliding_stance(walk):
+    """The real walk swayed sideways at up to 0.63 m/s, feet and all: the planted feet skate
+    until they are held, then creep at most while the body sways over them."""
+    seconds = np.arange(len(walk)) / sk.FPS
+    slid = walk.copy()
+    slid[..., 0] += (0.1 * np.sin(2 * np.pi * seconds))[:, None]
+    added = fs_ratio(slid) - fs_ratio(walk)
+    assert added > 0.15
+    held, report = hold_sliding_feet(slid)
+    assert fs_ratio(held) - fs_ratio(walk) < 0.3 * added
+    assert min(report.held_frames.values()) > 0
+    np.testing.assert_allclose(_bone_lengths(held), _bone_lengths(slid), atol=1e-4)
+    np.testing.assert_array_equal(held[:, J["pelvis"]], slid[:, J["pelvis"]])
+    # where the real walk's foot stands still, the held foot creeps (0.2 m/s) at most
+    for toe in (J["left_foot"], J["right_foot"]):
+        still = np.linalg.norm(np.diff(walk[:, toe][:, [0, 2]], axis=0), axis=-1) * sk.FPS < 0.05
+        moving = np.linalg.norm(np.diff(held[:, toe][:, [0, 2]], axis=0), axis=-1) * sk.FPS
+        assert np.median(moving[still]) < 0.25

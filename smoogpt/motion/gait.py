@@ -26,6 +26,8 @@ than it was decoded.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from smoogpt import skeleton as sk
@@ -195,3 +197,103 @@ def plant_feet(fitted: np.ndarray, reference: np.ndarray, smoothing_frames: floa
         direction = unit((1.0 - weight) * unit(fitted_dir) + weight * unit(reference_dir))
         out[:, t] = out[:, a] + direction * foot
     return out.astype(np.float32)
+
+
+# Foot holding: a generated foot that is on the floor may creep, never slide. The metric that
+# judges it (smoogpt.eval.metrics.fs_ratio) counts a toe within 5 cm of the floor moving faster
+# than 0.5 m/s; the hold keeps a low toe under CREEP_SPEED_MPS with margin on both.
+HOLD_HEIGHT_M = 0.06            # a toe this close to the clip's floor is on the ground
+CREEP_SPEED_MPS = 0.2           # the fastest a toe on the ground is let move
+MAX_HOLD_OFFSET_M = 0.25        # the furthest a held foot is kept from where the motion put it
+RELEASE_PER_FRAME = 0.7         # in the air, the held offset shrinks by this factor per frame
+LANDED_SPEED_MPS = 0.5          # a toe on the floor slower than this has landed (is planted)
+LIFTED_SPEED_MPS = 0.8          # ... and faster than this it has left on a low swing
+
+
+@dataclass(frozen=True)
+class FootHold:
+    """What `hold_sliding_feet` changed: per foot, the frames moved and the largest offset."""
+
+    held_frames: dict[str, int]
+    max_offset_m: dict[str, float]
+
+    def to_json(self) -> dict:
+        return {"held_frames": dict(self.held_frames),
+                "max_offset_m": {k: round(v, 4) for k, v in self.max_offset_m.items()}}
+
+
+def _held_offsets(toe: np.ndarray, low: np.ndarray, fps: float) -> np.ndarray:
+    """(T, 3) horizontal offsets that keep a toe's ground steps under the creep speed: on each
+    low → low step the toe moves as the motion moves it, cut to the creep speed (the rest
+    becomes an offset, and what a slower step leaves of the creep speed takes it back); in
+    the air the offset eases back by RELEASE_PER_FRAME a frame."""
+    creep = CREEP_SPEED_MPS / float(fps)
+    landed = LANDED_SPEED_MPS / float(fps)
+    lifted = LIFTED_SPEED_MPS / float(fps)
+    offsets = np.zeros_like(toe)
+    held = toe[0].copy()
+    planted = False
+    for t in range(1, len(toe)):
+        step = toe[t] - toe[t - 1]
+        step[1] = 0.0
+        length = float(np.linalg.norm(step))
+        # a foot coming down low and fast is still swinging (a real walk's toe skims the floor
+        # before it lands); it is planted from the first slow step on until it leaves the floor
+        planted = bool(low[t] and low[t - 1] and (planted or length < landed) and length < lifted)
+        if planted:
+            if length > creep:
+                step *= creep / length
+            held = held + step
+            held[1] = toe[t, 1]
+            offset = held - toe[t]
+            # what the creep speed leaves of this step takes the offset back towards zero
+            spare, norm = creep - min(length, creep), float(np.linalg.norm(offset))
+            if spare > 0.0 and norm > 0.0:
+                offset = offset * max(0.0, 1.0 - spare / norm)
+        else:
+            offset = offsets[t - 1] * RELEASE_PER_FRAME
+        norm = float(np.linalg.norm(offset))
+        if norm > MAX_HOLD_OFFSET_M:
+            offset *= MAX_HOLD_OFFSET_M / norm
+        offsets[t] = offset
+        held = toe[t] + offset
+    return offsets
+
+
+def hold_sliding_feet(joints: np.ndarray, fps: float = sk.FPS) -> tuple[np.ndarray, FootHold]:
+    """(T, 22, 3) joints → (joints with every sliding foot held on the floor, FootHold).
+
+    Only what slides is changed: a foot whose toe is on the floor (within HOLD_HEIGHT_M of
+    the clip's lowest toe) and moves over the floor faster than CREEP_SPEED_MPS is held back
+    to that speed; the ankle moves with the toe, the knee is placed by two-bone IK between the
+    hip (unmoved) and the ankle, each bone keeps its length, and in the air the foot eases back
+    to where the motion has it. A foot that does not slide, and every joint above the legs,
+    stays exactly where it was. Why: decoded part tokens carry the root and the feet in
+    different streams, so a generated foot skates where the real take's foot stood (bench all,
+    open contents: box 7.5x, jump 11x its real takes' foot skating)."""
+    joints = validate_joints(joints)
+    out = joints.astype(np.float64).copy()
+    toes = [J[leg[3]] for leg in _LEGS]
+    floor = float(joints[:, toes, 1].min())
+    held_frames, max_offsets = {}, {}
+    for side, (hip, knee, ankle, toe) in zip(("left", "right"), _LEGS):
+        h, k, a, t = J[hip], J[knee], J[ankle], J[toe]
+        low = joints[:, t, 1] - floor < HOLD_HEIGHT_M
+        offsets = _held_offsets(joints[:, t].astype(np.float64), low, fps)
+        moved = np.linalg.norm(offsets, axis=-1) > 1e-6
+        held_frames[side] = int(moved.sum())
+        max_offsets[side] = float(np.linalg.norm(offsets, axis=-1).max()) if len(offsets) else 0.0
+        if not moved.any():
+            continue
+        source = joints.astype(np.float64)
+        thigh = np.linalg.norm(source[:, k] - source[:, h], axis=-1)
+        shin = np.linalg.norm(source[:, a] - source[:, k], axis=-1)
+        target = source[:, a] + offsets
+        knee_at = two_bone_ik(source[:, h], target, source[:, k], thigh, shin, forward_directions(joints))
+        reach = target - knee_at
+        ankle_at = knee_at + reach / np.linalg.norm(reach, axis=-1, keepdims=True).clip(1e-9) * shin[:, None]
+        foot = source[:, t] - source[:, a]
+        out[moved, k] = knee_at[moved]
+        out[moved, a] = ankle_at[moved]
+        out[moved, t] = ankle_at[moved] + foot[moved]
+    return out.astype(joints.dtype), FootHold(held_frames, max_offsets)
