@@ -431,6 +431,20 @@ def _upload_words(details: dict) -> str:
     return words + (f" ({', '.join(fixes)})" if fixes else "")
 
 
+# A clip whose streams all end on HELD_END_TOKENS equal codes ends holding a pose: its last codes
+# are repeated DECODE_HOLD_END times past the end when it is decoded (PartTokenizer.decode_latents).
+# With zero padding there a body lying still sat up in its last 0.5 s. Only held ends: a walk's
+# end decoded either way differs enough to tip a brisk walk into a run.
+HELD_END_TOKENS = 3
+DECODE_HOLD_END = 4
+
+
+def held_end(tokens: dict) -> int:
+    """DECODE_HOLD_END when every stream of `tokens` ends on HELD_END_TOKENS equal codes, else 0."""
+    tails = [np.asarray(t).reshape(-1)[-HELD_END_TOKENS:] for t in tokens.values()]
+    return DECODE_HOLD_END if all(len(t) == HELD_END_TOKENS and (t == t[0]).all() for t in tails) else 0
+
+
 # Rounds of "enforce the claims, fit one rigid skeleton" at most, when a fit undoes an edit.
 FINAL_FIT_ROUNDS = 3
 
@@ -1021,7 +1035,7 @@ class SMooGPT:
                                                     guidance=style_guidance)
                 applied = True
             with Timer(timings, "decode"):
-                features = codec.decode_latents(latents).cpu().numpy().astype(np.float32)
+                features = codec.decode_latents(latents, hold_end=held_end(tokens)).cpu().numpy().astype(np.float32)
         with Timer(timings, "joints"):
             joints = joints_from_features(features)
         # Where the decoded body stands and faces at frame 0, from the pelvis and hips alone: the

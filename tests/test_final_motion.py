@@ -73,7 +73,8 @@ def test_every_suite_request_is_one_motion_in_its_bvh(model, tmp_path):
 
 
 def test_a_lean_the_constraints_enforce_survives_the_fit_and_round_trips(model, tmp_path):
-    result = model.stylize(content="a person waves with the right hand", style="old", seconds=6.0, seed=0)
+    # a request whose decoded motion leans in under a third of its frames (the old style asks half)
+    result = model.stylize(content="a person waves with the left hand", style="old", seconds=6.0, seed=0)
     generation = result.generation
     lean = next(row for row in generation.constraints["claims"] if row["quantity"] == "lean_deg")
     assert lean["enforced"] and lean["before"] < lean["share"] <= lean["after"]
@@ -114,3 +115,32 @@ def test_regenerating_an_arm_leaves_the_root_and_legs_where_they_were(model):
         moved = np.abs(b.joints[:, legs_and_root] - a.joints[:, legs_and_root]).max()
         assert moved <= bound, (settings, moved)
         assert np.abs(b.joints[:, sk.JOINT_INDEX["left_wrist"]] - a.joints[:, sk.JOINT_INDEX["left_wrist"]]).max() > 0.2
+
+
+def test_lying_down_rests_on_the_floor_to_the_end(model):
+    """HDM05's lying down, decoded by the open tokenizer: a leg and a hand the rigid fit put
+    through the floor once lifted the whole lying body 0.3 m into the air (the floor is the clip's
+    lowest point), and the held last code decoded with zero padding sat up in the last 0.5 s."""
+    from smoogpt.errors import InputError
+    from smoogpt.motion.representation import joints_from_features
+    from smoogpt.pipeline import held_end
+
+    generation = model.stylize(content="a person lies down on the floor", style="normal", seconds=6.0,
+                               seed=0).generation
+    joints = generation.joints
+    head = sk.JOINT_INDEX["head"]
+    above = joints[..., 1] - joints[..., 1].min()
+    assert above[0, head] > 1.4                               # it starts standing
+    assert above[-40:, sk.JOINT_INDEX["pelvis"]].max() < 0.3  # ... and ends lying on the floor
+    assert above[-40:, head].max() < 0.35                     # ... to the last frame
+    assert held_end(generation.tokens) > 0
+    tokens = {p: torch.as_tensor(t) for p, t in generation.tokens.items()}
+    with torch.no_grad():
+        plain = joints_from_features(model.open_tokenizer.decode(tokens).cpu().numpy())
+        held = joints_from_features(model.open_tokenizer.decode_latents(model.open_tokenizer.latents(tokens),
+                                                                        hold_end=held_end(generation.tokens))
+                                    .cpu().numpy())
+    assert plain[-1, head, 1] - held[-1, head, 1] > 0.2       # zero padding past the end sits it up
+    np.testing.assert_allclose(held[:60], plain[:60], atol=2e-3)   # the first half: beyond the end's reach
+    with pytest.raises(InputError, match="hold_end"):
+        model.open_tokenizer.decode_latents(model.open_tokenizer.latents(tokens), hold_end=-1)

@@ -696,11 +696,17 @@ def rigid_motion(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(features (T, 263), joints (T, 22, 3)) of a motion fitted to one rigid skeleton
     (`rigid_joints`), so that the video, joints.npy, the features and the BVH are one
     motion: decoded joints do not keep their bone lengths. The planted feet are put back
-    where `joints` has them (`smoogpt.motion.gait.plant_feet`, bone lengths kept)."""
-    from smoogpt.motion.gait import plant_feet
+    where `joints` has them (`smoogpt.motion.gait.plant_feet`, bone lengths kept), and a limb
+    the fit put through the floor is bent back above it (`gait.lift_limbs_to_floor`; the floor:
+    y = 0, or lower where the feet mostly stand lower)."""
+    from smoogpt.motion.gait import lift_limbs_to_floor, plant_feet
     from smoogpt.motion.representation import features_from_joints, joints_from_features
 
-    fitted = features_from_joints(plant_feet(rigid_joints(joints), joints))   # one frame fewer: repeat the last
+    planted = plant_feet(rigid_joints(joints), joints)
+    feet = planted[:, [sk.FOOT_JOINTS_LEFT[0], sk.FOOT_JOINTS_LEFT[1], sk.FOOT_JOINTS_RIGHT[0],
+                       sk.FOOT_JOINTS_RIGHT[1]], 1]
+    lifted, _ = lift_limbs_to_floor(planted, floor=min(0.0, float(np.median(feet.min(axis=1)))))
+    fitted = features_from_joints(lifted)   # one frame fewer: repeat the last
     features = np.concatenate([fitted, fitted[-1:]]).astype(np.float32)
     return features, joints_from_features(features)
 

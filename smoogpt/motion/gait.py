@@ -297,3 +297,46 @@ def hold_sliding_feet(joints: np.ndarray, fps: float = sk.FPS) -> tuple[np.ndarr
         out[moved, a] = ankle_at[moved]
         out[moved, t] = ankle_at[moved] + foot[moved]
     return out.astype(joints.dtype), FootHold(held_frames, max_offsets)
+
+
+FLOOR_TOLERANCE_M = 0.03        # a foot or hand may sink this far below the floor before it is lifted
+_LIMBS = _LEGS + (("left_shoulder", "left_elbow", "left_wrist", None),
+                  ("right_shoulder", "right_elbow", "right_wrist", None))
+
+
+def lift_limbs_to_floor(joints: np.ndarray, floor: float = 0.0) -> tuple[np.ndarray, int]:
+    """(T, 22, 3) joints → (joints with no ankle, toe or wrist more than FLOOR_TOLERANCE_M
+    below `floor`, frames changed). A sunken limb is bent instead: its end is raised by what
+    it sank (eased over neighbouring frames), the knee or elbow is placed by two-bone IK from
+    the unmoved hip or shoulder, and every bone keeps its length. Why: a decoded body whose
+    hip and thigh stretch (seen: 0.07-0.28 m for one hip bone while a body lay down) is fitted
+    to one rigid skeleton with a leg and a hand through the floor, and the floor, the lowest
+    point of the clip, then lifted the whole lying body 0.3 m into the air."""
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    joints = validate_joints(joints)
+    out = joints.astype(np.float64).copy()
+    changed = np.zeros(len(joints), bool)
+    up = np.array([0.0, 1.0, 0.0])
+    for root, middle, end, tip in _LIMBS:
+        r, m, e = J[root], J[middle], J[end]
+        lowest = out[:, e, 1] if tip is None else np.minimum(out[:, e, 1], out[:, J[tip], 1])
+        sunk = np.clip(float(floor) - FLOOR_TOLERANCE_M - lowest, 0.0, None)
+        if not (sunk > 0).any():
+            continue
+        lift = gaussian_filter1d(maximum_filter1d(sunk, 3, mode="nearest"), 1.0, mode="nearest")
+        lift = np.maximum(lift, sunk)                                  # every sunken frame fully out
+        moved = lift > 1e-4
+        source = out.copy()
+        upper = np.linalg.norm(source[:, m] - source[:, r], axis=-1)
+        lower = np.linalg.norm(source[:, e] - source[:, m], axis=-1)
+        target = source[:, e] + lift[:, None] * up
+        middle_at = two_bone_ik(source[:, r], target, source[:, m], upper, lower, forward_directions(joints))
+        reach = target - middle_at
+        end_at = middle_at + reach / np.linalg.norm(reach, axis=-1, keepdims=True).clip(1e-9) * lower[:, None]
+        out[moved, m] = middle_at[moved]
+        out[moved, e] = end_at[moved]
+        if tip is not None:
+            out[moved, J[tip]] = end_at[moved] + (source[moved, J[tip]] - source[moved, e])
+        changed |= moved
+    return out.astype(joints.dtype), int(changed.sum())

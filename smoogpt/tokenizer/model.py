@@ -239,10 +239,17 @@ class PartTokenizer(nn.Module):
             out[part] = self.vqvae.quantizers[part].lookup(t.long())
         return out
 
-    def decode_latents(self, latents: dict, length: int | None = None) -> torch.Tensor:
+    def decode_latents(self, latents: dict, length: int | None = None, hold_end: int = 0) -> torch.Tensor:
         """{part: (N, d_p) or (B, N, d_p)} continuous code vectors → unnormalised features
-        (r·N, 263) or (B, r·N, 263), cropped to `length` frames when given."""
+        (r·N, 263) or (B, r·N, 263), cropped to `length` frames when given.
+
+        hold_end: the last code vectors are repeated this many times past the end before decoding,
+        and the frames they make are cut off again, for a clip that ends holding a pose. Why: the
+        convolutions see zero padding past the end, and a held last code decoded into another
+        pose there (a body lying still for three seconds sat up in its last 0.5 s)."""
         n = self._check_streams(latents, "latents", vector_dim=True)
+        if isinstance(hold_end, bool) or not isinstance(hold_end, int) or hold_end < 0:
+            raise InputError(f"hold_end must be an integer >= 0, got {hold_end!r}")
         batched = torch.as_tensor(latents[PART_NAMES[0]]).ndim == 3
         codes = {}
         for part in PART_NAMES:
@@ -253,12 +260,17 @@ class PartTokenizer(nn.Module):
             if z.shape[-1] != self.config.code_dims[part]:
                 raise InputError(f"latents[{part!r}] must have last dimension "
                                  f"{self.config.code_dims[part]}, got {z.shape[-1]}")
-            codes[part] = (z if batched else z[None]).transpose(1, 2)
+            z = z if batched else z[None]
+            if hold_end and z.shape[1]:
+                z = torch.cat([z, z[:, -1:].expand(-1, hold_end, -1)], dim=1)
+            codes[part] = z.transpose(1, 2)
         recon = self.vqvae.decode_latents(codes)
         if self.root_path is not None:
             recon["root"] = self.root_path.correct(self._nearest_codes(codes), recon)
         recon_parts = {p: r.transpose(1, 2) for p, r in recon.items()}
         out = self.denormalize(merge_parts(recon_parts))
+        if hold_end and n:
+            out = out[:, :n * self.downsample]
         if length is not None:
             if not 0 < length <= n * self.downsample:
                 raise InputError(f"length {length} must be in [1, {n * self.downsample}] for "
