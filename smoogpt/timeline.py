@@ -29,9 +29,10 @@ cross-fading joints:
 3. the decoder's own reconstruction error at the window's two edges is taken out (a cubic
    Hermite curve of the two edge residuals and their rates), so the window meets the frames kept
    on either side in value and velocity, and its bones are
-   set to the one skeleton every segment's features already have;
-4. a foot planted in the window stays planted (`_plant_feet`: where the kept frame before or
-   after the window has it, the knee by two-bone IK): blended latents alone let it slide.
+   set to the one skeleton every segment's features already have (`_uniform_bones`);
+4. a foot on the floor in the window is kept from sliding (`_plant_feet`: a least-squares
+   shift of the foot that holds its floor steps still with the least jerk and none at the kept
+   frames, the knee following by FABRIK): blended latents alone let it slide.
 
 The features are HumanML3D's (root yaw velocity, body-frame root velocity), so the concatenated
 features integrate into one root path: the root's position and heading carry on across a join,
@@ -57,7 +58,7 @@ from smoogpt.errors import InputError
 from smoogpt.motion.representation import joints_from_features
 from smoogpt.pipeline import (DEFAULT_GENERATION, MAX_SECONDS, MIN_SECONDS, Generation, GenerationConfig,
                               Stylization, check_text, hip_frame, place_like)
-from smoogpt.text.sequence import split_sequence
+from smoogpt.text.sequence import quarter_turn, split_sequence
 from smoogpt.timing import Timer
 
 log = logging.getLogger(__name__)
@@ -101,6 +102,15 @@ def _check_seed(value, what: str) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
         raise InputError(f"{what} must be an integer >= 0, got {value!r}")
     return int(value)
+
+
+def seconds_per_action(seconds: float, count: int) -> float:
+    """The seconds each of `count` actions of one sentence gets when a one-clip request of
+    `seconds` (the app's Length) is played as a timeline: that length each, within a segment's
+    limits and MAX_TIMELINE_SECONDS in all."""
+    if count < 1:
+        raise InputError("a timeline needs at least one action")
+    return float(min(max(float(seconds), MIN_SEGMENT_SECONDS), MAX_SEGMENT_SECONDS, MAX_TIMELINE_SECONDS / count))
 
 
 @dataclass(frozen=True)
@@ -225,9 +235,10 @@ class Timeline:
     def from_text(cls, text: str, seconds: float | list[float] = DEFAULT_SEGMENT_SECONDS,
                   style: str | None = DEFAULT_STYLE, seed: int = 0) -> "Timeline":
         """A content sentence with sequence words → one segment per action
-        (smoogpt.text.sequence.split_sequence); seconds: each segment's, or one per action."""
+        (smoogpt.text.sequence.split_sequence; a bare "turns left" a quarter turn: quarter_turn);
+        seconds: each segment's, or one per action."""
         text = check_text(text, "the content text")
-        actions = split_sequence(text)
+        actions = [quarter_turn(a) for a in split_sequence(text)]
         lengths = list(seconds) if isinstance(seconds, (list, tuple)) else [seconds] * len(actions)
         if len(lengths) != len(actions):
             raise InputError(f"{len(lengths)} lengths given for {len(actions)} actions: {actions}")
@@ -402,7 +413,11 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 
 def _uniform_bones(features: np.ndarray) -> np.ndarray:
     """Features whose root-relative joint positions keep the one skeleton every segment has
-    (smoogpt.skeleton.BONE_LENGTHS, as features_from_joints makes it), bone directions kept."""
+    (smoogpt.skeleton.BONE_LENGTHS, as features_from_joints makes it): from the root down, each
+    joint is put at its bone's length from its parent's new place, towards where the decoder put
+    it. Why not the decoded bone's own direction: blended latents of an arm going from down to
+    up decode an arm shrunk through the shoulder (a forearm 7 cm long), whose direction turns
+    over in a frame, and the wrist snapped (1800 m/s³ against a still body's 30)."""
     out = features.copy()
     n = len(features)
     relative = np.concatenate([np.stack([np.zeros(n), features[:, 3], np.zeros(n)], -1)[:, None],
@@ -410,7 +425,7 @@ def _uniform_bones(features: np.ndarray) -> np.ndarray:
     rebuilt = relative.copy()
     for j in range(1, sk.NUM_JOINTS):     # parents come first
         parent = sk.PARENTS[j]
-        bone = relative[:, j] - relative[:, parent]
+        bone = relative[:, j] - rebuilt[:, parent]
         direction = bone / np.linalg.norm(bone, axis=-1, keepdims=True).clip(1e-8)
         rebuilt[:, j] = rebuilt[:, parent] + direction * sk.BONE_LENGTHS[j]
     out[:, sk.RIC_START:sk.ROT_START] = rebuilt[:, 1:].reshape(n, -1)
@@ -459,9 +474,26 @@ def _transition(tokenizer, before: np.ndarray, after: np.ndarray, cut_before: in
     return _uniform_bones(window).astype(np.float32)
 
 
-# Feet in the transition windows: a toe this close to the floor is planted (the FS-Ratio's own test).
+# Feet in the transition windows: a toe this close to the floor is on it (the FS-Ratio's own test).
 PLANTED_HEIGHT = 0.05
-KNEE_FORWARD_BIAS = 0.1      # m: the knee's reference point moved forward (a straight leg keeps its bend plane)
+# The planting's least-squares weights (per frame, metres per frame): a toe on the floor kept
+# from moving, the correction's own jerk (third difference), and the correction's size. Measured
+# on the 33 bench requests, segments made once without the pipeline's foot hold (jerk peak
+# ratio / join FS-Ratio over real): jerk weight 1.0 -> 1.00 / 1.08x, 0.3 -> 1.03 / 0.78x,
+# 0.15 -> 1.02 / 0.65x, 0.05 -> 1.07 / 0.56x; with the bones' decoded directions (before
+# _uniform_bones followed the parents), no planting 0.95 / 2.3x and the earlier planting (the foot
+# moved rigidly to a held spot, the knee by two-bone IK) 1.94 / 0.26x.
+PLANT_WEIGHT = 1.0
+PLANT_JERK_WEIGHT = 0.15
+PLANT_SIZE_WEIGHT = 0.001
+# Frames kept on each side of a window that the correction must leave unmoved: two, so it
+# starts and ends with the kept frames' position and velocity.
+PLANT_KEPT_FRAMES = 2
+# The knee takes this share of the ankle's shift, then a few FABRIK passes between the hip and
+# the new ankle: smooth for a nearly straight leg, where two-bone IK's knee flips (a knee alone
+# 3000-6800 m/s^3 at a frame in the bench).
+KNEE_SHARE = 0.5
+FABRIK_PASSES = 5
 LEGS = (("left_hip", "left_knee", "left_ankle", "left_foot"), ("right_hip", "right_knee", "right_ankle", "right_foot"))
 
 
@@ -470,75 +502,73 @@ def _toe_floor(features: np.ndarray) -> float:
     return float(features[:, toes].min())
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[first, last] of each run of True."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
-    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
+def _unit(vectors: np.ndarray) -> np.ndarray:
+    return vectors / np.linalg.norm(vectors, axis=-1, keepdims=True).clip(1e-9)
+
+
+def _difference(n: int, order: int) -> np.ndarray:
+    """(n - order, n): the `order`-th forward difference as a matrix."""
+    matrix = np.eye(n)
+    for _ in range(order):
+        matrix = matrix[1:] - matrix[:-1]
+    return matrix
+
+
+def _planting_shift(toe: np.ndarray, on_floor: np.ndarray, kept: int) -> np.ndarray:
+    """(n, 2) horizontal shifts of a toe's track (n, 2) that keep it from moving on the steps it
+    is on the floor (on_floor, (n - 1,)), with the least jerk of the shift and the least shift;
+    the first and last `kept` frames are not moved. Least squares: one small solve, both axes."""
+    n = len(toe)
+    first, third = _difference(n, 1), _difference(n, 3)
+    step = np.diff(toe, axis=0)
+    normal = (PLANT_WEIGHT * first.T @ (on_floor[:, None] * first) + PLANT_JERK_WEIGHT * third.T @ third
+              + PLANT_SIZE_WEIGHT * np.eye(n))
+    target = -PLANT_WEIGHT * first.T @ (on_floor[:, None] * step)
+    free = np.arange(kept, n - kept)
+    shift = np.zeros((n, 2))
+    shift[free] = np.linalg.solve(normal[np.ix_(free, free)], target[free])
+    return shift
 
 
 def _plant_feet(features: np.ndarray, start: int, end: int, floor: float) -> None:
-    """Keep the planted feet of window [start, end) of `features` (edited in place, the window's
-    root-relative leg positions only) from sliding: a planted stretch that goes on from the frame
-    kept before the window stays where that frame has the foot, one that goes on into the frame
-    kept after it ends where that frame has it (both: the foot eases from one to the other), any
-    other stays where it is at its middle; in the air the correction eases from one planted
-    stretch's to the next (none at the kept frames); the knee by two-bone IK, bones kept."""
-    from smoogpt.motion.gait import two_bone_ik
-    from smoogpt.motion.representation import forward_directions, root_trajectory, rotate_about_y
+    """Keep the feet on the floor in window [start, end) of `features` (edited in place, the
+    window's root-relative leg positions only) from sliding: each foot is shifted over the floor
+    by the least-squares correction of `_planting_shift` (its steps on the floor held still, the
+    correction itself smooth, none at the kept frames on either side, which it meets in position
+    and velocity), the ankle and toe moved together, the knee following (KNEE_SHARE, then FABRIK
+    between the hip and the ankle), every bone kept. A hard hold (the foot moved rigidly to a
+    fixed spot, released in the air) snapped feet and knees: the joins' jerk peak came from it."""
+    from smoogpt.motion.representation import root_trajectory, rotate_about_y
 
-    if start < 1 or end >= len(features):
+    kept = PLANT_KEPT_FRAMES
+    if start < kept or end + kept > len(features):
         return
-    chunk = features[start - 1:end + 1].astype(np.float64)        # the kept frame on each side, and the window
+    chunk = features[start - kept:end + kept].astype(np.float64)    # the kept frames on each side, and the window
     joints = joints_from_features(chunk).astype(np.float64)
     heading, root = root_trajectory(chunk)
-    forward = forward_directions(joints)
-    last = len(chunk) - 1
+    n = len(chunk)
     edited = joints.copy()
-    for hip, knee, ankle, toe in ([sk.JOINT_INDEX[n] for n in leg] for leg in LEGS):
+    for hip, knee, ankle, toe in ([sk.JOINT_INDEX[name] for name in leg] for leg in LEGS):
         low = joints[:, toe, 1] - floor < PLANTED_HEIGHT
-        where = joints[:, toe][:, [0, 2]]
-        delta = np.zeros((len(chunk), 2))
-        known = np.zeros(len(chunk), bool)
-        known[[0, last]] = True                                      # the kept frames are not moved
-        for first, final in _runs(low[1:last]):
-            first, final = first + 1, final + 1
-            before = where[first - 1] if first == 1 and low[0] else None
-            after = where[final + 1] if final == last - 1 and low[last] else None
-            frames = np.arange(first, final + 1)
-            if before is not None and after is not None:
-                share = _smoothstep((frames - (first - 1)) / (final + 2 - first))
-                target = before[None] * (1 - share[:, None]) + after[None] * share[:, None]
-            else:
-                anchor = before if before is not None else after if after is not None else where[(first + final) // 2]
-                target = np.repeat(anchor[None], len(frames), 0)
-            delta[frames] = target - where[frames]
-            known[frames] = True
-        # Between planted stretches (the foot in the air) the correction goes smoothly from one
-        # stretch's to the next, and to nothing at the kept frames: no sudden release.
-        anchors = np.flatnonzero(known)
-        for p, q in zip(anchors[:-1], anchors[1:]):
-            if q - p > 1:
-                share = _smoothstep((np.arange(p + 1, q) - p) / (q - p))[:, None]
-                delta[p + 1:q] = delta[p] * (1 - share) + delta[q] * share
-        moved = np.abs(delta).sum(-1) > 0
-        if not moved.any():
+        on_floor = (low[:-1] & low[1:]).astype(np.float64)
+        if not on_floor[kept - 1:n - kept].any():
             continue
-        shift = np.zeros((len(chunk), 3))
-        shift[:, [0, 2]] = delta
-        thigh = np.full(len(chunk), sk.BONE_LENGTHS[knee])
-        shin = np.full(len(chunk), sk.BONE_LENGTHS[ankle])
+        shift = np.zeros((n, 3))
+        shift[:, [0, 2]] = _planting_shift(joints[:, toe, [0, 2]], on_floor, kept)
+        thigh = np.full((n, 1), sk.BONE_LENGTHS[knee])
+        shin = np.full((n, 1), sk.BONE_LENGTHS[ankle])
         ankle_target = joints[:, ankle] + shift
-        # the knee bends the way it did, biased forward so a nearly straight leg keeps its bend plane
-        knee_ref = joints[:, knee] + KNEE_FORWARD_BIAS * forward
-        new_knee = two_bone_ik(joints[:, hip], ankle_target, knee_ref, thigh, shin, forward)
-        reach = ankle_target - new_knee
-        new_ankle = new_knee + reach / np.linalg.norm(reach, axis=-1, keepdims=True).clip(1e-9) * shin[:, None]
-        new_toe = new_ankle + joints[:, toe] - joints[:, ankle]
-        for joint, value in ((knee, new_knee), (ankle, new_ankle), (toe, new_toe)):
-            edited[moved, joint] = value[moved]
+        new_knee = joints[:, hip] + _unit(joints[:, knee] + KNEE_SHARE * shift - joints[:, hip]) * thigh
+        for _ in range(FABRIK_PASSES):
+            new_knee = ankle_target - _unit(ankle_target - new_knee) * shin
+            new_knee = joints[:, hip] + _unit(new_knee - joints[:, hip]) * thigh
+        new_ankle = new_knee + _unit(ankle_target - new_knee) * shin
+        edited[kept:n - kept, knee] = new_knee[kept:n - kept]
+        edited[kept:n - kept, ankle] = new_ankle[kept:n - kept]
+        edited[kept:n - kept, toe] = (new_ankle + joints[:, toe] - joints[:, ankle])[kept:n - kept]
     relative = edited - root[:, None] * np.array([1.0, 0.0, 1.0])
     relative = rotate_about_y(relative, heading[:, None])
-    features[start:end, sk.RIC_START:sk.ROT_START] = relative[1:last, 1:].reshape(last - 1, -1)
+    features[start:end, sk.RIC_START:sk.ROT_START] = relative[kept:n - kept, 1:].reshape(n - 2 * kept, -1)
 
 
 def join_segments(tokenizer, results: list[SegmentResult], fixed: dict[int, tuple] | None = None

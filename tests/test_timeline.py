@@ -5,6 +5,8 @@ bad request changes nothing."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -32,6 +34,19 @@ def test_the_splitter_finds_the_actions_in_order(text, expected):
     assert split_sequence(text) == expected
 
 
+@pytest.mark.parametrize("action, expected", [
+    ("a person turns left", "a person turns left by about 90 degrees"),
+    ("the man turns to his right", "the man turns to his right by about 90 degrees"),
+    ("a person turns around", "a person turns around"),
+    ("a person turns left by about 45 degrees", "a person turns left by about 45 degrees"),
+    ("a person walks forward and turns left", "a person walks forward and turns left"),
+])
+def test_a_bare_turn_in_a_timeline_is_a_quarter_turn(action, expected):
+    from smoogpt.text.sequence import quarter_turn
+
+    assert quarter_turn(action) == expected
+
+
 @pytest.fixture(scope="module")
 def model():
     from smoogpt.pipeline import SMooGPT
@@ -53,7 +68,7 @@ def test_each_segment_does_its_action_inside_its_own_span(three):
     from smoogpt.eval.bench.fidelity import evaluate, travel_distance
 
     assert [s.segment.content for s in three.segments] == [
-        "a person walks forward", "a person turns left", "a person waves with the right hand"]
+        "a person walks forward", "a person turns left by about 90 degrees", "a person waves with the right hand"]
     checks = [{"name": "travels", "args": {"direction": "forward"}}, {"name": "turns", "args": {"side": "left"}},
               {"name": "waves", "args": {"side": "right"}}]
     for (start, end), check in zip(three.spans, checks):
@@ -97,6 +112,37 @@ def test_the_root_carries_on_across_the_joins(three):
     assert np.abs(bones - sk.BONE_LENGTHS[1:]).max() < 1e-3
 
 
+def test_the_planting_holds_a_sliding_foot_and_meets_the_kept_frames():
+    """A toe sliding at 1 m/s over the floor for 12 steps of a window: held under the FS-Ratio's
+    0.5 m/s there, the kept frames on either side not moved and met in velocity."""
+    from smoogpt.timeline import PLANT_KEPT_FRAMES, TRANSITION_FRAMES, _planting_shift
+
+    n = TRANSITION_FRAMES + 2 * PLANT_KEPT_FRAMES
+    toe = np.stack([np.zeros(n), np.arange(n) / sk.FPS], -1)           # (n, 2) metres, 1 m/s forward
+    on_floor = np.zeros(n - 1)
+    on_floor[8:20] = 1.0
+    shift = _planting_shift(toe, on_floor, PLANT_KEPT_FRAMES)
+    speed = np.linalg.norm(np.diff(toe + shift, axis=0), axis=-1) * sk.FPS
+    assert not shift[:PLANT_KEPT_FRAMES].any() and not shift[-PLANT_KEPT_FRAMES:].any()
+    assert abs(speed[0] - 1.0) < 1e-9 and abs(speed[-1] - 1.0) < 1e-9
+    assert speed[9:19].max() < 0.2 and speed[8:20].max() < 0.5
+    assert not _planting_shift(toe, np.zeros(n - 1), PLANT_KEPT_FRAMES).any()
+
+
+def test_the_joins_move_the_legs_no_harder_than_the_segments_do(three):
+    """At each join no knee, ankle or toe accelerates harder than the 99th percentile of the
+    segments' own frames (holding a foot rigidly and two-bone IK snapped them: 67 against 47 m/s²)."""
+    joints = three.joints.astype(np.float64)
+    legs = [sk.JOINT_INDEX[f"{side}_{j}"] for side in ("left", "right") for j in ("knee", "ankle", "foot")]
+    acceleration = np.linalg.norm(np.diff(joints[:, legs], n=2, axis=0), axis=-1) * sk.FPS ** 2   # (T-2, 6)
+    inside = np.ones(len(acceleration), bool)
+    for join in three.joins:
+        inside[join.start - 2:join.end] = False
+    limit = np.percentile(acceleration[inside], 99)
+    for join in three.joins:
+        assert acceleration[join.start - 2:join.end].max() <= limit, (join.to_json(), limit)
+
+
 def test_regenerating_one_segment_keeps_the_others_bit_identical(model, three):
     from smoogpt.timeline import Segment, regenerate_segment
 
@@ -113,7 +159,7 @@ def test_regenerating_one_segment_keeps_the_others_bit_identical(model, three):
     assert len(three.features) - after == len(again.features) - after_again
     assert np.array_equal(again.features[after_again:], three.features[after:])
     # the timeline given back says what changed, the one given in did not change
-    assert three.timeline.segments[1].content == "a person turns left"
+    assert three.timeline.segments[1].content == "a person turns left by about 90 degrees"
     assert again.timeline.segments[1].content == "a person turns right"
 
 
@@ -162,9 +208,10 @@ def test_the_app_panel_rows_become_a_timeline():
     from ui.timeline import add_row, move_row, remove_row, split_rows, timeline_from_rows
 
     rows = split_rows("a person walks forward, then turns left, then waves with the right hand", seconds=3)
-    assert [r[0] for r in rows] == ["a person walks forward", "a person turns left", "a person waves with the right hand"]
+    assert [r[0] for r in rows] == ["a person walks forward", "a person turns left by about 90 degrees",
+                                    "a person waves with the right hand"]
     rows = move_row(rows, 3, -1)
-    assert [r[0] for r in rows][1:] == ["a person waves with the right hand", "a person turns left"]
+    assert [r[0] for r in rows][1:] == ["a person waves with the right hand", "a person turns left by about 90 degrees"]
     rows = remove_row(add_row(rows), 4)
     rows[0][2] = "old"
     timeline = timeline_from_rows(rows, "proud", 2)
@@ -174,3 +221,78 @@ def test_the_app_panel_rows_become_a_timeline():
         timeline_from_rows([rows[0], ["a person bows", "long", ""]], "normal", 0)
     with pytest.raises(InputError, match="no segment 5"):
         move_row(rows, 5, 1)
+
+
+SEQUENCE = "a person walks forward, then turns left, then waves with the right hand"
+
+
+@pytest.fixture(scope="module")
+def app_url(model, tmp_path_factory):
+    import os
+
+    os.environ.setdefault("GRADIO_ANALYTICS_ENABLED", "False")
+    os.environ.setdefault("NO_PROXY", "127.0.0.1,localhost")
+    from tests.tiny import serve
+
+    with serve(model, tmp_path_factory.mktemp("no_examples")) as url:   # no gallery previews to compute
+        yield url
+
+
+def do_it_all(url, content: str, seconds: float = 4.0):
+    from gradio_client import Client
+
+    out = Client(url, verbose=False).predict(
+        content_from="text", content_text=content, content_motion=None, style_from="text", style_text="normal",
+        style_motion=None, seconds=seconds, seed=0, temperature=0.8, variations=1, style_strength=1.0,
+        api_name="/do_it_all")
+    grounding, downloads, texts_used = out[13], out[28], out[29]
+    files = {Path(f).name: Path(f) for f in downloads}
+    return grounding, files, texts_used
+
+
+def test_do_it_all_plays_a_then_sentence_as_one_motion_that_does_each_action_in_order(app_url):
+    """The issue's sentence typed into the content box and run with "Do it all" (the shipped
+    model, through the app's API): one motion of three segments, each doing its action inside
+    its own span, read back from the downloaded joints."""
+    import json
+
+    from smoogpt.eval.bench.fidelity import evaluate, heading_change_deg, travel_distance
+    from smoogpt.motion.io import load_motion_file
+
+    grounding, files, texts_used = do_it_all(app_url, SEQUENCE)
+    assert "split into 3 segments" in texts_used and "Timeline" in texts_used
+    for action in ("walks forward", "turns left", "waves with the right hand"):
+        assert action in texts_used
+    assert "split into 3 segments" in grounding and "this is one clip of it" not in grounding
+    joints = np.load(files["smoogpt_result_joints.npy"])
+    texts = json.loads(files["smoogpt_texts.json"].read_text())
+    spans = [tuple(s["span"]) for s in texts["timeline"]["segments"]]
+    assert texts["sequence"] == ["a person walks forward", "a person turns left by about 90 degrees",
+                                 "a person waves with the right hand"]
+    # the downloads are the whole sequence: three 4-s actions, spans tiling it, the BVH as long
+    assert spans[0][0] == 0 and spans[-1][1] == len(joints) and all(a[1] == b[0] for a, b in zip(spans, spans[1:]))
+    assert len(joints) / sk.FPS > 10.5
+    assert len(load_motion_file(files["smoogpt_result.bvh"]).joints) == len(joints)
+    walk, turn, wave = (joints[s:e] for s, e in spans)
+    # walks forward, then turns left by about a quarter turn, then waves the right hand up high
+    assert travel_distance(walk, "forward") > 1.5
+    assert 50.0 < heading_change_deg(turn) < 135.0
+    assert evaluate(wave, {"name": "waves", "args": {"side": "right"}})["holds"]
+    wrist, shoulder = sk.JOINT_INDEX["right_wrist"], sk.JOINT_INDEX["right_shoulder"]
+    assert (wave[:, wrist, 1] > wave[:, shoulder, 1]).mean() > 0.5
+    # each only in its own span: no wave while walking or turning, no walk away while waving
+    for other in (walk, turn):
+        assert not evaluate(other, {"name": "waves", "args": {"side": "right"}})["holds"]
+    assert abs(heading_change_deg(walk)) < 30.0
+    assert np.linalg.norm(wave[-1, 0, [0, 2]] - wave[0, 0, [0, 2]]) < 0.6
+
+
+def test_do_it_all_keeps_one_clip_for_a_single_action(app_url):
+    import json
+
+    grounding, files, texts_used = do_it_all(app_url, "a person walks forward")
+    assert "segments" not in texts_used and "Timeline" not in grounding
+    joints = np.load(files["smoogpt_result_joints.npy"])
+    assert len(joints) == 4 * sk.FPS
+    texts = json.loads(files["smoogpt_texts.json"].read_text())
+    assert "timeline" not in texts and set(texts["used"]) == set(sk.PART_NAMES)

@@ -19,6 +19,7 @@ import inspect
 import json
 import logging
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,7 +51,7 @@ PANEL_SIZE = (384, 288)            # one panel of a side-by-side video (multiple
 FILMSTRIP_FRAMES = 8
 MAX_SEED = 2**31 - 1
 # Motion generation is CPU-bound: at most this many requests generate at once (two cores).
-# Rendering the video happens outside these slots (on the render thread, one video at a time),
+# Rendering the video happens outside these slots (in the render processes, smoogpt.render.workers),
 # so a request that only needs its motion never waits behind another request's video.
 GENERATION_SLOTS = threading.BoundedSemaphore(2)
 
@@ -292,8 +293,12 @@ def named_inputs(fn, names: list[str], optional: tuple[str, ...] = ()):
 # --- the handlers -----------------------------------------------------------------------------
 class AppHandlers:
     def __init__(self, pipeline, workspace: Workspace | None = None):
+        from smoogpt.render.workers import start_render_workers
+
         self.pipeline = pipeline
         self.workspace = workspace or Workspace()
+        # Videos render in their own processes, over both cores and several users at once.
+        start_render_workers(warm_size=SINGLE_VIDEO_SIZE)
         self._example_viewers: dict[tuple, dict] = {}
         self._example_lock = threading.Lock()
 
@@ -453,6 +458,9 @@ class AppHandlers:
         other parts keep exactly their motion tokens (for every variation shown). With
         render=False: a `Draft`, as for `generate`."""
         progress = progress or (lambda *a, **k: None)
+        if not session.get("results") and session.get("timeline") is not None:
+            raise InputError("the last result was a sentence of several actions played as a timeline: regenerate "
+                             "one of its segments in the Timeline panel, or press Generate for one clip")
         if not session.get("results"):
             raise InputError("there is nothing to regenerate yet: press Generate (or Do it all) first")
         parts = check_parts(parts, "the composed part texts (Step 2)")
@@ -520,12 +528,16 @@ class AppHandlers:
 
     def _publish(self, session: dict, results: list, progress) -> Outputs:
         from smoogpt.motion.bvh import write_bvh
-        from smoogpt.render import filmstrip_png, render_side_by_side, render_video
+        from smoogpt.render import render_side_by_side, render_video
 
         timings: dict[str, float] = {}
         folder = self.workspace.new_request_dir()
         frames = len(results[0].joints)
         progress(0.6, desc="Rendering the skeleton video")
+        # The filmstrip draws in this process while the render processes draw the video.
+        filmstrip_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="smoogpt-filmstrip")
+        filmstrip_job = filmstrip_pool.submit(self._filmstrip, results[0].joints, folder, timings)
+        filmstrip_pool.shutdown(wait=False)
         with Timer(timings, "render_video", 3):
             video = folder / "smoogpt_result.mp4"
             if len(results) > 1:
@@ -541,8 +553,7 @@ class AppHandlers:
                 else:
                     render_video(results[0].joints, video, size=SINGLE_VIDEO_SIZE)
         progress(0.85, desc="Drawing the filmstrip")
-        with Timer(timings, "filmstrip", 3):
-            filmstrip = filmstrip_png(results[0].joints, folder / "smoogpt_filmstrip.png", n=FILMSTRIP_FRAMES)
+        filmstrip = filmstrip_job.result()
         progress(0.92, desc="Writing BVH, .npy and JSON downloads")
         with Timer(timings, "export", 3):
             files = [str(video)]
@@ -559,6 +570,13 @@ class AppHandlers:
             files.append(str(texts_path))
         progress(1.0, desc="Done")
         return Outputs(str(video), str(filmstrip), files, self.texts_markdown(session, results), texts, timings)
+
+    @staticmethod
+    def _filmstrip(joints: np.ndarray, folder: Path, timings: dict) -> Path:
+        from smoogpt.render import filmstrip_png
+
+        with Timer(timings, "filmstrip", 3):
+            return filmstrip_png(joints, folder / "smoogpt_filmstrip.png", n=FILMSTRIP_FRAMES)
 
     def texts_json(self, session: dict, results: list) -> dict:
         """Every text that produced the result, with seeds and tokens (for reproducing it)."""

@@ -22,7 +22,7 @@ from ui.handlers import (CONTENT_FROM, MAX_STYLE_AMOUNT, MAX_STYLE_STRENGTH, MAX
                          MIN_TEMPERATURE, PARTS, SOURCE_INPUTS_A_MODE_SKIPS, STYLE_FROM, AppHandlers,
                          format_timings, named_inputs, new_session, parts_from_values, user_facing_errors, describe_reasoning)
 from ui.viewer import viewer_component
-from ui.timeline import timeline_panel
+from ui.timeline import fill_from_session, play_sequence, sequence_of, timeline_panel, with_sequence_note
 from ui.workspace import Workspace
 
 DEFAULT_SECONDS = 4.0
@@ -187,7 +187,7 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
             generate_button = gr.Button("3 · Generate", variant="primary", elem_id="generate")
             regenerate_button = gr.Button("Regenerate edited parts only", elem_id="regenerate")
         with gr.Accordion("Timeline · several actions in a row, up to 60 s", open=False, elem_id="timeline-panel"):
-            timeline_panel(pipeline, handlers.workspace)
+            panel = timeline_panel(pipeline, handlers.workspace)
         gr.Markdown(FOOTER_MARKDOWN, elem_id="footer")
 
         # API-only endpoint: the whole chain with a compact answer (hidden outputs).
@@ -273,12 +273,21 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
             *sources, seconds_value, seed_value, temperature_value, variations_value, strength, generator_value, amount, \
                 state, progress = values
             content, style, spent = handlers.reason(state, *sources, seed_value, progress=_scaled(progress, 0, 0.3))
+            state.pop("timeline", None)
+            pieces = sequence_of(content)
             try:
                 composed, compose_spent = handlers.compose(state, content["parts"], style["parts"], seed=seed_value,
                                                            progress=_scaled(progress, 0.3, 0.5))
-                outputs = handlers.generate(state, composed, seconds_value, seed_value, temperature_value,
-                                            variations_value, strength, generator=generator_value,
-                                            progress=_scaled(progress, 0.5, 1.0), render=render, style_amount=amount)
+                if pieces:   # several actions in sequence: played as a timeline (ui/timeline.py)
+                    outputs = play_sequence(handlers, state, pieces, sources[3], sources[4], seconds_value, seed_value,
+                                            temperature_value, strength, generator_value, amount,
+                                            progress=_scaled(progress, 0.5, 1.0), render=render)
+                    content = with_sequence_note(content, pieces)
+                else:
+                    outputs = handlers.generate(state, composed, seconds_value, seed_value, temperature_value,
+                                                variations_value, strength, generator=generator_value,
+                                                progress=_scaled(progress, 0.5, 1.0), render=render,
+                                                style_amount=amount)
             except InputError as error:
                 if not keep_going_after_reason:
                     raise
@@ -364,6 +373,10 @@ def build_demo(pipeline, examples_dir=EXAMPLES_DIR, workspace: Workspace | None 
 
         for event in (reason_event_handle, do_all_event_handle):
             event.then(nearest_contents, session, nearest_pick, api_visibility="private", concurrency_limit=None)
+        # A sentence played as a timeline fills the Timeline panel with its segments, to edit there.
+        do_all_event_handle.then(fill_from_session, [session, content_text],
+                                 [panel[k] for k in ("sentence", "rows", "style", "seed", "summary", "state")],
+                                 api_visibility="private", concurrency_limit=None)
         nearest_pick.change(lambda name: (gr.update(value=name) if name else gr.update()), nearest_pick, content_text,
                             api_visibility="private", concurrency_limit=None)
         stylize_button.click(

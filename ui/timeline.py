@@ -9,6 +9,12 @@ timeline** generates every segment and joins them; the video, BVH and .npy are o
 Behind **Part texts of one segment**: a segment's six texts, editable, and **Regenerate this
 segment**, which makes that segment again while every other one is kept as it was.
 Endpoints: /timeline_split, /timeline_make, /timeline_regenerate.
+
+"Do it all" (and /stylize) with a content sentence of several actions in sequence ("walks
+forward, then turns left, then waves") plays them as a timeline too (`play_sequence`): one
+segment per action, each the page's Length long, the style and settings of the page; the
+result's video, viewer and downloads are the whole sequence, and this panel is filled with its
+segments (`fill_from_session`) to edit and regenerate them.
 """
 
 from __future__ import annotations
@@ -21,8 +27,12 @@ import numpy as np
 from smoogpt import skeleton as sk
 from smoogpt.errors import InputError
 from smoogpt.timeline import (DEFAULT_SEGMENT_SECONDS, MAX_SEGMENTS, MAX_TIMELINE_SECONDS, Segment, Timeline,
-                              generate_timeline, regenerate_segment)
-from ui.handlers import user_facing_errors
+                              generate_timeline, regenerate_segment, seconds_per_action)
+from smoogpt.timing import Timer
+from smoogpt.pipeline import check_seconds
+from smoogpt.text.sequence import quarter_turn
+from ui.handlers import (FILMSTRIP_FRAMES, GENERATION_SLOTS, MAX_STYLE_STRENGTH, MIN_STYLE_STRENGTH, SINGLE_VIDEO_SIZE,
+                         Outputs, _loaded, check_range, check_seed, user_facing_errors)
 
 HEADERS = ["content", "seconds", "style (empty: the timeline's)"]
 EXAMPLE = "a person walks forward, then turns left, then waves with the right hand"
@@ -142,8 +152,119 @@ def segment_texts(result, index) -> list[str]:
     return [result.segments[i].texts[p] for p in sk.PART_NAMES]
 
 
-def timeline_panel(pipeline, workspace) -> None:
-    """The panel's components and events, inside the caller's Blocks context."""
+# --- "Do it all" with a sequence sentence -----------------------------------------------------
+def sequence_of(content: dict | None) -> list[str] | None:
+    """The actions of a reasoned content sentence that names several in sequence (the content
+    reasoner's `details["sequence"]`), or None: one action, or a motion upload."""
+    if not content or content.get("motion"):
+        return None
+    pieces = ((content.get("understanding") or {}).get("details") or {}).get("sequence")
+    return list(pieces) if pieces and len(pieces) > 1 else None
+
+
+def sequence_note(pieces: list[str], result=None) -> str:
+    """What the page says about a sentence played as a timeline (listing its segments)."""
+    if result is not None:
+        listed = "; ".join(f"{k + 1}. {made.segment.content} ({start / sk.FPS:.1f}–{end / sk.FPS:.1f} s)"
+                           for k, (made, (start, end)) in enumerate(zip(result.segments, result.spans)))
+    else:
+        listed = "; ".join(f"{k + 1}. {quarter_turn(piece)}" for k, piece in enumerate(pieces))
+    return (f"The sentence was split into {len(pieces)} segments, played one after another as one motion: {listed}. "
+            "Edit them (content, seconds, style, part texts) in the **Timeline** panel under Step 3. The part texts "
+            "of Steps 1–2 are the sentence read as one clip (what **3 · Generate** makes).")
+
+
+def with_sequence_note(content: dict, pieces: list[str]) -> dict:
+    """A copy of the reasoned content whose note (shown under Step 1) says the sentence was
+    played as a timeline, in place of the reasoner's "this is one clip of it"."""
+    understanding = dict(content.get("understanding") or {})
+    note = understanding.get("note") or ""
+    kept = note.split(" The sentence holds ")[0] if " The sentence holds " in note else note
+    understanding["note"] = f"{kept} {sequence_note(pieces)}".strip()
+    return {**content, "understanding": understanding}
+
+
+class TimelineDraft:
+    """A sentence's timeline before its video and files exist (the counterpart of
+    ui.handlers.Draft): the viewer's joints and the texts at once, `publish()` renders and exports."""
+
+    def __init__(self, session: dict, result, timings: dict[str, float], workspace):
+        from ui.viewer import viewer_payload
+
+        self._session, self.result, self._workspace = session, result, workspace
+        self.timings = dict(timings)
+        self.viewer = viewer_payload(result.joints)
+        pieces = [made.segment.content for made in result.segments]
+        self.texts_markdown = (f"**Result {session.get('result_count', 1)}** ({len(pieces)} actions in sequence, "
+                               f"played as one motion) — {result.seconds:.1f} s, seed {result.timeline.seed}. "
+                               f"{sequence_note(pieces, result)}"
+                               f"\n\n{summary_markdown(result)}")
+
+    def texts_json(self) -> dict:
+        return {"content": self._session.get("content"), "style": self._session.get("style"),
+                "sequence": [made.segment.content for made in self.result.segments],
+                "timeline": self.result.texts_json()}
+
+    def publish(self, progress=None) -> Outputs:
+        from smoogpt.motion.bvh import write_bvh
+        from smoogpt.render import filmstrip_png, render_video
+
+        progress = progress or (lambda *a, **k: None)
+        timings: dict[str, float] = {}
+        folder = self._workspace.new_request_dir()
+        joints = self.result.joints
+        progress(0.6, desc="Rendering the skeleton video of the whole sequence")
+        with Timer(timings, "render_video", 3):
+            video = render_video(joints, folder / "smoogpt_result.mp4", size=SINGLE_VIDEO_SIZE)
+        with Timer(timings, "filmstrip", 3):
+            filmstrip = filmstrip_png(joints, folder / "smoogpt_filmstrip.png", n=FILMSTRIP_FRAMES)
+        progress(0.92, desc="Writing BVH, .npy and JSON downloads")
+        with Timer(timings, "export", 3):
+            write_bvh(folder / "smoogpt_result.bvh", joints)
+            np.save(folder / f"smoogpt_result_features{sk.FEATURE_DIM}.npy", self.result.features)
+            np.save(folder / "smoogpt_result_joints.npy", joints)
+            texts = self.texts_json()
+            (folder / "smoogpt_texts.json").write_text(json.dumps(texts, indent=2, ensure_ascii=False) + "\n",
+                                                       encoding="utf-8")
+            files = [str(video)] + [str(folder / n) for n in (
+                "smoogpt_result.bvh", f"smoogpt_result_features{sk.FEATURE_DIM}.npy", "smoogpt_result_joints.npy",
+                "smoogpt_texts.json")]
+        progress(1.0, desc="Done")
+        return Outputs(str(video), str(filmstrip), files, self.texts_markdown, texts,
+                       {**self.timings, **timings}, self.viewer)
+
+
+def play_sequence(handlers, session: dict, pieces: list[str], style_from: str, style_text: str | None, seconds,
+                  seed, temperature, style_strength, generator, style_amount, progress=None,
+                  render: bool = True) -> Outputs | TimelineDraft:
+    """The sentence's actions as one timeline (each `seconds` long: seconds_per_action), with
+    the page's style (text, or the session's uploaded style motion) and settings; the session
+    remembers it (for this panel) and has no one-clip result to regenerate parts of."""
+    progress = progress or (lambda *a, **k: None)
+    seed = check_seed(seed)
+    each = seconds_per_action(check_seconds(seconds), len(pieces))
+    temperature, _ = handlers._sampling(temperature, 1)
+    style_strength = check_range(style_strength, "the style strength", MIN_STYLE_STRENGTH, MAX_STYLE_STRENGTH)
+    config = handlers._config(generator, temperature, style_strength, style_amount)
+    style_motion = _loaded(session.get("style_motion")) if style_from == "motion file" else None
+    timeline = Timeline(tuple(Segment(content=quarter_turn(piece), seconds=each) for piece in pieces),
+                        style=None if style_motion is not None else (style_text or "").strip() or None,
+                        seed=seed, style_motion=style_motion)
+    timings: dict[str, float] = {}
+    progress(0.1, desc=f"Generating {len(pieces)} segments and joining them")
+    with GENERATION_SLOTS, Timer(timings, "timeline", 3):
+        result = generate_timeline(handlers.pipeline, timeline, config)
+    session["results"] = []
+    session["timeline"] = result
+    session["seconds"] = result.seconds
+    session["result_count"] = session.get("result_count", 0) + 1
+    draft = TimelineDraft(session, result, timings, handlers.workspace)
+    return draft.publish(progress) if render else draft
+
+
+def timeline_panel(pipeline, workspace) -> dict:
+    """The panel's components and events, inside the caller's Blocks context → the components
+    that "Do it all" fills with a sentence's timeline (`fill_from_session`)."""
     gr.Markdown("Lay several actions out in time (up to "
                 f"{MAX_TIMELINE_SECONDS:g} s, {MAX_SEGMENTS} segments); they play as one motion.")
     with gr.Row():
@@ -219,3 +340,16 @@ def timeline_panel(pipeline, workspace) -> None:
     load_button.click(user_facing_errors("Texts")(segment_texts), [state, part_index], boxes, api_visibility="private")
     regenerate_button.click(regenerate, [state, part_index, *boxes], [video, summary, downloads, state],
                             api_name="timeline_regenerate", concurrency_limit=1)
+    return {"sentence": sentence, "rows": rows, "style": style, "seed": seed, "summary": summary, "state": state}
+
+
+def fill_from_session(session: dict | None, sentence: str | None = None) -> list:
+    """After "Do it all": the panel's sentence, rows, style, seed, summary and result from the
+    sequence the session just played (nothing changes after a one-action sentence)."""
+    result = (session or {}).get("timeline")
+    if result is None:
+        return [gr.skip()] * 6
+    timeline = result.timeline
+    sentence = (sentence or "").strip() or ", then ".join(s.content for s in timeline.segments)
+    rows = [[s.content, s.seconds, s.style or ""] for s in timeline.segments]
+    return [sentence, rows, timeline.style or "", timeline.seed, summary_markdown(result), result]

@@ -14,6 +14,10 @@ is sequential too). A plain "and" between two verbs is one action done at once. 
 that only ends the previous action ("then straightens", "then stops", "then lowers it again")
 stays with it: the content templates say these in one sentence ("bows, then straightens").
 Each later clause without a subject takes the first clause's ("a person", "the man").
+
+A timeline's segment of a bare turn to a side ("then turns left") is a change of direction, a
+quarter turn: `quarter_turn` writes its size in ("turns left by about 90 degrees"), since the
+content reasoner reads a turn with no size and no walking words as a half turn on the spot.
 """
 
 from __future__ import annotations
@@ -40,6 +44,18 @@ _VERB = re.compile(r"^(?:[a-z]+(?:s|es)|walk|run|jog|turn|wave|bow|kick|punch|ju
 _NOT_VERBS = {"hands", "arms", "legs", "steps", "strides", "times", "sides", "his", "hers", "its", "this", "was", "is",
               "as", "us", "yes", "always", "towards", "backwards", "sideways", "upwards", "downwards", "afterwards",
               "circles", "knees", "feet", "fists", "shoulders", "elbows", "wrists", "ankles", "hips"}
+
+
+_BARE_TURN = re.compile(r"^turns\s+(?:to\s+(?:the|his|her|their)\s+)?(?:left|right)$", re.IGNORECASE)
+
+
+def quarter_turn(action: str) -> str:
+    """"a person turns left" → "a person turns left by about 90 degrees"; any other action
+    (a turn with its size, "turns around", a walk that turns) unchanged."""
+    action = action.strip()
+    if _BARE_TURN.match(split_subject(action)[1]) is None:
+        return action
+    return f"{action} by about 90 degrees"
 
 
 def _is_action(clause: str) -> bool:

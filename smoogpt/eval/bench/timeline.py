@@ -307,9 +307,23 @@ def timeline_markdown(results: dict, plot: str | None) -> str:
               f"Real reference: {real['transitions']} action changes in {real['takes']} Bandai test takes "
               f"({', '.join(REAL_CONTENTS)}): where the pelvis starts or stops moving, the body starts or stops "
               "turning, or a hand goes above or below its shoulder, each measured over a window of the same length "
-              "(cut at the take's ends). Without the foot planting in the windows the joins measured FS-Ratio 4.1× "
-              "real and a jerk peak ratio of 1.36× (33 requests, 0.8-s windows): the planting trades the jerk "
-              "target for the foot-skate one.", ""]
+              "(cut at the take's ends). Where the jerk peak came from, and what the planting does to it (the "
+              "same 33 requests, segments made once without the pipeline's own foot hold, only the joins changed): without planting in the windows "
+              "the joins measured a jerk peak ratio of 0.95× but FS-Ratio 2.3× real (a decoded foot slides while "
+              "the latents blend); the earlier planting, which held each foot on the floor rigidly where a kept "
+              "frame or its stretch's middle had it and placed the knee by two-bone IK, held the feet (0.26× real) "
+              "but measured 1.94×: a swing foot skimming the floor was caught and released in a frame or two "
+              "(ankles and toes at 3000–4000 m/s³, 8 m/s for a frame), and a nearly straight knee flipped its bend "
+              "plane (a knee alone at 3000–6800 m/s³). The planting now is a least-squares shift of each foot "
+              "over the floor (its floor steps held still, the shift's own jerk and size kept small, none at two "
+              "kept frames on either side, so position and velocity carry on), the knee following by FABRIK, "
+              "and the window's bones are set to the skeleton's lengths from the root down, each joint towards "
+              "where the decoder put it from its parent's new place (with the decoded bone's own direction, an arm "
+              "whose blended latents decode it shrunk through the shoulder, going from down to up, turned over in a "
+              "frame: a wrist at 1800 m/s³): 1.02× and 0.65× real on those segments, the 90th percentile 2.31× → "
+              "1.92×. What is left above 1.5× is mostly a change between two still poses (raise the left hand, "
+              "then the right: the segments' own peak is a still body's, about 30 m/s³) and changes of pace (a jog "
+              "slowing to a walk).", ""]
     if r.get("speed"):
         lines += ["## Time and memory", "", f"One torch thread ({r.get('torch_threads', 1)} set), on the 2 shared "
                   "cores of this machine (the 1-minute load average beside each: other work ran beside it).", "",
@@ -330,11 +344,15 @@ def timeline_markdown(results: dict, plot: str | None) -> str:
               "phase); both clips are encoded around the cuts by the part tokenizer, the six part latents go from "
               "the first clip's to the second's over a 1.2-s window and are decoded (the decoder's error at the "
               "window's edges taken out in value and velocity, the root's velocity channels eased from one clip's "
-              "to the other's), and a foot planted in the window is kept where the kept frame beside the window has "
-              "it (two-bone IK). The features are velocities of the root in its own frame, so the joined features "
+              "to the other's), and a foot on the floor in the window is kept from sliding by a smooth least-squares "
+              "shift that meets the kept frames in position and velocity (the knee by FABRIK). The features are velocities of the root in its own frame, so the joined features "
               "integrate into one root path: position and heading carry on, a walk goes on where the last segment "
               "stopped, the way it faced. Regenerating one segment reuses every other segment and the neighbours' "
-              "cuts: the frames they keep are bit-identical.", "",
+              "cuts: the frames they keep are bit-identical. In the app, ▶ Do it all (and /stylize) with a content "
+              "sentence of several actions in sequence plays it this way, one segment per action, each the page's "
+              "Length long; a bare \"turns left\" in a timeline is a quarter turn (\"turns left by about 90 "
+              "degrees\": the content reasoner alone reads a turn with no size as a half turn on the spot; the frozen "
+              "requests here keep their own texts).", "",
               "Not measured here: CMU takes with several actions as a second real reference (only Bandai test takes "
               "are used); the join of two segments of open-source contents (a jump) goes through the open "
               "tokenizer, whose reconstruction of those contents is weak (README).", ""]
