@@ -110,16 +110,21 @@ def test_skeleton_geometry_puts_spheres_on_joints_and_tubes_on_bones():
     assert positions.shape == normals.shape == (geo.num_vertices, 3)
     assert geo.faces.max() < geo.num_vertices
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)
-    vs = len(geo._sphere)
-    spheres = positions[: NUM_JOINTS * vs].reshape(NUM_JOINTS, vs, 3)
-    radius = np.linalg.norm(spheres - pose[:, None].astype(np.float32), axis=-1)
-    expected = np.full(NUM_JOINTS, CONFIG.joint_radius)
-    expected[JOINT_INDEX["head"]] = CONFIG.head_radius
-    np.testing.assert_allclose(radius, np.repeat(expected[:, None], vs, 1), atol=1e-5)
+    # Every joint's sphere is centred on it at its radius (the head's finer and larger).
+    covered = np.zeros(geo.tube_offset, dtype=int)
+    for j in range(NUM_JOINTS):
+        ball = geo.joint_vertices(j)
+        covered[ball] += 1
+        radius = np.linalg.norm(positions[ball] - pose[j].astype(np.float32), axis=-1)
+        expected = CONFIG.head_radius if j == JOINT_INDEX["head"] else CONFIG.joint_radius
+        np.testing.assert_allclose(radius, expected, atol=1e-5)
+    assert (covered == 1).all()
+    head = geo.joint_vertices(JOINT_INDEX["head"])
+    assert head.stop - head.start > 2 * (geo.joint_vertices(0).stop - geo.joint_vertices(0).start)
     # Each tube's rings are centred on its parent and child joints, normals ⟂ the bone.
     sections = CONFIG.tube_sections
-    tubes = positions[NUM_JOINTS * vs:].reshape(-1, 2, sections, 3)
-    tube_normals = normals[NUM_JOINTS * vs:].reshape(-1, 2, sections, 3)
+    tubes = positions[geo.tube_offset:].reshape(-1, 2, sections, 3)
+    tube_normals = normals[geo.tube_offset:].reshape(-1, 2, sections, 3)
     np.testing.assert_allclose(tubes[:, 0].mean(axis=1), pose[geometry.BONE_PARENTS], atol=1e-5)
     np.testing.assert_allclose(tubes[:, 1].mean(axis=1), pose[geometry.BONE_CHILDREN], atol=1e-5)
     axis = pose[geometry.BONE_CHILDREN] - pose[geometry.BONE_PARENTS]
@@ -133,16 +138,16 @@ def test_skeleton_geometry_puts_spheres_on_joints_and_tubes_on_bones():
 
 def test_vertex_colours_follow_the_side_of_each_joint():
     geo = geometry.SkeletonGeometry(CONFIG)
-    vs = len(geo._sphere)
     left = geometry.to_linear(CONFIG.left_color)
     right = geometry.to_linear(CONFIG.right_color)
     centre = geometry.to_linear(CONFIG.centre_color)
     for j, name in enumerate(JOINT_NAMES):
         expected = left if name.startswith("left_") else right if name.startswith("right_") else centre
-        np.testing.assert_allclose(geo.albedo[j * vs], expected, atol=1e-6)
+        np.testing.assert_allclose(geo.albedo[geo.joint_vertices(j)], np.broadcast_to(expected, (
+            geo.joint_vertices(j).stop - geo.joint_vertices(j).start, 3)), atol=1e-6)
     # The bone into the left elbow is left-coloured.
     k = int(np.flatnonzero(geometry.BONE_CHILDREN == JOINT_INDEX["left_elbow"])[0])
-    np.testing.assert_allclose(geo.albedo[NUM_JOINTS * vs + k * 2 * CONFIG.tube_sections], left, atol=1e-6)
+    np.testing.assert_allclose(geo.albedo[geo.tube_offset + k * 2 * CONFIG.tube_sections], left, atol=1e-6)
 
 
 def test_camera_is_zero_phase_and_frames_the_body():
@@ -435,3 +440,75 @@ def test_render_thread_runs_below_the_request_threads(walk):
                                   lambda renderer: os.getpriority(os.PRIO_PROCESS, threading.get_native_id()))
     here = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
     assert niceness == min(19, here + skeleton_video.RENDER_NICENESS) and niceness > here
+
+
+def test_box_clipped_render_equals_the_whole_frame_render(walk):
+    """With EGL only the pixels a frame's vertices can cover are cleared, resolved and read
+    back; the frames must equal the whole-frame render (the earlier path), body below the
+    ground and trail included."""
+    from smoogpt.render import ensure_platform, skeleton_video
+
+    if ensure_platform() != "egl":
+        pytest.skip("box clipping is EGL's (OSMesa reads its whole window buffer)")
+    sunk = walk.copy()
+    sunk[:, :, 1] -= 0.3   # the feet below the ground: the depth test against the floor matters
+    panels = skeleton_video._make_panels([walk, sunk], None, SIZE, FPS, True, CONFIG, shared_distance=False)
+
+    def both_ways(renderer) -> dict:
+        out, areas = {True: [], False: []}, []
+        try:
+            for clip in (True, False):
+                renderer.clip_to_box = clip
+                for panel in panels:
+                    for t in (0, 20, len(walk) - 1):
+                        out[clip].append(renderer.render(panel, t, panel.floor.image(panel.camera.eye[t])).copy())
+                        top, bottom, left, right = renderer._box
+                        areas.append((bottom - top) * (right - left))
+        finally:
+            renderer.clip_to_box = True
+        return out, areas
+
+    frames, areas = skeleton_video._render_thread.run(SIZE, CONFIG, both_ways)
+    assert min(areas[: len(areas) // 2]) < 0.5 * SIZE[0] * SIZE[1]   # the box really is smaller
+    for clipped, whole in zip(frames[True], frames[False]):
+        assert np.abs(clipped.astype(int) - whole).max() <= 1
+    assert _saturation_mask(frames[True][0]).sum() > 100   # the skeleton is there
+
+
+def test_render_processes_write_the_same_video_in_joined_segments(tmp_path):
+    """Two render processes draw the two halves of a clip at once; the joined file is one
+    browser-playable H.264 video with every frame, showing what the in-process renderer draws."""
+    from smoogpt.render import skeleton_video
+    from smoogpt.render.workers import MIN_SEGMENT_FRAMES, RenderWorkers
+
+    motion = synthetic_walk(frames=2 * MIN_SEGMENT_FRAMES + 5, turn_rate=0.4)
+    workers = RenderWorkers(processes=2)
+    assert workers.segments(len(motion)) == [(0, 42), (42, 85)]
+    assert workers.segments(MIN_SEGMENT_FRAMES + 5) == [(0, MIN_SEGMENT_FRAMES + 5)]
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("a file where the video's folder would be")
+    try:
+        workers.install()
+        path = render_video(motion, tmp_path / "joined.mp4", size=SIZE, title="walk")
+        assert skeleton_video._video_pool is workers
+        # A failure inside a render process reaches the caller, and the processes keep serving.
+        with pytest.raises(OSError):
+            render_video(motion[:10], blocker / "x.mp4", size=SIZE)
+        assert render_video(motion[:10], tmp_path / "after.mp4", size=SIZE).is_file()
+    finally:
+        workers.close()
+    assert skeleton_video._video_pool is None
+    blocker.unlink()
+    (tmp_path / "after.mp4").unlink()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["joined.mp4"]   # no segment left behind
+    meta, decoded = _read_video(path)
+    assert "h264" in meta["codec"] and meta["pix_fmt"].startswith("yuv420p")
+    assert meta["fps"] == pytest.approx(FPS)
+    assert len(decoded) == len(motion)
+    data = path.read_bytes()
+    assert data.find(b"moov") < data.find(b"mdat")
+    here = render_frames(motion, size=SIZE, title="walk")
+    for t in (0, 41, 42, len(motion) - 1):   # both sides of the join
+        assert np.abs(decoded[t].astype(int) - here[t]).mean() < 4.0
+    # Frames from the wrong half would differ far more than compression does.
+    assert np.abs(decoded[42].astype(int) - here[0]).mean() > 2 * np.abs(decoded[42].astype(int) - here[42]).mean()

@@ -3,7 +3,8 @@
 Input everywhere is joint positions (T, NUM_JOINTS, 3) in metres, Y up, SMPL joint order,
 at `smoogpt.skeleton.FPS`. Importing this package does not import OpenGL; the video
 functions choose EGL or OSMesa on first use (see `gl_platform`), and the stick-figure strip
-never needs OpenGL.
+never needs OpenGL. `workers.start_render_workers()` (the app's choice) renders videos in
+separate processes, over all cores.
 
     from smoogpt.render import render_video, render_side_by_side, filmstrip_png, stick_figure_strip
     render_video(joints, "out.mp4")                                     # H.264, 640x480

@@ -134,8 +134,13 @@ class RenderConfig:
     bone_radius: float = 0.021
     joint_radius: float = 0.030
     head_radius: float = 0.085
-    sphere_subdivisions: int = 2
-    tube_sections: int = 14
+    # Triangles chosen for 512x384 (a joint ball is about 5 px across, the head 14): an
+    # icosphere of 1 subdivision (80 faces) looks round at a joint, the head keeps 2 (320),
+    # where 1 showed facets; 10 sides for a tube about 3 px wide. Two thirds of the earlier
+    # triangles (22 spheres of 320, 14 sides), which llvmpipe sets up one by one.
+    sphere_subdivisions: int = 1
+    head_subdivisions: int = 2
+    tube_sections: int = 10
     floor_height: float | None = 0.0  # None: the lowest joint over the clip
     tile_size: float = 0.5
     floor_fade: tuple[float, float] = (8.0, 22.0)  # checker fades into the background, metres from the eye
@@ -200,20 +205,29 @@ def _double_sided(faces: np.ndarray) -> np.ndarray:
 class SkeletonGeometry:
     """Ball-and-stick skeleton geometry with fixed topology and per-frame vertices.
 
-    Vertex layout: NUM_JOINTS spheres of `Vs` vertices, then one open tube of
-    2·sections vertices per bone. `faces` (F, 3), `albedo` (V, 3) linear RGB and the
-    shadow's faces/colours never change; `surface(frame)` and `shadow(frame, y)` return
-    the moving vertices.
+    Vertex layout: a sphere of `Vs` vertices for every joint but the head (in joint order,
+    `ball_joints`), the head's finer sphere of `Vh`, then one open tube of 2·sections
+    vertices per bone; `joint_vertices(j)` is joint j's slice. `faces` (F, 3), `albedo`
+    (V, 3) linear RGB and the shadow's faces/colours never change; `surface(frame)` and
+    `shadow(frame, y)` return the moving vertices.
     """
 
     def __init__(self, config: RenderConfig):
         self.config = config
+        head = JOINT_INDEX["head"]
         sphere, sphere_faces = _unit_sphere(config.sphere_subdivisions)
+        head_sphere, head_faces = _unit_sphere(config.head_subdivisions)
         self._sphere = sphere                                     # (Vs, 3)
-        vs = len(sphere)
+        self._head_sphere = head_sphere                           # (Vh, 3)
+        self._head = head
+        self.ball_joints = np.array([j for j in range(NUM_JOINTS) if j != head], dtype=np.int64)
+        vs, vh = len(sphere), len(head_sphere)
         radii = np.full(NUM_JOINTS, config.joint_radius)
-        radii[JOINT_INDEX["head"]] = config.head_radius
+        radii[head] = config.head_radius
         self._radii = radii
+        self._ball_radii = radii[self.ball_joints]
+        self._ball_vertices = len(self.ball_joints) * vs
+        self.tube_offset = self._ball_vertices + vh
 
         sections = config.tube_sections
         angles = np.linspace(0.0, 2.0 * math.pi, sections, endpoint=False)
@@ -225,13 +239,14 @@ class SkeletonGeometry:
                                      np.stack([k, sections + k1, sections + k], 1)])
 
         bones = len(BONE_CHILDREN)
-        sphere_block = sphere_faces[None] + (np.arange(NUM_JOINTS) * vs)[:, None, None]
-        tube_offset = NUM_JOINTS * vs
-        tube_block = tube_faces[None] + (tube_offset + np.arange(bones) * 2 * sections)[:, None, None]
-        self.faces = np.concatenate([sphere_block.reshape(-1, 3), tube_block.reshape(-1, 3)]).astype(np.uint32)
+        sphere_block = sphere_faces[None] + (np.arange(len(self.ball_joints)) * vs)[:, None, None]
+        tube_block = tube_faces[None] + (self.tube_offset + np.arange(bones) * 2 * sections)[:, None, None]
+        self.faces = np.concatenate([sphere_block.reshape(-1, 3), head_faces + self._ball_vertices,
+                                     tube_block.reshape(-1, 3)]).astype(np.uint32)
 
         side_colors = to_linear(np.array([config.centre_color, config.left_color, config.right_color]))
-        joint_rgb = np.repeat(side_colors[JOINT_SIDES], vs, axis=0)
+        joint_rgb = np.concatenate([np.repeat(side_colors[JOINT_SIDES[self.ball_joints]], vs, axis=0),
+                                    np.repeat(side_colors[JOINT_SIDES[[head]]], vh, axis=0)])
         bone_rgb = np.repeat(side_colors[JOINT_SIDES[BONE_CHILDREN]], 2 * sections, axis=0)
         self.albedo = np.concatenate([joint_rgb, bone_rgb]).astype(np.float32)
         self.num_vertices = len(self.albedo)
@@ -260,8 +275,11 @@ class SkeletonGeometry:
             positions (V, 3) float32, normals (V, 3) float32.
         """
         cfg = self.config
-        sphere_pos = frame[:, None, :] + self._radii[:, None, None] * self._sphere[None]
-        sphere_nrm = np.broadcast_to(self._sphere[None], sphere_pos.shape)
+        balls = frame[self.ball_joints, None, :] + self._ball_radii[:, None, None] * self._sphere[None]
+        head = frame[self._head] + self.config.head_radius * self._head_sphere
+        sphere_pos = np.concatenate([balls.reshape(-1, 3), head])
+        sphere_nrm = np.concatenate([np.broadcast_to(self._sphere[None], balls.shape).reshape(-1, 3),
+                                     self._head_sphere])
 
         start, end = frame[BONE_PARENTS], frame[BONE_CHILDREN]
         axis = end - start
@@ -280,6 +298,14 @@ class SkeletonGeometry:
         positions = np.concatenate([sphere_pos.reshape(-1, 3), tube_pos.reshape(-1, 3)])
         normals = np.concatenate([sphere_nrm.reshape(-1, 3), tube_nrm.reshape(-1, 3)])
         return positions.astype(np.float32), normals.astype(np.float32)
+
+    def joint_vertices(self, joint: int) -> slice:
+        """The slice of `surface()`'s vertices that make joint `joint`'s sphere."""
+        if joint == self._head:
+            return slice(self._ball_vertices, self.tube_offset)
+        k = int(np.searchsorted(self.ball_joints, joint))
+        vs = len(self._sphere)
+        return slice(k * vs, (k + 1) * vs)
 
     def shadow(self, frame: np.ndarray, ground_y: float) -> np.ndarray:
         """Flat shadow of one pose projected straight down onto y = ground_y.

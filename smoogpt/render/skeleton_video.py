@@ -10,11 +10,17 @@ composited underneath using OpenGL's depth, so body parts below the ground stay 
 Measured on llvmpipe: pyrender's PBR fragment shader doubled the cost of a frame, and a
 floor drawn by OpenGL (half the picture) cost about as much again.
 
+With EGL, each frame's vertices are projected in numpy first and OpenGL clears, resolves
+and reads back only that box (a scissor): the whole-frame multisample resolve and read-back
+were the largest cost of a frame on llvmpipe, and a skeleton covers a fraction of it.
+
 Threads: all OpenGL work runs on one dedicated thread (`_RenderThread`), which keeps its
 pyrender renderers alive between calls (making one costs about half a second: context,
 shaders, framebuffers). EGL contexts are bound to the thread that made them, and Gradio
 runs handlers in changing worker threads, so callers hand their frames to that thread and
-wait; calls from several threads are served one after another.
+wait; calls from several threads are served one after another. To render videos over
+several cores, `workers.RenderWorkers` runs this module in separate processes
+(`set_video_pool`): render_video and render_side_by_side then hand it a `VideoRequest`.
 
     from smoogpt.render import render_video, render_side_by_side
     render_video(joints, "walk.mp4", title="walk")             # joints (T, 22, 3), metres
@@ -49,9 +55,14 @@ logger = logging.getLogger(__name__)
 DEFAULT_SIZE = (640, 480)
 VIDEO_MACRO_BLOCK = 16
 MAX_PANELS = 4
-# x264 constant-rate factor: flat-shaded renders stay crisp at 20 and files stay small.
-X264_CRF = 20
-X264_PRESET = "veryfast"  # leaves CPU for the renderer, which runs at the same time
+# x264 settings, measured on a 6-s 512x384 walk against the rendered frames: "superfast" at
+# CRF 22 costs 2.9 ms of CPU a frame (veryfast at CRF 20: 4.8–5.9) at the same fidelity
+# (PSNR 38.7 against 38.4 dB) in a file 1.4x larger (464 against 332 kB). One encoder thread:
+# it still outpaces the renderer several times, and x264's frame threads cost CPU the
+# renderer needs on two cores.
+X264_CRF = 22
+X264_PRESET = "superfast"
+X264_THREADS = 1
 # Lifts above the ground so the shadow and trail do not z-fight with each other (metres).
 TRAIL_LIFT = 0.004
 SHADOW_LIFT = 0.008
@@ -134,44 +145,78 @@ class _FrameRenderer:
         self.camera_node = self.scene.add(camera)
         self.body_node = None
         self._trail_rgba = np.append(np.asarray(config.trail_color, dtype=np.float32), np.float32(1.0))
-        if os.environ.get("PYOPENGL_PLATFORM") == "egl":
-            self.renderer._renderer._read_main_framebuffer = self._read_framebuffer_box
+        # (top, bottom, left, right) image rows/columns that this frame's vertices can cover.
+        self._box = (0, size[1], 0, size[0])
+        # With EGL pyrender draws into its own framebuffer, so clearing, resolving and reading
+        # back can be limited to the box (a scissor). OSMesa reads the whole window buffer,
+        # where a scissor would leave the last frame's pixels outside the box.
+        self.clip_to_box = os.environ.get("PYOPENGL_PLATFORM") == "egl"   # False: the whole frame, as before
+        if self.clip_to_box:
+            inner = self.renderer._renderer
+            self._configure_viewport = inner._configure_forward_pass_viewport
+            inner._configure_forward_pass_viewport = self._configure_viewport_with_scissor
+            inner._read_main_framebuffer = self._read_framebuffer_box
+
+    def _configure_viewport_with_scissor(self, flags) -> None:
+        """pyrender's viewport set-up, then a scissor on the box: its glClear and our resolve
+        touch only the pixels this frame can cover (a skeleton covers a fraction of the frame)."""
+        from OpenGL import GL
+
+        self._configure_viewport(flags)
+        top, bottom, left, right = self._box
+        GL.glEnable(GL.GL_SCISSOR_TEST)
+        GL.glScissor(left, self.size[1] - bottom, right - left, bottom - top)
+
+    def _screen_box(self, positions: np.ndarray, camera: CameraPath, t: int) -> tuple[int, int, int, int]:
+        """(top, bottom, left, right) pixel box holding every vertex's projection, padded for
+        MSAA edges; the whole frame when a vertex lies near or behind the camera."""
+        width, height = self.size
+        pose = camera.pose(t)
+        local = (positions - pose[:3, 3].astype(np.float32)) @ pose[:3, :3].astype(np.float32)
+        depth = -local[:, 2]
+        if len(depth) == 0 or depth.min() <= 2.0 * self.config.znear:
+            return 0, height, 0, width
+        f = (height / 2.0) / math.tan(camera.yfov / 2.0)
+        cols = local[:, 0] / depth
+        rows = local[:, 1] / depth
+        pad = 2
+        left = max(0, int(math.floor(width / 2.0 + f * float(cols.min()))) - pad)
+        right = min(width, int(math.ceil(width / 2.0 + f * float(cols.max()))) + pad)
+        top = max(0, int(math.floor(height / 2.0 - f * float(rows.max()))) - pad)
+        bottom = min(height, int(math.ceil(height / 2.0 - f * float(rows.min()))) + pad)
+        if right <= left or bottom <= top:   # entirely outside the view: draw an empty 1-pixel box
+            return 0, 1, 0, 1
+        return top, bottom, left, right
 
     def _read_framebuffer_box(self, scene, flags) -> tuple[np.ndarray, np.ndarray]:
-        """pyrender's read-back of the multisampled framebuffer, reading depth only inside the
-        box that was drawn (the skeleton covers a small part of the frame; pyrender reads and
-        linearises the depth of every pixel, the largest cost of a frame on llvmpipe).
+        """pyrender's read-back of the multisampled framebuffer, limited to `self._box`
+        (pyrender resolves, reads and linearises every pixel's colour and depth, the largest
+        cost of a frame on llvmpipe).
 
         Returns:
-            (H, W, 4) uint8 colour, top row first, and (H, W) float32 linear depth in metres,
-            0 where nothing was drawn (pyrender's conventions).
+            the box's (h, w, 4) uint8 colour, top row first, and (h, w) float32 linear depth
+            in metres, 0 where nothing was drawn (pyrender's conventions, cut to the box).
         """
         from OpenGL import GL
 
         inner = self.renderer._renderer
-        width, height = inner._main_fb_dims
+        height = inner._main_fb_dims[1]
+        top, bottom, left, right = self._box
+        x0, y0, x1, y1 = left, height - bottom, right, height - top
         GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, inner._main_fb_ms)
         GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, inner._main_fb)
-        GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
-        GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL.GL_DEPTH_BUFFER_BIT, GL.GL_NEAREST)
+        GL.glBlitFramebuffer(x0, y0, x1, y1, x0, y0, x1, y1, GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
+        GL.glBlitFramebuffer(x0, y0, x1, y1, x0, y0, x1, y1, GL.GL_DEPTH_BUFFER_BIT, GL.GL_NEAREST)
         GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, inner._main_fb)
-        raw = GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
-        color = np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 4)[::-1]
-        depth = np.zeros((height, width), dtype=np.float32)
-        drawn = color[..., 3]
-        rows = np.flatnonzero(drawn.any(axis=1))
-        if len(rows):
-            top, bottom = int(rows[0]), int(rows[-1]) + 1
-            cols = np.flatnonzero(drawn[top:bottom].any(axis=0))
-            left, right = int(cols[0]), int(cols[-1]) + 1
-            raw = GL.glReadPixels(left, height - bottom, right - left, bottom - top, GL.GL_DEPTH_COMPONENT,
-                                  GL.GL_FLOAT)
-            window = np.frombuffer(raw, dtype=np.float32).reshape(bottom - top, right - left)[::-1]
-            near, far = scene.main_camera_node.camera.znear, scene.main_camera_node.camera.zfar
-            ndc = 2.0 * window - 1.0
-            linear = (2.0 * near * far) / (far + near - ndc * (far - near))
-            depth[top:bottom, left:right] = np.where(window < 1.0, linear, 0.0)
-        return color, depth
+        shape = (bottom - top, right - left)
+        raw = GL.glReadPixels(x0, y0, x1 - x0, y1 - y0, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
+        color = np.frombuffer(raw, dtype=np.uint8).reshape(shape + (4,))[::-1]
+        raw = GL.glReadPixels(x0, y0, x1 - x0, y1 - y0, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
+        window = np.frombuffer(raw, dtype=np.float32).reshape(shape)[::-1]
+        near, far = scene.main_camera_node.camera.znear, scene.main_camera_node.camera.zfar
+        ndc = 2.0 * window - 1.0
+        linear = (2.0 * near * far) / (far + near - ndc * (far - near))
+        return color, np.where(window < 1.0, linear, 0.0).astype(np.float32)
 
     def render(self, panel: _Panel, t: int, floor_rgb: np.ndarray) -> np.ndarray:
         """Frame t of `panel` as (H, W, 3) uint8, over `floor_rgb` = panel.floor.image(eye[t]) (reused)."""
@@ -189,27 +234,34 @@ class _FrameRenderer:
             parts_pos.append(panel.trail_positions[: 4 * t])
             parts_col.append(np.broadcast_to(self._trail_rgba, (4 * t, 4)))
             parts_faces.append(geometry.trail_faces(panel.trail_one_side, t) + np.uint32(offset))
-        primitive = pr.Primitive(positions=np.concatenate(parts_pos), color_0=np.concatenate(parts_col),
+        all_positions = np.concatenate(parts_pos)
+        primitive = pr.Primitive(positions=all_positions, color_0=np.concatenate(parts_col),
                                  indices=np.concatenate(parts_faces), material=self.material)
         if self.body_node is not None:
             self.scene.remove_node(self.body_node)
         self.body_node = self.scene.add(pr.Mesh([primitive]))
         self.scene.set_pose(self.camera_node, panel.camera.pose(t))
+        self._box = (self._screen_box(all_positions, panel.camera, t) if self.clip_to_box
+                     else (0, self.size[1], 0, self.size[0]))
         rgba, depth = self.renderer.render(self.scene, flags=pr.RenderFlags.RGBA | pr.RenderFlags.FLAT)
-        return _composite(rgba, depth, panel.floor, floor_rgb)
+        top, bottom, left, right = self._box
+        box = (slice(top, bottom), slice(left, right))
+        _composite(rgba, depth, panel.floor.depth[box], floor_rgb[box])
+        return floor_rgb
 
     def close(self) -> None:
         self.renderer.delete()
 
 
-def _composite(rgba: np.ndarray, depth: np.ndarray, floor: geometry.FloorImage, out: np.ndarray) -> np.ndarray:
+def _composite(rgba: np.ndarray, depth: np.ndarray, floor_depth: np.ndarray, out: np.ndarray) -> np.ndarray:
     """Premultiplied OpenGL colour over the floor; fragments below the ground are dropped.
 
     `rgba` is (H, W, 4) from a framebuffer with 4x MSAA (EGL), whose alpha is the
     coverage; with OSMesa pyrender draws into the window buffer, without MSAA or alpha,
     (H, W, 3), so coverage comes from the depth buffer instead (hard edges).
-    Only the bounding box of what OpenGL drew is blended into the floor image `out`
-    (H, W, 3) uint8, in place; elsewhere the floor shows as is.
+    `floor_depth` (H, W) is the ground's linear depth and `out` (H, W, 3) uint8 the floor
+    image, both cut to the same region as `rgba` (views, so `out` is blended in place).
+    Only the bounding box of what OpenGL drew is blended; elsewhere the floor shows as is.
 
     Returns:
         `out`.
@@ -224,7 +276,7 @@ def _composite(rgba: np.ndarray, depth: np.ndarray, floor: geometry.FloorImage, 
         box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
         color = rgba[box][..., :3].astype(np.float32)
         alpha = coverage[box].astype(np.float32) * np.float32(1.0 / 255.0)
-        below = depth[box] > floor.depth[box]   # background pixels have depth 0, so they never count
+        below = depth[box] > floor_depth[box]   # background pixels have depth 0, so they never count
         if below.any():
             # MSAA edge pixels can carry a background depth sample (0) beside a hidden
             # fragment; they take the verdict of their neighbours.
@@ -401,7 +453,8 @@ def _mp4_writer(path: Path, size: tuple[int, int], fps: float) -> Iterator[objec
     writer = imageio_ffmpeg.write_frames(
         str(partial), size, fps=fps, codec="libx264", pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
         quality=None, macro_block_size=VIDEO_MACRO_BLOCK, ffmpeg_log_level="error",
-        output_params=["-crf", str(X264_CRF), "-preset", X264_PRESET, "-movflags", "+faststart"],
+        output_params=["-crf", str(X264_CRF), "-preset", X264_PRESET, "-threads", str(X264_THREADS),
+                       "-movflags", "+faststart"],
     )
     writer.send(None)
     try:
@@ -421,9 +474,55 @@ def _check_video_path(path: str | os.PathLike) -> Path:
     return path
 
 
+# Set by `workers.RenderWorkers.install()`: videos are then rendered by its processes.
+_video_pool = None
+
+
+def set_video_pool(pool) -> None:
+    """Route render_video / render_side_by_side to `pool.write_video(request)` (None: render here)."""
+    global _video_pool
+    _video_pool = pool
+
+
+@dataclass(frozen=True)
+class VideoRequest:
+    """A validated video to write: what a render process needs to draw frames [start, stop)."""
+
+    motions: tuple            # of (T_i, NUM_JOINTS, 3) float64 arrays
+    labels: tuple | None
+    path: Path
+    size: tuple[int, int]     # one panel
+    fps: float
+    trail: bool
+    title: str | None
+    config: RenderConfig
+    shared_distance: bool
+    start: int = 0
+    stop: int | None = None   # None: to the end
+
+    @property
+    def frames(self) -> int:
+        return max(len(m) for m in self.motions)
+
+
+def write_video_request(request: VideoRequest) -> Path:
+    """Render and encode the request's frames into its path (here, on the render thread)."""
+    panels = _make_panels(list(request.motions), None if request.labels is None else list(request.labels),
+                          request.size, request.fps, request.trail, request.config, request.shared_distance)
+    stop = request.frames if request.stop is None else request.stop
+    return _write_video(panels, request.path, request.size, request.fps, request.title, request.config,
+                        range(request.start, stop))
+
+
+def _dispatch(request: VideoRequest) -> Path:
+    if _video_pool is not None:
+        return _video_pool.write_video(request)
+    return write_video_request(request)
+
+
 def _write_video(panels: list[_Panel], path: Path, size: tuple[int, int], fps: float, title: str | None,
-                 config: RenderConfig) -> Path:
-    frames = max(p.frames for p in panels)
+                 config: RenderConfig, indices: range | None = None) -> Path:
+    indices = range(max(p.frames for p in panels)) if indices is None else indices
     full_size = (size[0] * len(panels), size[1])
     title_patch = _title_patch(title, size, config)
     start = time.perf_counter()
@@ -431,11 +530,11 @@ def _write_video(panels: list[_Panel], path: Path, size: tuple[int, int], fps: f
     def render_and_encode(renderer: _FrameRenderer) -> None:
         # ffmpeg encodes in its own process while the next frames render.
         with _mp4_writer(path, full_size, fps) as writer:
-            for frame in _frames(renderer, panels, range(frames), title_patch):
+            for frame in _frames(renderer, panels, indices, title_patch):
                 writer.send(frame)
 
     _render_thread.run(size, config, render_and_encode)
-    logger.debug("wrote %s: %d frames at %dx%d in %.2f s", path, frames, full_size[0], full_size[1],
+    logger.debug("wrote %s: %d frames at %dx%d in %.2f s", path, len(indices), full_size[0], full_size[1],
                  time.perf_counter() - start)
     return path
 
@@ -460,8 +559,7 @@ def render_video(joints: np.ndarray, path: str | os.PathLike, fps: float = FPS, 
     fps = _check_fps(fps)
     size = geometry.validate_size(size, multiple=VIDEO_MACRO_BLOCK)
     path = _check_video_path(path)
-    panels = _make_panels([joints], None, size, fps, trail, config, shared_distance=False)
-    return _write_video(panels, path, size, fps, title, config)
+    return _dispatch(VideoRequest((joints,), None, path, size, fps, trail, title, config, shared_distance=False))
 
 
 def render_side_by_side(motions: Sequence[np.ndarray], labels: Sequence[str], path: str | os.PathLike,
@@ -491,5 +589,5 @@ def render_side_by_side(motions: Sequence[np.ndarray], labels: Sequence[str], pa
     fps = _check_fps(fps)
     size = geometry.validate_size(size, multiple=VIDEO_MACRO_BLOCK)
     path = _check_video_path(path)
-    panels = _make_panels(checked, [str(label) for label in labels], size, fps, trail, config, shared_distance=True)
-    return _write_video(panels, path, size, fps, title, config)
+    return _dispatch(VideoRequest(tuple(checked), tuple(str(label) for label in labels), path, size, fps, trail,
+                                  title, config, shared_distance=True))

@@ -207,6 +207,7 @@ def load_test(url: str, users: int = 4, duration_s: float = 120.0, seconds: floa
     loaded = [t for u in per_user for t in u["seconds"]]
     return {"users": users, "duration_s": duration_s, "clip_seconds": seconds, "endpoint": "/stylize",
             "idle_seconds": idle, "idle_median_s": float(np.median(idle)), "per_user": per_user,
+            "load_average_1min_after": os.getloadavg()[0],
             "requests": len(loaded), "errors": sum(len(u["errors"]) for u in per_user),
             "loaded": _summary(loaded) if loaded else None,
             "median_over_idle": float(np.median(loaded) / np.median(idle)) if loaded else None}
@@ -246,8 +247,11 @@ def benchmark_app(seconds=(6.0, 12.0), runs: int = 5, assets: str | None = None,
         load = (load_test(url, load_users, load_duration_s) if load_users > 0
                 else "not run (give --load-users 4)")
         log_errors = log_error_lines(log_path)
+    from smoogpt.render.workers import default_processes
+
     return {"benchmark": "app", "content": CONTENT, "style": STYLE, "edited_part": "left_arm",
             "clips": clips, "wall_seconds": time.perf_counter() - started, "cpu_count": os.cpu_count(),
+            "render_processes": default_processes(),
             "machine": platform.machine(), "python": platform.python_version(), "load_test": load,
             "app_log_errors": log_errors}
 
