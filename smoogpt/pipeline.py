@@ -287,18 +287,29 @@ def place_like(joints: np.ndarray, frame: tuple[np.ndarray, float]) -> np.ndarra
     return placed.astype(joints.dtype)
 
 
+# The claims of a content's own texts that are kept on its real windows: the event the content is
+# (a soccer kick), which the open tokenizer's decoding can lose (bench content: no kick in three
+# of three soccer clips). Its graded qualities describe one segment and are not imposed on another.
+KEPT_EVENT_CLAIMS = ("kicks", "punches")
+
+
 def added_clauses(parts: dict[str, str], content: dict[str, str]) -> dict[str, str]:
-    """Each part's clauses that its content's own text does not have ("" where none); the Root
-    keeps all of its clauses: a spin's turn or a jump's stay is the path the content must take,
-    which decoding can lose."""
+    """Each part's clauses that its content's own text does not have, and those of its own that
+    claim an event (KEPT_EVENT_CLAIMS) ("" where none); the Root keeps all of its clauses: a
+    spin's turn or a jump's stay is the path the content must take, which decoding can lose."""
+    from smoogpt.refine.constraints import parse_claims
     from smoogpt.text.composition import split_clauses
+
+    def event(part: str, clause: str) -> bool:
+        return any(c.quantity in KEPT_EVENT_CLAIMS for c in parse_claims({part: clause}))
 
     out = {"root": parts.get("root") or ""} if "root" in parts else {}
     for part, text in parts.items():
         if part == "root":
             continue
         own = {c.text for c in split_clauses(part, content.get(part) or "")}
-        out[part] = ", ".join(c.text for c in split_clauses(part, text or "") if c.text not in own)
+        out[part] = ", ".join(c.text for c in split_clauses(part, text or "")
+                              if c.text not in own or event(part, c.text))
     return out
 
 
@@ -1081,7 +1092,8 @@ class SMooGPT:
                 joints, composed = composer.apply(joints, parts)
         # The last step: the text constraints, then the one rigid fit every output is written from.
         # A real window of an open content already does what its content's texts say (they describe
-        # one of its segments): only the clauses the style or the user added are claims to enforce.
+        # one of its segments): only the clauses the style or the user added, and the event the
+        # content is, are claims to enforce.
         claimed = parts
         if locked is not None and self.content_reasoner is not None and content_hint in self.content_reasoner.templates:
             claimed = added_clauses(parts, self.content_reasoner.templates[content_hint].parts)

@@ -144,3 +144,20 @@ def test_lying_down_rests_on_the_floor_to_the_end(model):
     np.testing.assert_allclose(held[:60], plain[:60], atol=2e-3)   # the first half: beyond the end's reach
     with pytest.raises(InputError, match="hold_end"):
         model.open_tokenizer.decode_latents(model.open_tokenizer.latents(tokens), hold_end=-1)
+
+
+def test_a_soccer_clip_keeps_its_kick(model):
+    """An open content's own texts are not imposed on its real windows, except the event the
+    content is: the open tokenizer's decoding lost the soccer kick (no kick in 3 of 3 clips)."""
+    from smoogpt.motion.kinematics import measure
+    from smoogpt.pipeline import added_clauses
+
+    template = model.content_reasoner.templates["soccer"].parts
+    kept = added_clauses(template, template)
+    assert "kicks" in kept["right_leg"] and "runs" not in kept["right_leg"]
+    assert all(kept[p] == "" for p in ("backbone", "left_arm", "right_arm", "left_leg"))
+    generation = model.stylize(content="someone kicks a soccer ball", style="normal", seconds=6.0, seed=0).generation
+    kick = next(row for row in generation.constraints["claims"] if row["quantity"] == "kicks")
+    assert kick["enforced"] and kick["after"] >= kick["share"]
+    stats = measure(generation.joints)
+    assert max(stats.left_leg.kicks, stats.right_leg.kicks) >= 1
