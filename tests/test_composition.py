@@ -39,7 +39,8 @@ def test_old_walk_takes_the_manner_of_the_style(lexicon):
     out = compose_parts(WALK, lexicon.lookup("old").parts)
     assert out["root"] == "moves forward slowly"           # the content's travel, the style's pace
     assert "hunched" in out["backbone"] and "leans forward" in out["backbone"] and "upright" not in out["backbone"]
-    assert out["left_leg"].startswith("walks with short steps") and "normal steps" not in out["left_leg"]
+    # the style's step grade whole: "very short" is not the content's "short" (it was cut to it)
+    assert out["left_leg"].startswith("walks with very short steps") and "normal steps" not in out["left_leg"]
     assert "small swing" in out["left_arm"] and "wide swing" not in out["left_arm"]
 
 
@@ -169,7 +170,84 @@ def test_a_run_takes_no_walking_cadence_or_shuffle(lexicon):
     composed = compose_parts(run, {**old, "left_leg": old["left_leg"] + ", steps slowly",
                                    "right_leg": old["right_leg"] + ", steps slowly"})
     for leg in ("left_leg", "right_leg"):
-        assert composed[leg].startswith("runs with short steps") and "knee bent" in composed[leg]
+        assert composed[leg].startswith("runs with very short steps") and "knee bent" in composed[leg]   # the style's grade
         assert "shuffles" not in composed[leg] and "steps slowly" not in composed[leg]
     walked = compose_parts(WALK, old)
     assert "shuffles" in walked["left_leg"]
+
+
+def _content_template(name: str) -> dict:
+    import json
+    from smoogpt.paths import ASSETS_DIR
+
+    return json.loads((ASSETS_DIR / "lexicon" / "content_templates.json").read_text())["contents"][name]["parts"]
+
+
+def test_a_sideways_walk_keeps_the_style_posture(lexicon):
+    # The shipped walk-left template (a real take's describer texts) twists the trunk toward
+    # where it goes: the twist is the content's, the stoop and the head are the style's.
+    sideways = _content_template("walk-left")
+    assert "twists" in sideways["backbone"] and "upright" in sideways["backbone"]
+    out = compose_parts(sideways, lexicon.lookup("old").parts)["backbone"]
+    assert out.startswith("leans forward about 15 degrees") and "hunched" in out and "head down" in out
+    assert "upright" not in out and "chest lifted" not in out and "head up" not in out
+    assert "twists to the right" in out
+    # a bow still owns the back: the style gives it only its head and stiffness
+    bowed = compose_parts(_content_template("bow"), lexicon.lookup("old").parts)["backbone"]
+    assert bowed.startswith("bows forward") and "leans forward about 15 degrees" not in bowed
+
+
+def test_a_very_grade_of_steps_survives_composition(lexicon):
+    # Sad's and exhausted's real walks take very short steps (their entries say so); the
+    # composed walk said "short" (the rule read "very short" as "short").
+    walk = _content_template("walk")
+    for name in ("sad", "exhausted", "elderly", "old"):
+        assert "very short steps" in lexicon.lookup(name).parts["left_leg"], name
+        for leg in ("left_leg", "right_leg"):
+            assert "very short steps" in compose_parts(walk, lexicon.lookup(name).parts)[leg], (name, leg)
+
+
+@pytest.fixture(scope="module")
+def angry_dash(tmp_path_factory):
+    """A real Bandai-1 dash (angry): the built dataset's take, or converted from the shared archive."""
+    from smoogpt import data
+    from tests.conftest import convert_bandai_takes
+
+    if (data.default_cache_dir() / "manifest.json").exists():
+        return data.load_takes(contents=("dash",), styles=("angry",))[0]
+    return convert_bandai_takes(1, {"dash_angry_001": "train"}, tmp_path_factory.mktemp("bandai1_dash"))[0]
+
+
+def test_a_run_read_as_the_style_gives_a_walk_no_run_pace(angry_dash):
+    # The motion protocols' reference for walk × angry is a dash: its describer texts say how
+    # fast that dash went and that it runs, which is the dash's content, not how angry walks.
+    from smoogpt.text.composition import gait_of, style_for_gait
+    from smoogpt.text.describer import describe
+
+    style = describe(angry_dash.joints)["parts"]
+    walk = _content_template("walk")
+    assert gait_of(style) == "runs" and gait_of(walk) == "walks" and "fast pace" in style["root"]
+    composed = compose_parts(walk, style)
+    assert "fast" not in composed["root"] and composed["root"].startswith("moves forward at a moderate pace")
+    for leg in ("left_leg", "right_leg"):
+        assert composed[leg].startswith("walks with") and "runs" not in composed[leg]
+    # the rest of the style is kept: its lean, sway, arms and stance
+    assert "leans forward about 20 degrees" in composed["backbone"] and "sways side to side" in composed["root"]
+    assert composed["right_arm"] == compose_part_text("right_arm", walk["right_arm"], style["right_arm"], True)
+    assert "narrow stance" in composed["left_leg"]
+    # a run content takes the dash's pace as it did; lexicon entries never change
+    run = _content_template("run")
+    assert style_for_gait(style, run) == style
+
+
+def test_lexicon_entries_are_never_cut_by_the_gait_rule(lexicon):
+    for content in ("walk", "run", "bow", "walk-left"):
+        parts = _content_template(content)
+        for entry in lexicon:
+            assert style_for_gait_unchanged(entry.parts, parts), (entry.name, content)
+
+
+def style_for_gait_unchanged(style: dict, content: dict) -> bool:
+    from smoogpt.text.composition import style_for_gait
+
+    return style_for_gait(style, content) == dict(style)

@@ -30,7 +30,7 @@ def test_requests_are_read_from_the_clauses():
 
     old = compose_parts(WALK, load_style_lexicon().get("Old").parts)
     assert pace_request(old) == pace_request(dict(old)) and pace_request(old).pace == "slow"
-    assert pace_request(old).steps == "short" and pace_request(old).walks and pace_request(old).travels
+    assert pace_request(old).steps == "very short" and pace_request(old).walks and pace_request(old).travels
     plain = pace_request(WALK)
     assert (plain.pace, plain.steps, plain.walks) == (None, None, True)
     running = dict(WALK, left_leg="runs, taking long strides", right_leg="runs, taking long strides")
@@ -233,3 +233,29 @@ def test_a_walk_just_inside_its_step_grade_is_moved_to_the_middle_so_both_legs_r
     after = measure(controlled)
     for leg in (after.left_leg, after.right_leg):
         assert low + 0.1 * (high - low) <= leg.step_length < high - 0.1 * (high - low)
+
+
+def test_a_slow_walk_that_takes_very_short_steps_keeps_them(walk):
+    """An old man's walk ("moves slowly", "very short steps"): a real walk shortened to the very
+    short steps of the styles that take them (0.3 m) is already what the texts ask, so its
+    stride stays; before, the grade's floor (0.44 m) lengthened it to 0.5 m and slowed the
+    cadence to about 70 steps/min to stay slow."""
+    from smoogpt.motion.gait import scale_stride
+    from smoogpt.text.grades import load_calibration
+
+    shuffling = scale_stride(walk, 0.5)
+    before = measure(shuffling).summary()
+    very_short_below = load_calibration().edges["walk"]["step_length"][0]
+    assert 0.25 < before["step_length"] < 0.8 * very_short_below       # under the old floor
+    low, high = step_range("very short")
+    assert low < before["step_length"] < high == very_short_below
+    old = load_style_lexicon().get("Old").parts
+    parts = dict(WALK, root="moves forward slowly", left_leg=old["left_leg"], right_leg=old["right_leg"])
+    assert pace_request(parts).steps == "very short"
+    controlled, report = control_pace(shuffling, parts)
+    after = measure(joints_from_features(features_from_joints(controlled))).summary()
+    assert report.stride_factor == pytest.approx(1.0, abs=0.05)
+    assert after["step_length"] == pytest.approx(before["step_length"], rel=0.1)
+    # a walk asked for very short steps that takes longer ones still gets them shortened
+    _, longer = control_pace(walk, parts)
+    assert longer.stride_factor < 0.8

@@ -37,7 +37,7 @@ def test_rules_composer_gives_the_old_walk_its_manner(pipeline):
     walk = {"root": "moves forward at a steady pace", "backbone": "upright", "left_arm": "swings with the steps",
             "right_arm": "swings with the steps", "left_leg": "walks", "right_leg": "walks"}
     composed = pipeline.compose(walk, result.style.parts, composer="rules")
-    assert "hunched" in composed["backbone"] and composed["left_leg"].startswith("walks with short steps")
+    assert "hunched" in composed["backbone"] and composed["left_leg"].startswith("walks with very short steps")
 
 
 def test_decoded_part_texts_lose_repeated_clauses():

@@ -155,3 +155,28 @@ def test_the_target_band_is_the_clause_within_the_style():
     assert within_style(-np.inf, 0.04, (0.07, 0.1), 0.08) == (0.07, 0.1)
     assert within_style(-np.inf, 0.04, (0.07, 0.1), 0.03) == (-np.inf, 0.04)
     assert within_style(-np.inf, 0.04, (0.07, 0.1), 0.06) == (0.07, 0.1)
+
+
+def test_an_elderly_walk_is_what_its_definition_says_and_reads_as_elderly(model):
+    # Held out (no elderly take in the memory or the bands): the entry's words carry it. Its
+    # definition ("slow, short shuffling steps on bent knees, arms swinging only a little") in
+    # the describer's calibrated grades: a swing and steps in the lowest fifth of real walks,
+    # knees in the most bent fifth. With "small swing" and "short steps" (grades that real
+    # normal walks reach) the walk kept a normal arm swing and the style classifier of
+    # `bench all` read it as feminine or normal.
+    from smoogpt.evaluators.style_classifier import StyleClassifier
+    from smoogpt.paths import ASSETS_DIR
+    from smoogpt.refine.style_bands import statistic_of
+    from smoogpt.text.grades import load_calibration
+
+    entry = model.style_lexicon.lookup("elderly")
+    assert "very small swing" in entry.parts["left_arm"] and "very short steps" in entry.parts["left_leg"]
+    result = model.stylize(content="a person walks forward", style="elderly", seconds=6.0, seed=0)
+    edges = load_calibration().edges["walk"]
+    stats = measure(result.generation.joints)
+    assert statistic_of(stats, "arm_swing") < edges["arm_swing"][0]
+    assert statistic_of(stats, "step_length") < edges["step_length"][0]
+    assert statistic_of(stats, "knee_flexion_deg") > edges["knee_flexion_deg"][-1]
+    judge = StyleClassifier.from_pretrained(ASSETS_DIR / "evaluators" / "style_classifier")
+    labels, probs = judge.predict([result.generation.features])
+    assert labels[0] in ("elderly", "old"), dict(zip(judge.labels, probs[0].round(2)))

@@ -60,6 +60,13 @@ MAX_SHORTEN, MAX_LENGTHEN = 0.35, 1.25
 # memory's styled walks take 0.3 m steps where their texts say "short")
 LENGTHEN_TO = 0.62
 STEP_INNER = 0.25       # a step target sits in the middle half of its grade
+# "Very short" has no lower edge in the describer, and none here (its floor is this share of
+# its upper edge): a walk asked for very short steps that takes them is left as it is, and a
+# longer one goes to 0.28 m. At 0.8 (a floor of 0.44 m) pace control lengthened the real very
+# short steps of the styles that take them (train walks: sad 0.29 m, not-confident 0.32 m) and
+# an old man's 0.32-m steps to 0.46–0.50 m, then slowed the cadence to 70 steps/min to stay
+# slow: the style classifier read those walks as sad or normal.
+VERY_SHORT_FLOOR = 0.0
 CALM_CADENCE, MIN_TEMPO = 115.0, 0.7   # steps/min of an unhurried walk (Bandai normal walks: 95–115)
 # A walk asked to be slow with steps of a grade may be played this much slower (a 140 steps/min
 # retrieved walk asked slow and short-stepped: 0.5 gives 70 steps/min with short steps)
@@ -147,7 +154,7 @@ def step_range(steps: str, calibration=None) -> tuple[float, float]:
 
     edges = (calibration or load_calibration()).edges["walk"]["step_length"]
     grade = STEP_WORDS.index(steps)
-    low = edges[grade - 1] if grade > 0 else SLOW_MARGIN * edges[0]
+    low = edges[grade - 1] if grade > 0 else VERY_SHORT_FLOOR * edges[0]
     high = edges[grade] if grade < len(edges) else FAST_MARGIN * edges[-1]
     return float(low), float(high)
 

@@ -19,6 +19,9 @@ records whose target they write:
 - the style never adds travel, turns, steps or kicks the content does not have, nor the
   qualities of stepping to a body that stands still (feet that cross over, stiff-legged
   swings, a stiff or rotating trunk), nor a walk's cadence, shuffle or drag to a run;
+- a style read from a run (a motion's texts: the reference take of a style) gives a walking
+  content none of its pace or steps (`style_for_gait`); a sideways walk's twist is the
+  content's, the trunk's posture still the style's;
 - a composed set stays under the word limit of a set a person reads (`fit_word_limit`).
 
 Written by hand: no library composes clause-level body-part descriptions.
@@ -44,7 +47,8 @@ _LEG_STAND_SLOTS = ("knee", "stance", "toes")
 
 _PACE = re.compile(r"\s*(\bat an? (steady|even|moderate|slow|fast|quick|normal) pace|\bat full speed|"
                    r"\bvery (quickly|fast|slowly)|\bquickly|\bslowly|\bfast)\s*$")
-_LENGTH = re.compile(r"\b(short|normal|long|small|big) (steps|strides)\b")
+# "very" is part of the grade: a style's "very short steps" is not its content's "short steps".
+_LENGTH = re.compile(r"\b((?:very )?(?:short|normal|long|small|big)) (steps|strides)\b")
 _DIRECTION = re.compile(r"\b(forward and to the (left|right)|diagonally forward to the (left|right)|"
                         r"backwards?|sideways to the (left|right)|to the (left|right)|forward|ahead)\b")
 _LEG_PACE = re.compile(r"\b(quickly|slowly|quick|slow)\b")
@@ -139,6 +143,13 @@ def _compose_backbone(content: list[Clause], style: list[Clause], content_travel
         # Stiffness and shoulder rotation are how the trunk turns with the steps (the describer
         # grades them on travelling motions only): a body standing still has neither.
         style = [c for c in style if c.slot not in ("stiff", "rotation")]
+    if _has(content, "twist") and not _has(content, "bow"):
+        # A twist (a sideways walk's turned trunk) is what the back does, not how it is held:
+        # the style's posture, chest, head and stiffness go with it (an old man walking to the
+        # left still stoops); the style's own shoulder rotation would fight the twist.
+        held = _compose_backbone([c for c in content if c.slot != "twist"],
+                                 [c for c in style if c.slot != "rotation"], content_travels)
+        return _join([held, *(c.text for c in _all(content, "twist"))])
     if _has(content, "bow", "twist"):
         # The content uses the back for an action: keep it, take only the head and stiffness.
         kept = [c.text for c in content if not (c.slot in ("head", "stiff") and _has(style, c.slot))]
@@ -271,14 +282,44 @@ def travels(parts: dict) -> bool:
     return _has(root, "travel") or any(_has(leg, "locomotion") for leg in legs)
 
 
+def gait_of(parts: dict) -> str | None:
+    """"stands" (the root stays in place), "runs", "walks" (steps or travel), or None."""
+    if _has(split_clauses("root", parts.get("root", "")), "stay"):
+        return "stands"
+    steps = [c for p in ("left_leg", "right_leg") for c in split_clauses(p, parts.get(p, ""))
+             if c.slot == "locomotion"]
+    if any(re.search(r"\bruns\b", c.text) for c in steps):
+        return "runs"
+    return "walks" if steps or travels(parts) else None
+
+
+def style_for_gait(style_parts: dict, content_parts: dict) -> dict[str, str]:
+    """The style's part texts without the pace and steps of a run when the content walks. A
+    style read from a motion (an upload, the motion protocols' reference take of another
+    content) is that motion's texts, content included: a dash's "fast pace" and run steps say
+    nothing of how the style walks (walk × angry from a dash was sped up until it read as
+    normal). A lexicon entry never runs (its "walks with short steps" is how any gait of the
+    content steps), so it comes back unchanged. (The arm action of a reference standing still
+    stays: dropping it lost more motion-guided walks than it gained.)"""
+    out = dict(style_parts)
+    if not (gait_of(style_parts) == "runs" and gait_of(content_parts) == "walks"):
+        return out
+    drop = {"root": ("travel",), "left_leg": ("locomotion", "pace"), "right_leg": ("locomotion", "pace")}
+    for part, slots in drop.items():
+        kept = [c.text for c in split_clauses(part, style_parts[part]) if c.slot not in slots]
+        out[part] = _join(kept) or NEUTRAL_PART_TEXT
+    return out
+
+
 def compose_parts(content_parts: dict, style_parts: dict) -> dict[str, str]:
     """Six composed part texts from six content and six style part texts."""
     missing = [p for p in PART_NAMES if p not in content_parts or p not in style_parts]
     if missing:
         raise ValueError(f"content and style need all six parts; missing {missing}")
+    style_parts = style_for_gait(style_parts, content_parts)
     moving = travels(content_parts)
     return fit_word_limit({p: compose_part_text(p, content_parts[p], style_parts[p], moving) for p in PART_NAMES})
 
 
-__all__ = ["Clause", "split_clauses", "compose_part_text", "compose_parts", "fit_word_limit", "travels",
-           "word_count"]
+__all__ = ["Clause", "split_clauses", "compose_part_text", "compose_parts", "fit_word_limit", "gait_of",
+           "style_for_gait", "travels", "word_count"]
