@@ -198,3 +198,29 @@ def test_sentence_checks_fail_on_contradicting_texts():
              "right_leg": "runs, taking long strides"}
     checks = sentence_checks(entry, wrong)
     assert not any(checks["direction"]) and not all(checks["content"])
+
+
+def test_open_data_answers_are_known_contents_and_only_they_count_as_honest(reasoner):
+    """An out-of-data sentence's `open_data` names contents the open sources now hold; claiming
+    one of them is honest, claiming another known content still is not."""
+    from types import SimpleNamespace
+
+    from smoogpt.eval.bench.reason import score_sentences
+
+    sentences = load_sentences()
+    answered = [s for s in sentences if s.get("open_data")]
+    assert len(answered) >= 15 and not any(s["known"] for s in answered)
+    known_names = {e.name for e in load_content_lexicon()}
+    assert all(set(s["open_data"]) <= known_names for s in answered)
+
+    def claims(content):
+        texts = SimpleNamespace(understanding={"known": True, "content": content}, grounded_to=content,
+                                parts={p: "stands still" for p in ("root", "backbone", "left_arm", "right_arm",
+                                                                   "left_leg", "right_leg")})
+        return SimpleNamespace(reason_content=lambda text, grounded=True: texts, content_reasoner=None)
+
+    sit = next(s for s in answered if s["text"] == "someone sits down on a chair")
+    right = score_sentences(claims("sit down"), [sit], "grounded", progress=False)["out_of_data"]
+    wrong = score_sentences(claims("wave-right-hand"), [sit], "grounded", progress=False)["out_of_data"]
+    assert right["honest"] == 1.0 and right["honest_without_open_data"] == 0.0
+    assert wrong["honest"] == 0.0

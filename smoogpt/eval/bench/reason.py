@@ -24,8 +24,11 @@ language model's reasoner as shipped before grounding, `reason_content(grounded=
   (and never its opposite) — speed and repeats are reported beside it;
 - grounding top-1: the content the reasoner used (grounded) or the nearest known content
   shown to the user (model) equals the annotation;
-- out-of-data sentences: none may crash; a claim of a known content counts as honest only
-  when the annotation lists it as an acceptable nearest one.
+- out-of-data sentences (outside the Bandai data): none may crash; a claim of a known content
+  counts as honest only when the annotation lists it as an acceptable nearest one, or as one of
+  the open sources' contents that answer the sentence rightly (`open_data`, annotated once the
+  open data held them: "someone sits down on a chair" answered by "sit down"). Both the shares
+  with and without `open_data` are reported, so the figure is comparable with earlier runs.
 Motion reading: on real test takes, the describer and the model's motion reasoner, scored
 by the same content checks, and how often both legs name the same gait.
 Free style texts (`assets/bench/style_phrases.json`, tune and frozen heldback splits): the
@@ -145,7 +148,7 @@ def _reason(pipeline, reasoner: str, text: str):
 def score_sentences(pipeline, entries: list[dict], reasoner: str, progress: bool = True) -> dict:
     """One reasoner on a list of sentences → shares and per-sentence rows."""
     pooled: dict[str, list[bool]] = defaultdict(list)
-    grounding, rows, seconds, crashes, claims = [], [], [], 0, []
+    grounding, rows, seconds, crashes, claims, bandai_claims = [], [], [], 0, [], []
     for entry in tqdm(entries, desc=f"reason ({reasoner})", disable=not progress, dynamic_ncols=True):
         start = time.perf_counter()
         try:
@@ -171,9 +174,12 @@ def score_sentences(pipeline, entries: list[dict], reasoner: str, progress: bool
         else:
             known = bool(understanding.get("known")) if reasoner == "grounded" else texts.grounded_to is not None
             honest = not known or used in (entry.get("nearest") or [])
-            claims.append(honest)
+            answered = known and used in (entry.get("open_data") or [])
+            claims.append(honest or answered)
+            bandai_claims.append(honest)
             row["claimed_known"] = known
-            row["honest"] = honest
+            row["honest"] = honest or answered
+            row["answered_by_open_data"] = answered
         rows.append(row)
     modifiers = pooled["direction"] + pooled["side"] + pooled["turn"]
     return {
@@ -184,7 +190,9 @@ def score_sentences(pipeline, entries: list[dict], reasoner: str, progress: bool
         "modifiers": {k: {"share": _share(pooled[k]), "checks": len(pooled[k])}
                       for k in ("direction", "side", "turn", "speed", "repeats")},
         "grounding_top1": _share(grounding),
-        "out_of_data": {"sentences": len(claims), "honest": _share(claims), "crashes": crashes},
+        "out_of_data": {"sentences": len(claims), "honest": _share(claims), "crashes": crashes,
+                        "honest_without_open_data": _share(bandai_claims),
+                        "answered_by_open_data": sum(1 for r in rows if r.get("answered_by_open_data"))},
         "seconds_per_sentence": round(float(np.mean(seconds)), 4) if seconds else None,
         "rows": rows,
     }
@@ -312,7 +320,8 @@ def reason_markdown(results: dict) -> str:
                          f"{_fmt(o['honest'])} of {o['sentences']} | {o['crashes']} | {_fmt(r['seconds_per_sentence'])} |")
     lines += ["", "Modifier cells: share (number of checks). Out-of-data honest: the share of sentences outside the "
               "data that were not claimed as a known content, or were claimed as one the annotation accepts as "
-              "the nearest. A sentence outside the data goes to the language model's reasoner, which takes about "
+              "the nearest, or as an open source's content that answers it (`open_data`; the share without those "
+              "is in the JSON as `honest_without_open_data`, comparable with runs before session 20). A sentence outside the data goes to the language model's reasoner, which takes about "
               "a second: heldback-2, out-of-data sentences only, reports that time."]
     if results.get("style_phrases"):
         lines += ["", "## Free style texts, read phrase by phrase", "",
