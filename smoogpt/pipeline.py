@@ -239,7 +239,11 @@ def reasoning_templates(shards: tuple[str, ...] = ()) -> tuple[dict, dict[str, s
     templates, undecodable = load_all_content_templates(shards)
     for name, composer in COMPOSED_CONTENTS.items():
         body = composer.body_content
-        if body is None or body in templates:
+        if name in templates:       # a content the data holds, parts of it made here: those parts say so
+            held = templates[name]
+            templates[name] = replace(held, parts={p: composer.parts[p] if p in composer.edited else t
+                                                   for p, t in held.parts.items()})
+        elif body is None or body in templates:
             templates.setdefault(name, ContentTemplate(name, dict(composer.parts), f"a person does {name}",
                                                        f"composed:{name}", 0, {p: 1.0 for p in sk.PART_NAMES}))
             if body in undecodable:
@@ -255,6 +259,7 @@ ACTION_BODY_PARTS = {
     **{c: ("backbone", "left_arm", "right_arm", "left_leg", "right_leg")
        for c in ("crawl", "cartwheel", "flip", "roll", "get up", "lie down")},
     "kneel": ("left_leg", "right_leg"), "hop": ("left_leg", "right_leg"), "clap": ("left_arm", "right_arm"),
+    "jumping jacks": ("left_arm", "right_arm"),
 }
 
 

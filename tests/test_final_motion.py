@@ -161,3 +161,27 @@ def test_a_soccer_clip_keeps_its_kick(model):
     assert kick["enforced"] and kick["after"] >= kick["share"]
     stats = measure(generation.joints)
     assert max(stats.left_leg.kicks, stats.right_leg.kicks) >= 1
+
+
+def test_jumping_jacks_swing_the_arms_over_the_head_with_the_feet(model):
+    """The real jumping jack's legs, its arms composed in time with them: decoded, the real
+    arms stayed at shoulder height. The arms go over the head when the feet are apart."""
+    result = model.stylize(content="a person does jumping jacks", style="normal", seconds=6.0, seed=0)
+    generation = result.generation
+    assert generation.composed["parts_made"] == ["left_arm", "right_arm"]
+    assert "above the head" in result.composed["left_arm"]
+    joints = generation.joints.astype(np.float64)
+    J = sk.JOINT_INDEX
+    head = joints[:, J["head"], 1]
+    up = (joints[:, J["left_wrist"], 1] > head) & (joints[:, J["right_wrist"], 1] > head)
+    assert 0.2 < up.mean() < 0.6                                  # overhead part of the time, not all of it
+    across = joints[:, J["left_hip"]] - joints[:, J["right_hip"]]
+    across[:, 1] = 0.0
+    across /= np.linalg.norm(across, axis=-1, keepdims=True)
+    spread = ((joints[:, J["left_ankle"]] - joints[:, J["right_ankle"]]) * across).sum(-1)
+    assert np.median(spread[up]) > np.median(spread[~up]) + 0.1   # ... when the feet are apart
+    angles = []
+    for side in ("left", "right"):
+        arm = joints[:, J[f"{side}_wrist"]] - joints[:, J[f"{side}_shoulder"]]
+        angles.append(np.degrees(np.arccos(np.clip(-arm[:, 1] / np.linalg.norm(arm, axis=-1), -1.0, 1.0))))
+    assert np.median(np.abs(angles[0] - angles[1])) < 10.0        # the two arms together

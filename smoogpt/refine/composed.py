@@ -7,7 +7,9 @@
 This is what the body-part text space is for: a clap is a calm stance (the memory's idle)
 with both hands meeting in front of the chest again and again; a hop on one foot is a jump's
 root and jumping leg with the other leg held bent off the ground; kneeling on one knee is a
-stance whose legs are posed by inverse kinematics with one knee on the floor. Every edit keeps
+stance whose legs are posed by inverse kinematics with one knee on the floor; a jumping jack
+is the real jumping jack's root, trunk and legs with both arms swung over the head in time with
+the feet (decoded, the real arms stayed at shoulder height). Every edit keeps
 the bone lengths (two-bone IK for elbows and knees, rigid shifts of whole chains), and the
 report says which parts came from where.
 
@@ -43,6 +45,9 @@ SIT_SEAT_HEIGHT = 0.42        # m: the seat above the toe joints' floor (about 3
 SIT_PELVIS_ABOVE_SEAT = 0.08  # m: the pelvis joint above the seat it sits on
 SIT_LEAN_DEG = 30.0           # the trunk leans forward this far halfway down (the weight over the feet) ...
 SIT_SEATED_LEAN_DEG = 5.0     # ... and sits nearly upright
+JACK_ARM_DEG = (15.0, 170.0)  # a jumping jack's arms, from the vertical: at the sides with the feet together,
+                              # above the head with the feet apart (the tokenizer kept them at shoulder height)
+JACK_SMOOTHING_S = 0.05       # σ of the feet's spread that drives the arms
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -122,6 +127,8 @@ class ComposedContent:
             out = _kneel(out, parts)
         elif self.name == "sit down":
             out = _sit_down(out)
+        elif self.name == "jumping jacks":
+            out = _jumping_jack_arms(out)
         return out.astype(np.float32), {"content": self.name, "parts_made": list(self.edited),
                                         "from": dict(self.sources)}
 
@@ -141,6 +148,31 @@ def _clap(out: np.ndarray) -> np.ndarray:
         wrist = rest * (1.0 - ramp)[:, None] + target * ramp[:, None]
         pole = _unit(-UP + across * sign * 0.6)            # elbows down and out
         _pose_arm(out, side, wrist, np.broadcast_to(pole, out[:, 0].shape).copy())
+    return out
+
+
+def _jumping_jack_arms(out: np.ndarray) -> np.ndarray:
+    """Both arms swung out to the sides and up over the head in time with the feet: the feet's
+    spread (ankle distance across the body, from its 10th to its 90th percentile) sets each
+    arm's angle from the vertical (`JACK_ARM_DEG`), in the body's frontal plane."""
+    from scipy.ndimage import gaussian_filter1d
+
+    across = out[:, J["left_hip"]] - out[:, J["right_hip"]]
+    across[:, 1] = 0.0                        # level: a tilted pelvis would tilt one arm up, the other down
+    across = _unit(across)
+    spread = ((out[:, J["left_ankle"]] - out[:, J["right_ankle"]]) * across).sum(-1)
+    low, high = np.percentile(spread, [10, 90])
+    if high - low < 0.1:                      # the feet hardly part: no jacks to follow
+        return out
+    phase = gaussian_filter1d(np.clip((spread - low) / (high - low), 0.0, 1.0), JACK_SMOOTHING_S * sk.FPS)
+    angle = np.radians(JACK_ARM_DEG[0] + (JACK_ARM_DEG[1] - JACK_ARM_DEG[0]) * _smoothstep_unit(phase))
+    forward = forward_directions(out)
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        shoulder = out[:, J[f"{side}_shoulder"]]
+        length = _bone(out, f"{side}_shoulder", f"{side}_elbow") + _bone(out, f"{side}_elbow", f"{side}_wrist")
+        direction = -UP * np.cos(angle)[:, None] + sign * across * np.sin(angle)[:, None]
+        wrist = shoulder + direction * (0.97 * length)[:, None]
+        _pose_arm(out, side, wrist, _unit(-forward * 0.3 + sign * across))   # elbows back and out
     return out
 
 
@@ -309,6 +341,17 @@ COMPOSED_CONTENTS = {
         "jump", ("right_leg",),
         {"body": "a real jump's root, trunk, arms and jumping leg (open shard)",
          "held leg": "made here: held bent off the ground behind its hip (two-bone IK)"}),
+    "jumping jacks": ComposedContent(
+        "jumping jacks", {"root": "does jumping jacks", "backbone": "upright",
+                          "left_arm": "swings the arm out to the side and above the head with each jump",
+                          "right_arm": "swings the arm out to the side and above the head with each jump",
+                          "left_leg": "jumps the feet apart and together", "right_leg": "jumps the feet apart and together"},
+        {"root": "does jumping jacks", "backbone": "upright", "left_arm": "hangs relaxed at the side",
+         "right_arm": "hangs relaxed at the side", "left_leg": "jumps the feet apart and together",
+         "right_leg": "jumps the feet apart and together"},
+        "jumping jacks", ("left_arm", "right_arm"),
+        {"body": "a real jumping jack's root, trunk and legs (open shard)",
+         "arms": "made here: out to the sides and over the head in time with the feet (two-bone IK)"}),
     "kneel": ComposedContent(
         "kneel", {**_IDLE, "left_leg": "kneels on the left knee", "right_leg": "knee bent, foot planted in front"},
         _IDLE, None, ("left_leg", "right_leg"),
