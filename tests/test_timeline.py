@@ -269,6 +269,8 @@ def test_do_it_all_plays_a_then_sentence_as_one_motion_that_does_each_action_in_
     spans = [tuple(s["span"]) for s in texts["timeline"]["segments"]]
     assert texts["sequence"] == ["a person walks forward", "a person turns left by about 90 degrees",
                                  "a person waves with the right hand"]
+    note = texts["content"]["understanding"]["note"]       # the JSON says what was made, as the page does
+    assert "split into 3 segments" in note and "this is one clip of it" not in note
     # the downloads are the whole sequence: three 4-s actions, spans tiling it, the BVH as long
     assert spans[0][0] == 0 and spans[-1][1] == len(joints) and all(a[1] == b[0] for a, b in zip(spans, spans[1:]))
     assert len(joints) / sk.FPS > 10.5

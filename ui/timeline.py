@@ -201,7 +201,10 @@ class TimelineDraft:
                                f"\n\n{summary_markdown(result)}")
 
     def texts_json(self) -> dict:
-        return {"content": self._session.get("content"), "style": self._session.get("style"),
+        content = self._session.get("content")
+        if content and sequence_of(content):   # its note says it was played as this timeline, not one clip
+            content = with_sequence_note(content, sequence_of(content))
+        return {"content": content, "style": self._session.get("style"),
                 "sequence": [made.segment.content for made in self.result.segments],
                 "timeline": self.result.texts_json()}
 
