@@ -460,3 +460,33 @@ def test_example_seed_score_ranks_travel_and_gait_on_a_real_walk(bandai_files):
     assert read_back_score(running, joints)[0][:2] == (1, 0)
     assert read_back_score(backward, joints)[0][0] == 0
     assert read_back_score(own, joints)[0] > read_back_score(running, joints)[0] > read_back_score(backward, joints)[0]
+
+
+EXIT_WHILE_PREVIEWING = """
+import time, torch
+from ui.handlers import AppHandlers
+
+class BusyHandlers(AppHandlers):   # a gallery preview that is inside torch when the app exits
+    def example_viewer(self, *row):
+        a = torch.randn(256, 256)
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            a = torch.tanh(a @ a)
+        return {}
+
+BusyHandlers(pipeline=None).preview_examples([[i] for i in range(4)])
+time.sleep(0.2)
+"""
+
+
+def test_the_app_exits_cleanly_while_gallery_previews_run(tmp_path):
+    """A daemon thread inside torch at interpreter exit aborts the process (pytorch#38228: exit
+    code 134, 'terminate called without an active exception'); the previews stop first."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": str(root), "SMOOGPT_RENDER_PROCESSES": "0"}
+    done = subprocess.run([sys.executable, "-c", EXIT_WHILE_PREVIEWING], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]

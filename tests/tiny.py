@@ -129,6 +129,7 @@ def serve(pipeline, examples_dir=None, queue_size: int = 16):
     """The app around `pipeline` on 127.0.0.1, a free port; yields its URL, closes it after."""
     import app
     from ui import build_demo
+    from ui.handlers import stop_example_previews
     from ui.examples import EXAMPLES_DIR
 
     demo = build_demo(pipeline, examples_dir or EXAMPLES_DIR).queue(max_size=queue_size,
@@ -138,3 +139,4 @@ def serve(pipeline, examples_dir=None, queue_size: int = 16):
         yield url
     finally:
         demo.close()
+        stop_example_previews()   # no generation thread may outlive its app (nor reach the exit)

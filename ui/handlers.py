@@ -13,12 +13,14 @@ on the server and shown in the page as one line.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import functools
 import inspect
 import json
 import logging
 import threading
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +40,16 @@ from smoogpt.refine.constraints import value_label
 from ui.workspace import Workspace
 
 log = logging.getLogger(__name__)
+
+# Every AppHandlers whose gallery previews may still run: stopped before the interpreter exits.
+_PREVIEWING: weakref.WeakSet = weakref.WeakSet()
+
+
+@atexit.register
+def stop_example_previews(timeout: float = 60.0) -> None:
+    """Stop every app's gallery previews and wait for them (see AppHandlers.stop_previews)."""
+    for handlers in list(_PREVIEWING):
+        handlers.stop_previews(timeout)
 
 PARTS = sk.PART_NAMES
 CONTENT_FROM = ("text", "motion file")
@@ -301,6 +313,8 @@ class AppHandlers:
         start_render_workers(warm_size=SINGLE_VIDEO_SIZE)
         self._example_viewers: dict[tuple, dict] = {}
         self._example_lock = threading.Lock()
+        self._previews_stop = threading.Event()
+        self._preview_thread: threading.Thread | None = None
 
     @property
     def has_diffusion(self) -> bool:
@@ -506,19 +520,34 @@ class AppHandlers:
 
     def preview_examples(self, rows: list[list]) -> threading.Thread:
         """Compute every gallery row's viewer motion in a background thread (one after another,
-        inside the generation slots, so requests still come first at most half the time)."""
+        inside the generation slots, so requests still come first at most half the time).
+        `stop_previews` (and the interpreter's exit) ends it after the row in progress."""
         def run():
             from smoogpt.render.skeleton_video import lower_thread_priority
 
             lower_thread_priority()   # behind every request: previews only fill the cache
             for row in rows:
+                if self._previews_stop.is_set():
+                    return
                 try:
                     self.example_viewer(*row)
                 except Exception as error:  # a broken example must not stop the app; its click says why
                     log.warning("gallery example %s could not be previewed: %s", row[:6], error)
+        self._previews_stop.clear()
         thread = threading.Thread(target=run, name="smoogpt-example-previews", daemon=True)
+        self._preview_thread = thread
+        _PREVIEWING.add(self)
         thread.start()
         return thread
+
+    def stop_previews(self, timeout: float = 60.0) -> None:
+        """Stop the gallery previews after the row in progress and wait for them. A daemon
+        thread still inside torch when the interpreter finalises aborts the process
+        ("terminate called without an active exception", pytorch#38228), so exit waits too."""
+        self._previews_stop.set()
+        thread = self._preview_thread
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout)
 
     # Rendering and files ---------------------------------------------------------------------
     def _finish(self, session: dict, results: list, timings: dict, progress, render: bool) -> Outputs | Draft:

@@ -25,6 +25,7 @@ local only).
 
 from __future__ import annotations
 
+import atexit
 import dataclasses
 import logging
 import os
@@ -227,6 +228,7 @@ def start_render_workers(processes: int | None = None, warm_size: tuple[int, int
     with _shared_lock:
         if _shared is None:
             _shared = RenderWorkers(processes).install()
+            atexit.register(_shared.close)   # the processes finish what is queued and stop with the app
             if warm_size is not None:
                 def warm():
                     try:
@@ -275,7 +277,10 @@ def _worker_main() -> None:
             answer = (True, skeleton_video.write_video_request(request))
         except Exception as error:  # handed back to the caller, who raises it
             answer = (False, error)
-        _send(answers, answer)
+        try:
+            _send(answers, answer)
+        except BrokenPipeError:   # the app is gone (it exited mid-render): nobody to answer
+            return
 
 
 if __name__ == "__main__":
