@@ -54,8 +54,8 @@ HEADING_SMOOTHING_S = 0.4      # σ of the source facing's smoothing (the gait's
 TREND_SMOOTHING_S = 0.5        # σ of the pelvis path's slow part (sway and bob are the rest)
 SPOT_TURN_SPAN = (0.15, 0.85)  # a turn on the spot happens over this share of the clip
 SPOT_TURN_ENDS = 10            # frames the source's start and end facing are averaged over
-SIDEWAYS_SPEED_SHARE = 0.3     # side-steps travel at this share of the source walk's speed ...
-SIDEWAYS_MIN_SPEED = 0.2       # m/s ... and no slower (a slow source gave 0.3 m in 6 s: no side-step)
+SIDEWAYS_SPEED_SHARE = 0.6     # side-steps travel at this share of the source walk's speed ...
+SIDEWAYS_MIN_SPEED = 0.35      # m/s ... and no slower: at 0.3 and 0.2 m/s the describer read the side-steps back as steps on the spot (bench fidelity)
 BACKWARD_SPEED_SHARE = 0.45     # ...backward steps at this share
 # A source already travelling within this of the asked direction is kept (45° kept the data's
 # walk-left takes, which go forward and to the left at 50°: a diagonal, not a side-step).
@@ -64,7 +64,8 @@ MIN_STEPS = 2                  # landings (both feet) a source needs to be walke
 MIN_STANCE_FRAMES = 2          # shorter contact runs are noise, not a stance
 # On the spot the swing foot's lift above its stance height is scaled so (a walk's swing barely
 # clears the floor when it no longer travels; marching lifts the knee).
-LIFT_GAIN = {"in_place": 1.6, "spot_turn": 1.6, "sideways": 1.6, "backward": 1.6}
+# (a side-step's swing foot travels about 0.4 m across: lifted less, it skims the floor)
+LIFT_GAIN = {"in_place": 1.6, "spot_turn": 1.6, "sideways": 2.5, "backward": 1.6}
 _STRIDE_KINDS = ("circle", "curve")     # feet keep the source's stride; the others stand at neutral
 
 
