@@ -120,8 +120,12 @@ def test_paths_are_read_written_and_asked_of_the_memory_as_their_gait():
     asked = retrieval_parts({"root": "turns on the spot to the left by about 180 degrees, no bounce",
                              "left_leg": "jogs on the spot", "right_leg": "steps on the spot, knee bent"})
     assert asked == {"root": "moves forward, no bounce", "left_leg": "runs", "right_leg": "walks, knee bent"}
-    plain = {"root": "moves to the left slowly", "left_leg": "walks to the left"}
+    plain = {"root": "moves forward slowly", "left_leg": "walks with short steps"}
     assert retrieval_parts(plain) == plain
+    # a side-step is asked of the memory as the data's diagonal walk to that side
+    side = retrieval_parts({"root": "moves to the right at a moderate pace", "left_leg": "walks to the right, leg straight"})
+    assert side == {"root": "moves forward and to the right at a moderate pace",
+                    "left_leg": "walks forward and to the right, leg straight"}
 
 
 @pytest.mark.parametrize("sentence, path, side, degrees", [
@@ -171,3 +175,17 @@ def test_the_pipeline_walks_a_circle():
     assert measure(joints).root.turn_deg == pytest.approx(360, abs=30)
     gap = np.linalg.norm(joints[-1, 0, [0, 2]] - joints[0, 0, [0, 2]])
     assert gap < 0.25 * _pelvis_path(joints)
+
+
+def test_the_pipeline_side_steps_to_the_right_from_a_walk():
+    """The memory's only windows that move straight to the right are a bye-bye and a dance
+    drifting: a side-step is made from a walk to the right (Bandai walk-right) instead."""
+    from smoogpt.pipeline import SMooGPT
+
+    model = SMooGPT.from_pretrained()
+    generation = model.stylize(content="a person sidesteps to the right", style="normal", seconds=6, seed=0).generation
+    assert "walk-right" in generation.retrieval["sources"]["root"]["take"]
+    assert generation.path is not None and generation.path["imposed"]
+    stats = measure(generation.joints)
+    assert stats.root.direction_deg == pytest.approx(-90.0, abs=25) and abs(stats.root.turn_deg) < 25
+    assert "to the right" in describe(generation.joints)["parts"]["root"]

@@ -41,6 +41,7 @@ _CURVE = re.compile(rf"\bcurves {_SIDE}(?: by about (\d+) degrees)?")
 _SPOT_TURN = re.compile(rf"\bturns (?:around )?on the spot(?: {_SIDE})?(?: by about (\d+) degrees)?")
 _IN_PLACE = re.compile(r"\b(steps|walks|marches|jogs|runs) (?:on the spot|in place)\b")
 _SIDEWAYS = re.compile(r"\b(?:moves|travels|goes|steps) (?:sideways )?to the (left|right)\b")
+_LEG_SIDEWAYS = re.compile(r"\b(?:walks|steps) (?:sideways )?to the (left|right)\b")
 _BACKWARD = re.compile(r"\b(?:moves|travels|goes|steps|walks) backwards?\b")
 _RUNNING = {"runs", "jogs"}
 
@@ -128,7 +129,8 @@ _ROOT_STAYS = re.compile(r"\bstays in place\b")
 def retrieval_parts(parts: dict) -> dict:
     """`parts` with every synthetic path clause (`SYNTHETIC_KINDS`) replaced by the gait it is
     made from: a circle, a curve, a turn or steps on the spot are made from a walk (or a run)
-    the memory has, so the memory is asked for that ("moves forward", legs "walks"/"runs").
+    the memory has, so the memory is asked for that ("moves forward", legs "walks"/"runs");
+    a side-step from the data's diagonal walk to that side ("moves forward and to the left").
     Texts without such a clause come back as they are."""
     root = parts.get("root") or ""
     path = read_path(root)
@@ -140,8 +142,15 @@ def retrieval_parts(parts: dict) -> dict:
         if not any(_ROOT_TRAVEL.search(c) or _ROOT_STAYS.search(c) for c in kept):
             kept.insert(0, "moves forward")
         out["root"] = ", ".join(kept)
+    if path is not None and path.kind == "sideways":
+        # The data's sideways walks go forward and to the side (Bandai walk-left / walk-right);
+        # asked "to the right" as such, the memory answered with a bye-bye that drifted right.
+        out["root"] = _SIDEWAYS.sub(lambda m: f"moves forward and to the {m.group(1)}", out["root"])
+        for leg in ("left_leg", "right_leg"):
+            if out.get(leg):
+                out[leg] = _LEG_SIDEWAYS.sub(lambda m: f"walks forward and to the {m.group(1)}", out[leg])
     for leg in ("left_leg", "right_leg"):
-        text = parts.get(leg)
+        text = out.get(leg)
         if text and _IN_PLACE.search(text):
             out[leg] = _IN_PLACE.sub(lambda m: "runs" if m.group(1) in _RUNNING else "walks", text)
     return out
