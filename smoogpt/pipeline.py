@@ -101,6 +101,13 @@ MEMORY_DIR = "memory"
 MEMORY_SHARDS = ("open", "hdm05")      # assets/memory-<shard>: the open sources' memory shards
 OPEN_TOKENIZER_DIR = "tokenizer-open"  # the tokenizer of those shards' codes (else assets/tokenizer)
 UPLOAD_RETRIEVERS_KEPT = 4      # uploads whose windows stay ready (a few MB each with the memory)
+# A style read from an uploaded motion is that motion's texts, mostly of another content (a
+# bye-bye, a bow): they fit the named style's walks less well than its lexicon entry does, so
+# the windows of the style the upload is nearest to score further below the best (walk ×
+# chimpira from a bye-bye: 5.3 below) and lose at retrieval's STYLE_MARGIN (4). With an upload
+# they (and its own windows) win within this margin instead; motion-seen SRA-L (30 locomotion
+# clips): 0.73 at 4, 0.77 at 5, 0.80 at 6, 0.77 at 7 and 8; motion-heldout 0.30 at 4 and 6.
+UPLOAD_STYLE_MARGIN = 6.0
 # Who reads an uploaded motion: the kinematic describer (exact by construction: it measures
 # the motion) or the model's motion reasoner (bench reason compares them on real takes).
 MOTION_REASONERS = ("describer", "model")
@@ -936,7 +943,8 @@ class SMooGPT:
     def generate(self, parts: dict | None, seconds: float = 6.0, seed: int = 0, global_text: str | None = None,
                  keep_tokens: dict | None = None, regenerate: list[str] | tuple[str, ...] | None = None,
                  style_motion=None, style_hint: str | None = None, content_hint: str | None = None,
-                 config: GenerationConfig | None = None, style_name: str | None = None, **settings) -> Generation:
+                 config: GenerationConfig | None = None, style_name: str | None = None,
+                 style_clauses: dict | None = None, **settings) -> Generation:
         """Part texts → motion, made as `config` says (GenerationConfig; keyword `settings`
         such as generator="lm" or pace_control=False override it).
 
@@ -944,11 +952,14 @@ class SMooGPT:
         others keep exactly the given tokens. parts=None with a global_text generates from the
         global sentence alone (every part text masked), the task the global-text baseline
         runs. style_motion: the style adapter's reference (with config.style_guidance > 0), and with
-        retrieval its own windows join the candidates (config.upload_candidates; they win ties);
+        retrieval its own windows join the candidates (config.upload_candidates; they, then the
+        style it is nearest to, win within UPLOAD_STYLE_MARGIN);
         style_hint: a memory style preferred among equally matching windows (`memory_style`);
         content_hint: a memory content preferred after it (the content a sentence was grounded
         to), with config.content_prior on. style_name: the memory style whose real takes bound
         the constraints' targets (smoogpt.refine.style_bands; default: style_hint when it names one).
+        style_clauses: per part, the clauses of `parts` a style brought (stylize marks them,
+        smoogpt.text.composition.style_clauses): retrieval weighs them above the content's.
         The settings (GenerationConfig): generator "retrieval" (real part motion from the
         memory, default when one is loaded) or "lm" (the language model); pace_control
         rescales the decoded walk's stride (and a hurried cadence) to the pace and step length
@@ -1016,6 +1027,7 @@ class SMooGPT:
             if generator in RETRIEVING:
                 todo = tuple(p for p in sk.PART_NAMES if fixed is None or p not in fixed)
                 retriever = self.retriever
+                style_margin = None     # retrieval's STYLE_MARGIN
                 if locked is not None:
                     retriever = self.open_retriever
                 elif style_features is not None and config.upload_candidates:
@@ -1024,12 +1036,16 @@ class SMooGPT:
                         # then the memory style it is nearest to, for the parts the upload does not give
                         retriever = with_upload
                         style_hint = (UPLOAD_STYLE,) + ((style_hint,) if isinstance(style_hint, str) else ())
+                        style_margin = UPLOAD_STYLE_MARGIN
                 found = retriever.retrieve(retrieval_parts, length, seed=seed or 0, style=style_hint,
                                            content=content_hint if config.content_prior else None,
+                                           # (an open shard's takes have no styles to pick: unmeasured there)
+                                           emphasis=style_clauses if locked is None else None,
                                            require_content=locked,
                                            only=None if fixed is None else todo,
                                            # the style strength weighs the named style's windows
-                                           style_margin=None if config.style_strength == 1.0 else STYLE_MARGIN * config.style_strength)
+                                           style_margin=(style_margin if config.style_strength == 1.0 else
+                                                         (style_margin or STYLE_MARGIN) * config.style_strength))
                 tokens = {p: (fixed[p].cpu().numpy().astype(np.int64) if fixed is not None and p in fixed
                               else np.asarray(found.tokens[p], dtype=np.int64)) for p in sk.PART_NAMES}
                 retrieval = found.to_json()
@@ -1186,11 +1202,15 @@ class SMooGPT:
             if content_texts.source == "idle":
                 composed = calm_idle(composed, content_texts.parts)
             composed = keep_the_action(composed, content_texts.parts, content_texts.grounded_to)
+        from smoogpt.text.composition import style_clauses as brought_clauses
         generation = self.generate(composed, seconds=seconds, seed=seed, style_motion=style_motion,
                                    style_hint=(self._style_hint(style_texts) if config.style_prior and not content_only
                                                else None),
                                    style_name=None if content_only else self._style_hint(style_texts),
                                    content_hint=content_texts.grounded_to,
+                                   # retrieval reads the style from the clauses it brought (a text style's)
+                                   style_clauses=(brought_clauses(composed, content_texts.parts, style_texts.parts)
+                                                  if style is not None and not content_only else None),
                                    config=config)
         timings.update(generation.timings)
         timings["total"] = round(sum(v for k, v in timings.items() if k != "total"), 4)

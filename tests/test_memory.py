@@ -378,3 +378,39 @@ def test_rag_generator_edits_the_retrieved_streams_and_keeps_fixed_parts(memory,
     second = pipeline.generate(parts, seed=1, keep_tokens=first.tokens, regenerate=["left_arm"],
                                generator="rag", use_diffusion=False)
     assert all(np.array_equal(first.tokens[p], second.tokens[p]) for p in sk.PART_NAMES if p != "left_arm")
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    from smoogpt.pipeline import SMooGPT
+
+    return SMooGPT.from_pretrained()
+
+
+@pytest.mark.parametrize("style", ["feminine", "youthful"])
+def test_without_the_style_prior_the_clauses_a_style_brought_pick_its_windows(shipped, style):
+    """On the shipped memory a composed walk × style's texts fit a normal (or exhausted) walk as
+    well as the style's own windows when every clause counts alike; weighing the clauses the
+    style brought above the content's neutral qualities picks a window of that style, with no
+    style label given (issue 35). With the label, the prior decides as before."""
+    from smoogpt.pipeline import GenerationConfig
+    from smoogpt.text.composition import style_clauses
+
+    content = shipped.reason_content("a person walks forward", seed=0)
+    reasoned = shipped.reason_style(style, seed=0)
+    composed = shipped.compose(content.parts, reasoned.parts, seed=0)
+    brought = style_clauses(composed, content.parts, reasoned.parts)
+    assert "chest lifted" in brought["backbone"]
+    # the content's own words are not the style's: its neutral take's swing, its travel
+    assert "moves forward at a moderate pace" not in brought["root"]
+    assert all(c not in brought["left_leg"] for c in ("walks with short steps",))
+    retriever, length = shipped.retriever, shipped.num_tokens(4.0)
+    for seed in (0, 1, 2):
+        assert retriever.retrieve(composed, length, seed=seed).sources["root"]["style"] != style
+        assert retriever.retrieve(composed, length, seed=seed, emphasis=brought).sources["root"]["style"] == style
+    labelled = retriever.retrieve(composed, length, seed=0, style=style)
+    assert retriever.retrieve(composed, length, seed=0, style=style, emphasis=brought).sources == labelled.sources
+    # the pipeline marks the clauses itself: stylize with the prior off gets the style's window
+    made = shipped.stylize(content="a person walks forward", style=style, seconds=4.0, seed=0,
+                           config=GenerationConfig(style_prior=False))
+    assert made.generation.retrieval["sources"]["root"]["style"] == style

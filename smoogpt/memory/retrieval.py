@@ -20,6 +20,15 @@ texts gave recognisable styles 0.83 of the time, each part from its own best mat
    (precision), minus a penalty for each of its action clauses the request does not name
    (a turn, a stop, a gesture, a kick: a bow should not come with a turn), plus a pinch of
    raw similarity as a tie-breaker.
+   **The style's clauses first.** A composed text says how the style moves in some clauses and
+   repeats the content template's neutral take in the rest ("moderate swing"); given which are
+   the style's (`emphasis`, marked by `smoogpt.text.composition.style_clauses`), those weigh
+   STYLE_CLAUSE_WEIGHT, the content's actions 1 and its qualities CONTENT_QUALITY_WEIGHT, in a
+   part's recall and in its share of the whole-body score; a window's own clauses then disagree
+   with the request only on the slots it speaks of (a feminine walk's crossing feet are no fault
+   when the text says nothing of the feet). This is how the texts alone pick a style's windows:
+   bench all's text-seen prompts with the style prior off, SRA-L 0.37 → 0.70. With a memory
+   style named (the prior), every clause weighs alike as before.
 2. **One body.** The window with the highest summed score over the six parts gives the
    whole body, among those whose root travels and turns as the root text says and whose
    legs move in the gait the leg texts name (walks / runs / stands...). Windows within
@@ -87,6 +96,13 @@ REPLACEABLE = ("backbone", "left_arm", "right_arm")
 # ...and come from the asked style's windows when the body's is of another and they fit as well.
 STYLE_PARTS = True
 ACTION_WEIGHT = 3.0
+# With the clauses a style brought to a composed text marked (`emphasis`): they weigh this much,
+# the content's actions 1, the content's qualities (its neutral take's arm swing) this little.
+STYLE_CLAUSE_WEIGHT, CONTENT_QUALITY_WEIGHT = 3.0, 0.25
+# ...the content's own actions keep weight 1; its travel and steps weigh as its qualities (their
+# pace and step length are the neutral take's; where it goes and its gait are kept anyway, by
+# `_must_travel` and `_must_keep_gait`).
+CONTENT_KEPT_SLOTS = frozenset({"turn", "stay", "hop", "stop_start", "bow", "twist", "gesture", "kick", "stand"})
 # The clauses that make a part carry the content's action (a gesture, a kick, a bow).
 CONTENT_ACTIONS = {"root": (), "backbone": ("bow",), "arm": ("gesture",), "leg": ("kick",)}
 CLAUSE_CACHE_SIZE = 20000     # clause embeddings kept (a few MB)
@@ -147,6 +163,18 @@ def gait_signature(clause: str) -> frozenset:
     """The gait a leg clause names: {"walks"}, {"runs"} ("jogs" too), {"stands"}... (empty
     when it names none)."""
     return frozenset(_SAME_GAIT.get(m.group(1), m.group(1)) for m in _GAIT.finditer(clause))
+
+
+def clause_weights(part: str, requested: list, emphasis: tuple[str, ...] | None) -> np.ndarray:
+    """(Q,) how much each requested clause counts in a part's recall: all alike without
+    `emphasis`; with it (the clauses a style brought to a composed text,
+    `smoogpt.text.composition.style_clauses`), those weigh STYLE_CLAUSE_WEIGHT, the content's
+    actions (turns, gestures, kicks, bows: CONTENT_KEPT_SLOTS) 1, and the content's qualities,
+    travel and steps CONTENT_QUALITY_WEIGHT: they are what the content template's neutral take did."""
+    if emphasis is None:
+        return np.ones(len(requested), dtype=np.float32)
+    return np.array([STYLE_CLAUSE_WEIGHT if c.text in emphasis else 1.0 if c.slot in CONTENT_KEPT_SLOTS
+                      else CONTENT_QUALITY_WEIGHT for c in requested], dtype=np.float32)
 
 
 def satisfies(have: frozenset[str], want: frozenset[str]) -> bool:
@@ -228,8 +256,10 @@ class Retriever:
         return mask
 
     # -- scoring ------------------------------------------------------------------------------
-    def part_scores(self, part: str, text: str, vectors: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(total score (W,), recall (W,)) of every window's `part` against `text`."""
+    def part_scores(self, part: str, text: str, vectors: np.ndarray | None = None,
+                    emphasis: tuple[str, ...] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(total score (W,), recall (W,)) of every window's `part` against `text`. emphasis:
+        the clauses of `text` a style brought (`clause_weights`); None: all weigh alike."""
         from smoogpt.text.composition import split_clauses
 
         memory, group = self.memory, part_group(part)
@@ -237,6 +267,7 @@ class Retriever:
         if not requested:   # the text leaves the part open ("moves as the content needs")
             ones = np.ones(memory.num_windows, dtype=np.float32)
             return ones * RECALL_WEIGHT, ones
+        weights = clause_weights(part, requested, emphasis)
         if vectors is None:
             vectors = self._encode([c.text for c in requested])
         sims = self._embeddings[group] @ vectors.T                                   # (U, Q)
@@ -253,15 +284,23 @@ class Retriever:
         matrix = self._matrix[part]
         per_query = np.asarray(matrix @ matches) > 0                                 # (W, Q)
         mean_sim = np.asarray(matrix @ np.clip(sims, 0, None)).mean(axis=1) / self._counts[part]
-        recall = per_query.mean(axis=1)
+        recall = per_query @ weights / weights.sum()
         named = matches.max(axis=1)                                                  # (U,) some request matches it
-        precision = (matrix @ named) / self._counts[part]
-        unnamed_actions = matrix @ (self._action[group] & (named == 0)).astype(np.float32)
+        if emphasis is None:
+            precision = (matrix @ named) / self._counts[part]
+            unnamed_actions = matrix @ (self._action[group] & (named == 0)).astype(np.float32)
+        else:
+            # A style's window says more than a composed text (a feminine walk's crossing feet):
+            # only its clauses on the slots the text speaks of can disagree with it.
+            spoken = np.isin(slots, [c.slot for c in requested]) | (named > 0)
+            precision = (matrix @ named) / np.maximum(matrix @ spoken.astype(np.float32), 1.0)
+            unnamed_actions = matrix @ (self._action[group] & ~spoken).astype(np.float32)
         total = (RECALL_WEIGHT * recall + PRECISION_WEIGHT * precision + SIMILARITY_WEIGHT * mean_sim
                  - UNNAMED_ACTION_PENALTY * unnamed_actions)
         return total.astype(np.float32), recall.astype(np.float32)
 
-    def score(self, parts: dict[str, str]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    def score(self, parts: dict[str, str], emphasis: dict[str, tuple[str, ...]] | None = None
+              ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         from smoogpt.text.composition import split_clauses
 
         texts = [(p, c.text) for p in sk.PART_NAMES for c in split_clauses(p, parts[p])]
@@ -269,7 +308,8 @@ class Retriever:
         totals, recalls, row = {}, {}, 0
         for p in sk.PART_NAMES:
             n = sum(1 for q, _ in texts if q == p)
-            totals[p], recalls[p] = self.part_scores(p, parts[p], vectors[row:row + n] if n else None)
+            totals[p], recalls[p] = self.part_scores(p, parts[p], vectors[row:row + n] if n else None,
+                                                     None if emphasis is None else tuple(emphasis.get(p, ())))
             row += n
         return totals, recalls
 
@@ -311,7 +351,8 @@ class Retriever:
     def retrieve(self, parts: dict[str, str], length: int, seed: int = 0,
                  style: str | tuple[str, ...] | None = None, only: tuple[str, ...] | None = None,
                  exclude_take: str | None = None, content: str | tuple[str, ...] | None = None,
-                 require_content: str | None = None, style_margin: float | None = None) -> Retrieved:
+                 require_content: str | None = None, style_margin: float | None = None,
+                 emphasis: dict[str, tuple[str, ...]] | None = None) -> Retrieved:
         """Six token streams of `length` tokens for six part texts (see the module docstring).
         style: a memory style label preferred within STYLE_MARGIN of the best, or several in
         order of preference (an upload's own windows, then the style it is nearest to); None:
@@ -323,7 +364,9 @@ class Retriever:
         it (the pipeline asks it for a content only the open sources' shards hold — a jump, a
         squat — whose windows the part texts alone do not single out). style_margin: how far
         below the best the named style's windows still win (the pipeline's style strength
-        scales it: 0 gives the style no weight)."""
+        scales it: 0 gives the style no weight). emphasis: per part, the clauses of `parts` a
+        style brought (`smoogpt.text.composition.style_clauses`): they weigh most in the scores,
+        the content's qualities least (`clause_weights`); None: every clause alike."""
         if length < 1:
             raise InputError(f"length must be at least one token, got {length}")
         from smoogpt.text.path_clauses import retrieval_parts
@@ -336,7 +379,12 @@ class Retriever:
         styles = tuple(s for s in wanted if s in self.memory.styles)
         contents = tuple(c for c in ((content,) if isinstance(content, str) else tuple(content or ()))
                          if c in self._take_contents)
-        totals, recalls = self.score(parts)
+        if styles:
+            # The named style's windows carry the style; among them every clause counts alike
+            # (measured: weighing the style's clauses there kept exhausted's hunched backbone,
+            # which reads as elderly; text-seen SRA-L 0.93 → 0.83).
+            emphasis = None
+        totals, recalls = self.score(parts, emphasis)
         if require_content is not None and (self._take_contents == require_content).any():
             foreign = self._take_contents != require_content
             totals = {p: np.where(foreign, -np.inf, t).astype(np.float32) for p, t in totals.items()}
@@ -347,7 +395,7 @@ class Retriever:
                 raise InputError(f"excluding take {exclude_take!r} leaves no window to retrieve from")
             totals = {p: np.where(banned, -np.inf, t).astype(np.float32) for p, t in totals.items()}
             recalls = {p: np.where(banned, -1.0, r).astype(np.float32) for p, r in recalls.items()}
-        weights = self.part_weights(parts)
+        weights = self.part_weights(parts, emphasis)
         body = sum(weights[p] * totals[p] for p in sk.PART_NAMES)
         locomotion = sum(weights[p] * totals[p] for p in ("root", "left_leg", "right_leg"))
         if only is not None:
@@ -473,15 +521,25 @@ class Retriever:
         return scores
 
     @staticmethod
-    def part_weights(parts: dict[str, str]) -> dict[str, float]:
+    def part_weights(parts: dict[str, str], emphasis: dict[str, tuple[str, ...]] | None = None) -> dict[str, float]:
         """PART_WEIGHTS, with every part whose text names the content's action (a gesture, a
-        kick, a bow) weighing as much as the root: the content lives in those parts."""
+        kick, a bow) weighing as much as the root: the content lives in those parts. With
+        `emphasis` (the clauses a style brought), each part weighs as much more as its clauses
+        do on average (`clause_weights`), the whole body's weight unchanged: a part the style
+        shapes decides more than an arm that only says what the content's neutral take did."""
         from smoogpt.text.composition import split_clauses
 
         weights = dict(PART_WEIGHTS)
         for p in sk.PART_NAMES:
             if any(c.slot in CONTENT_ACTIONS[part_group(p)] for c in split_clauses(p, parts[p] or "")):
                 weights[p] = max(weights[p], ACTION_WEIGHT)
+        if emphasis is not None:
+            means = {}
+            for p in sk.PART_NAMES:
+                requested = split_clauses(p, parts[p] or "")
+                means[p] = float(clause_weights(p, requested, tuple(emphasis.get(p, ()))).mean()) if requested else 1.0
+            scale = sum(weights.values()) / sum(weights[p] * means[p] for p in sk.PART_NAMES)
+            weights = {p: weights[p] * means[p] * scale for p in sk.PART_NAMES}
         return weights
 
     @staticmethod

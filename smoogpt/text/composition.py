@@ -311,6 +311,20 @@ def style_for_gait(style_parts: dict, content_parts: dict) -> dict[str, str]:
     return out
 
 
+def style_clauses(composed: dict, content_parts: dict, style_parts: dict) -> dict[str, tuple[str, ...]]:
+    """Per part, the composed clauses the style brought: those the style's texts say, and those
+    the composition wrote anew (the content's walk re-said with the style's step length, its
+    travel at the style's pace). The rest are the content's words, and its qualities (a "moderate
+    swing" the neutral take of the content template had) are not what the user asked for: retrieval
+    weighs the style's clauses above them (smoogpt.memory.retrieval, `emphasis`)."""
+    out = {}
+    for p in PART_NAMES:
+        said = {c.text for c in split_clauses(p, style_parts.get(p) or "")}
+        content = {c.text for c in split_clauses(p, content_parts.get(p) or "")}
+        out[p] = tuple(c.text for c in split_clauses(p, composed.get(p) or "") if c.text in said or c.text not in content)
+    return out
+
+
 def compose_parts(content_parts: dict, style_parts: dict) -> dict[str, str]:
     """Six composed part texts from six content and six style part texts."""
     missing = [p for p in PART_NAMES if p not in content_parts or p not in style_parts]
@@ -322,4 +336,4 @@ def compose_parts(content_parts: dict, style_parts: dict) -> dict[str, str]:
 
 
 __all__ = ["Clause", "split_clauses", "compose_part_text", "compose_parts", "fit_word_limit", "gait_of",
-           "style_for_gait", "travels", "word_count"]
+           "style_clauses", "style_for_gait", "travels", "word_count"]
