@@ -207,6 +207,20 @@ def test_a_very_grade_of_steps_survives_composition(lexicon):
             assert "very short steps" in compose_parts(walk, lexicon.lookup(name).parts)[leg], (name, leg)
 
 
+def test_a_jog_on_the_spot_keeps_its_feet_leaving_the_ground_whatever_the_style(lexicon):
+    # The old entry shuffles; on a jog on the spot the clearance edit planted both feet.
+    old = lexicon.lookup("old").parts
+    assert "shuffles" in old["left_leg"]
+    jog = dict(_content_template("run"), root="jogs on the spot, slight bounce",
+               left_leg="jogs on the spot, knee bent", right_leg="jogs on the spot, knee bent")
+    composed = compose_parts(jog, old)
+    for leg in ("left_leg", "right_leg"):
+        assert composed[leg].startswith("jogs on the spot") and "shuffles" not in composed[leg], composed[leg]
+    assert "hunched" in composed["backbone"]         # the rest of the style stays
+    walk = compose_parts(_content_template("walk"), old)
+    assert "shuffles" in walk["left_leg"]           # a walk still shuffles
+
+
 @pytest.fixture(scope="module")
 def angry_dash(tmp_path_factory):
     """A real Bandai-1 dash (angry): the built dataset's take, or converted from the shared archive."""

@@ -259,3 +259,14 @@ def test_a_slow_walk_that_takes_very_short_steps_keeps_them(walk):
     # a walk asked for very short steps that takes longer ones still gets them shortened
     _, longer = control_pace(walk, parts)
     assert longer.stride_factor < 0.8
+
+
+def test_a_boxers_shuffle_is_not_stretched_into_a_walk():
+    """Shadow boxing's footwork reads "walks with very short steps"; the shortest grade has no
+    lower edge, so its 3-cm steps are left as they are (stretched 2x, the boxer walked off 0.66 m)."""
+    from smoogpt.pipeline import SMooGPT
+
+    generation = SMooGPT.from_pretrained().stylize(content="a person shadow boxes", style="normal", seconds=6,
+                                                   seed=0).generation
+    assert "very short steps" in generation.parts["left_leg"]
+    assert generation.pace["stride_factor"] == 1.0, generation.pace["reason"]

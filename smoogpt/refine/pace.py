@@ -362,8 +362,10 @@ def control_pace(joints: np.ndarray, parts: dict[str, str],
 
 
 def _in_middle_half(step: float, low: float, high: float) -> bool:
+    # The shortest grade has no lower edge (VERY_SHORT_FLOOR 0): a boxer's 3-cm shuffle is
+    # very short steps as it is, and stretching it to the grade's middle walked it off.
     margin = STEP_INNER * (high - low)
-    return low + margin <= step <= high - margin
+    return (low <= 0.0 or low + margin <= step) and step <= high - margin
 
 
 def _a_leg_outside(stats, low: float, high: float) -> bool:

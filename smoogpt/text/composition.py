@@ -293,6 +293,9 @@ def gait_of(parts: dict) -> str | None:
     return "walks" if steps or travels(parts) else None
 
 
+_JOG_ON_THE_SPOT = re.compile(r"\b(?:jogs|runs) (?:on the spot|in place)\b")
+
+
 def style_for_gait(style_parts: dict, content_parts: dict) -> dict[str, str]:
     """The style's part texts without the pace and steps of a run when the content walks. A
     style read from a motion (an upload, the motion protocols' reference take of another
@@ -302,6 +305,12 @@ def style_for_gait(style_parts: dict, content_parts: dict) -> dict[str, str]:
     content steps), so it comes back unchanged. (The arm action of a reference standing still
     stays: dropping it lost more motion-guided walks than it gained.)"""
     out = dict(style_parts)
+    if any(_JOG_ON_THE_SPOT.search(content_parts.get(p) or "") for p in ("root", "left_leg", "right_leg")):
+        # A jog on the spot is its feet leaving the ground in turn: a style's shuffle (the swing
+        # foot kept low) planted both (jog on the spot x old: the feet no longer alternated).
+        for leg in ("left_leg", "right_leg"):
+            kept = [c.text for c in split_clauses(leg, out[leg]) if c.slot != "shuffle"]
+            out[leg] = _join(kept) or NEUTRAL_PART_TEXT
     if not (gait_of(style_parts) == "runs" and gait_of(content_parts) == "walks"):
         return out
     drop = {"root": ("travel",), "left_leg": ("locomotion", "pace"), "right_leg": ("locomotion", "pace")}
