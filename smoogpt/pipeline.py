@@ -106,7 +106,7 @@ UPLOAD_RETRIEVERS_KEPT = 4      # uploads whose windows stay ready (a few MB eac
 # the windows of the style the upload is nearest to score further below the best (walk ×
 # chimpira from a bye-bye: 5.3 below) and lose at retrieval's STYLE_MARGIN (4). With an upload
 # they (and its own windows) win within this margin instead; motion-seen SRA-L (30 locomotion
-# clips): 0.73 at 4, 0.77 at 5, 0.80 at 6, 0.77 at 7 and 8; motion-heldout 0.30 at 4 and 6.
+# clips): 0.73 at 4, 0.77 at 5, 0.80 at 6, 0.77 at 7 and 8; motion-heldout the same at 4 and 6.
 UPLOAD_STYLE_MARGIN = 6.0
 # Who reads an uploaded motion: the kinematic describer (exact by construction: it measures
 # the motion) or the model's motion reasoner (bench reason compares them on real takes).

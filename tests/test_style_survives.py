@@ -180,3 +180,32 @@ def test_an_elderly_walk_is_what_its_definition_says_and_reads_as_elderly(model)
     judge = StyleClassifier.from_pretrained(ASSETS_DIR / "evaluators" / "style_classifier")
     labels, probs = judge.predict([result.generation.features])
     assert labels[0] in ("elderly", "old"), dict(zip(judge.labels, probs[0].round(2)))
+
+
+def test_an_uploaded_style_motion_gives_the_walk_of_its_nearest_style(model, monkeypatch, tmp_path):
+    # Motion-guided: a chimpira bye-bye (standing, both hands waving above the head) as the style
+    # of "walks forward". The upload's texts describe a bye-bye, so chimpira's real walks fit them
+    # 5.3 below the best window; at retrieval's STYLE_MARGIN (4) a normal walk gave the body and
+    # the judge of `bench all` read it as musical. Within UPLOAD_STYLE_MARGIN chimpira's walk does.
+    from smoogpt import data, pipeline
+    from smoogpt.evaluators.style_classifier import StyleClassifier
+    from smoogpt.memory.retrieval import STYLE_MARGIN
+    from smoogpt.paths import ASSETS_DIR
+    from tests.conftest import convert_bandai_takes
+
+    name = "byebye_chimpira_001"
+    if (data.default_cache_dir() / "manifest.json").exists():
+        take = next(t for t in data.load_takes("train", contents=("byebye",), styles=("chimpira",))
+                    if t.take_id == f"dataset-1_{name}")
+    else:
+        take = convert_bandai_takes(1, {name: "train"}, tmp_path)[0]
+    assert model.nearest_style(take.features)[0][0] == "chimpira"
+    result = model.stylize(content="a person walks forward", style_motion=take.features, seconds=6.0, seed=0)
+    sources = result.generation.retrieval["sources"]
+    assert {sources[p]["style"] for p in ("root", "left_leg", "right_leg")} == {"chimpira"}
+    judge = StyleClassifier.from_pretrained(ASSETS_DIR / "evaluators" / "style_classifier")
+    labels, probs = judge.predict([result.generation.features])
+    assert labels[0] == "chimpira", dict(zip(judge.labels, probs[0].round(2)))
+    monkeypatch.setattr(pipeline, "UPLOAD_STYLE_MARGIN", STYLE_MARGIN)
+    before = model.stylize(content="a person walks forward", style_motion=take.features, seconds=6.0, seed=0)
+    assert before.generation.retrieval["sources"]["root"]["style"] != "chimpira"

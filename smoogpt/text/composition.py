@@ -293,7 +293,7 @@ def gait_of(parts: dict) -> str | None:
     return "walks" if steps or travels(parts) else None
 
 
-_JOG_ON_THE_SPOT = re.compile(r"\b(?:jogs|runs) (?:on the spot|in place)\b")
+_STEPS_ON_THE_SPOT = re.compile(r"\b(?:jogs|runs|marches|steps|walks) (?:on the spot|in place)\b")
 
 
 def style_for_gait(style_parts: dict, content_parts: dict) -> dict[str, str]:
@@ -305,9 +305,9 @@ def style_for_gait(style_parts: dict, content_parts: dict) -> dict[str, str]:
     content steps), so it comes back unchanged. (The arm action of a reference standing still
     stays: dropping it lost more motion-guided walks than it gained.)"""
     out = dict(style_parts)
-    if any(_JOG_ON_THE_SPOT.search(content_parts.get(p) or "") for p in ("root", "left_leg", "right_leg")):
-        # A jog on the spot is its feet leaving the ground in turn: a style's shuffle (the swing
-        # foot kept low) planted both (jog on the spot x old: the feet no longer alternated).
+    if any(_STEPS_ON_THE_SPOT.search(content_parts.get(p) or "") for p in ("root", "left_leg", "right_leg")):
+        # Stepping on the spot is its feet leaving the ground in turn: a style's shuffle (the swing
+        # foot kept low) planted both (jog or march on the spot x old: the feet no longer alternated).
         for leg in ("left_leg", "right_leg"):
             kept = [c.text for c in split_clauses(leg, out[leg]) if c.slot != "shuffle"]
             out[leg] = _join(kept) or NEUTRAL_PART_TEXT
