@@ -145,6 +145,20 @@ def test_a_waving_hand_held_at_a_height_keeps_waving(bandai_files):
     assert rows and all(r["after"] >= r["before"] for r in rows)
 
 
+def test_a_hand_held_up_that_throws_keeps_moving(bandai_files):
+    # A raise-up-both-hands reference lends a run "throws overarm, holds the left hand raised
+    # above the head": posed still, the arm stopped and the run x active read as normal.
+    from smoogpt.motion.retarget import load_motion_joints
+
+    walk = load_motion_joints(bandai_files["dataset-2_walk_normal_001"])
+    parts = dict(describe(walk, canonical=True)["parts"],
+                 left_arm="throws overarm, holds the left hand raised above the head")
+    out, report = enforce_claims(walk, parts)
+    assert "left_arm" in report.enforced
+    before, after = measure(walk).left_arm, measure(out).left_arm
+    assert after.speed >= 0.5 * before.speed, (before.speed, after.speed)
+
+
 @pytest.fixture(scope="module")
 def standing(bandai_files):
     from smoogpt.motion.retarget import load_motion_joints

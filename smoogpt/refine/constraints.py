@@ -932,7 +932,7 @@ def enforce_claims(joints: np.ndarray, parts: dict[str, str], style: str | None 
                 # A hand held up that also waves or punches keeps moving: posing it still
                 # would erase the action the text names.
                 held = ((bool(re.search(r"\b(held still|holds|keeps|does not move)\b", text))
-                         and not re.search(r"\b(waves|punches|flaps)\b", text))
+                         and not re.search(r"\b(waves|punches|flaps|throws)\b", text))
                         or any(c.quantity in ("on_hip", "folded") for c in arm_claims))   # a posed hand rests
                 elbow = next((c for c in claims if c.part == part
                               and c.quantity in ("grade:elbow_deg", "grade:peak_elbow_deg")), None)
