@@ -512,3 +512,52 @@ def test_render_processes_write_the_same_video_in_joined_segments(tmp_path):
         assert np.abs(decoded[t].astype(int) - here[t]).mean() < 4.0
     # Frames from the wrong half would differ far more than compression does.
     assert np.abs(decoded[42].astype(int) - here[0]).mean() > 2 * np.abs(decoded[42].astype(int) - here[42]).mean()
+
+
+def test_render_processes_draw_the_filmstrip_this_process_draws(walk, tmp_path):
+    """With the render processes running (the app's set-up) the filmstrip is drawn by one of
+    them, first come, first served with the videos; the PNG equals the in-process one, and a
+    bad request's error reaches the caller."""
+    from smoogpt.render import skeleton_video
+    from smoogpt.render.filmstrip import DEFAULT_TILE, FilmstripRequest
+    from smoogpt.render.workers import RenderWorkers
+
+    here = np.asarray(Image.open(filmstrip_png(walk, tmp_path / "here.png")).convert("RGB"))
+    workers = RenderWorkers(processes=1)
+    served: list[object] = []
+    submit = workers._submit
+    workers._submit = lambda request: served.append(request) or submit(request)
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("a file where the filmstrip's folder would be")
+    try:
+        workers.install()
+        path = filmstrip_png(walk, tmp_path / "there.png")
+        with pytest.raises(InputError):
+            filmstrip_png(walk, tmp_path / "there.jpg")   # refused here, before any process sees it
+    finally:
+        workers.close()
+    assert skeleton_video._video_pool is None
+    assert [type(r) for r in served] == [FilmstripRequest] and served[0].path == tmp_path / "there.png"
+    there = np.asarray(Image.open(path).convert("RGB"))
+    assert there.shape == here.shape == (DEFAULT_TILE[1], 8 * DEFAULT_TILE[0], 3)
+    assert np.abs(there.astype(int) - here).max() <= 1
+    assert _saturation_mask(there).sum() > 500   # the skeletons are there
+
+
+def test_the_ground_cuts_away_what_lies_below_it(walk):
+    """Legs sunk half a metre into the ground end at its surface: no limb colour lower in the
+    picture than the ground under the feet (the vertex shader's clip plane), while the legs
+    above the ground still show."""
+    sunk = walk.copy()
+    sunk[..., 1] -= 0.5
+    config = RenderConfig(floor_height=0.0)
+    t = 5
+    image = render_frames(sunk, size=SIZE, frame_indices=[t], config=config)[0]
+    camera = geometry.follow_camera(sunk, SIZE, FPS, config)
+    feet = [JOINT_INDEX[n] for n in JOINT_NAMES if "ankle" in n or "foot" in n]
+    on_ground = sunk[t, feet] * np.array([1.0, 0.0, 1.0])
+    ground_row = geometry.project_points(on_ground, camera, t, SIZE)[:, 1].max()
+    sunk_row = geometry.project_points(sunk[t, feet], camera, t, SIZE)[:, 1].max()
+    assert sunk_row > ground_row + 15   # where the feet would show without the cut
+    rows = np.flatnonzero(_saturation_mask(image).any(axis=1))
+    assert len(rows) and rows.max() <= ground_row + 3

@@ -140,3 +140,21 @@ def test_the_pipeline_names_upload_styles_with_its_own_recogniser_not_the_judge(
     assert labels and not labels & set(HELDOUT_STYLES)
     judge = StyleClassifier.from_pretrained(REPO / "assets" / "evaluators" / "style_classifier")
     assert set(HELDOUT_STYLES) <= set(judge.labels)
+
+
+def test_the_app_steps_make_the_motion_stylize_makes_for_a_held_out_text_style(model, tmp_path):
+    """Reason → compose → generate in the app weighs the clauses the style brought as stylize
+    does (retrieval's emphasis), so the step-by-step result is the one "Do it all" promised."""
+    from ui.handlers import AppHandlers, new_session
+    from ui.workspace import Workspace
+
+    content, style = "a person walks forward", "like an elderly person"
+    expected = model.stylize(content=content, style=style, seconds=4.0, seed=0)
+    handlers = AppHandlers(model, Workspace(tmp_path / "ws"))
+    session = new_session()
+    reasoned_content, reasoned_style, _ = handlers.reason(session, "text", content, None, "text", style, None, 0)
+    composed, _ = handlers.compose(session, reasoned_content["parts"], reasoned_style["parts"], seed=0)
+    assert composed == expected.composed
+    draft = handlers.generate(session, composed, 4.0, 0, render=False)
+    tokens = session["results"][0]["tokens"]
+    assert all(np.array_equal(np.asarray(tokens[p]), expected.generation.tokens[p]) for p in sk.PART_NAMES), draft

@@ -337,6 +337,18 @@ class AppHandlers:
         nearest = ((style.get("understanding") or {}).get("details") or {}).get("nearest_style")
         return self.pipeline.memory_style(nearest[0][0]) if nearest else None
 
+    @staticmethod
+    def _style_clauses(session: dict, parts: dict, config: GenerationConfig) -> dict | None:
+        """The clauses of `parts` a text style brought, as SMooGPT.stylize marks them (retrieval
+        weighs them above the content's), so the steps and "Do it all" make stylize's motion."""
+        from smoogpt.text.composition import style_clauses
+
+        content, style = session.get("content") or {}, session.get("style") or {}
+        if session.get("style_motion") or not content.get("parts") or not style.get("parts") \
+                or config.style_strength == 0:
+            return None
+        return style_clauses(parts, content["parts"], style["parts"])
+
     # Step 1 ---------------------------------------------------------------------------------
     def reason(self, session: dict, content_from: str, content_text: str | None, content_motion,
                style_from: str, style_text: str | None, style_motion, seed, progress=None) -> tuple[dict, dict, dict]:
@@ -454,6 +466,7 @@ class AppHandlers:
         generation = self.pipeline.generate(parts, style_motion=self._style_reference(session),
                                             style_hint=self._style_hint(session),
                                             content_hint=(session.get("content") or {}).get("grounded_to"),
+                                            style_clauses=self._style_clauses(session, parts, config),
                                             config=config, **settings)
         for name, value in generation.timings.items():
             timings[name] = round(timings.get(name, 0.0) + value, 3)
@@ -563,10 +576,6 @@ class AppHandlers:
         folder = self.workspace.new_request_dir()
         frames = len(results[0].joints)
         progress(0.6, desc="Rendering the skeleton video")
-        # The filmstrip draws in this process while the render processes draw the video.
-        filmstrip_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="smoogpt-filmstrip")
-        filmstrip_job = filmstrip_pool.submit(self._filmstrip, results[0].joints, folder, timings)
-        filmstrip_pool.shutdown(wait=False)
         with Timer(timings, "render_video", 3):
             video = folder / "smoogpt_result.mp4"
             if len(results) > 1:
@@ -581,9 +590,12 @@ class AppHandlers:
                                         size=PANEL_SIZE)
                 else:
                     render_video(results[0].joints, video, size=SINGLE_VIDEO_SIZE)
-        progress(0.85, desc="Drawing the filmstrip")
-        filmstrip = filmstrip_job.result()
-        progress(0.92, desc="Writing BVH, .npy and JSON downloads")
+        # The filmstrip is drawn by a render process (smoogpt.render.filmstrip) after the video's
+        # segments, so it does not delay them, while this thread writes the downloads.
+        progress(0.85, desc="Drawing the filmstrip, writing BVH, .npy and JSON downloads")
+        filmstrip_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="smoogpt-filmstrip")
+        filmstrip_job = filmstrip_pool.submit(self._filmstrip, results[0].joints, folder, timings)
+        filmstrip_pool.shutdown(wait=False)
         with Timer(timings, "export", 3):
             files = [str(video)]
             for g in results:
@@ -597,6 +609,7 @@ class AppHandlers:
             texts_path = folder / "smoogpt_texts.json"
             texts_path.write_text(json.dumps(texts, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
             files.append(str(texts_path))
+        filmstrip = filmstrip_job.result()
         progress(1.0, desc="Done")
         return Outputs(str(video), str(filmstrip), files, self.texts_markdown(session, results), texts, timings)
 

@@ -2,7 +2,7 @@
 
 - `filmstrip_png(joints, path, n)`: n evenly spaced frames rendered with the video
   renderer (same following camera, colours, floor), tiled left to right, each stamped with
-  its time.
+  its time; drawn by the render processes when they run (`workers`), as a `FilmstripRequest`.
 - `stick_figure_strip([(label, joints), ...], path, n)`: a fast matplotlib grid (no
   OpenGL) with one row per motion and view: a side view (from the character's right,
   forward to the right, a ground line with world-fixed ticks so travel and foot sliding
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -52,9 +53,31 @@ def _check_png_path(path: str | os.PathLike) -> Path:
     return path
 
 
+# zlib level of the filmstrip PNG: level 1 writes the app's 8-tile strip in about 20 ms of
+# CPU against 49 ms at Pillow's default 6, in a file 1.3x larger (228 against 179 kB); the
+# pixels are the same.
+PNG_COMPRESS_LEVEL = 1
+
+
+@dataclass(frozen=True)
+class FilmstripRequest:
+    """A validated filmstrip to draw: what a render process needs (see `write_filmstrip_request`)."""
+
+    joints: np.ndarray        # (T, NUM_JOINTS, 3) float64
+    path: Path
+    n: int
+    size: tuple[int, int]     # one tile
+    fps: float
+    trail: bool
+    config: RenderConfig
+
+
 def filmstrip_png(joints: np.ndarray, path: str | os.PathLike, n: int = 8, size: tuple[int, int] = DEFAULT_TILE,
                   fps: float = FPS, trail: bool = True, config: RenderConfig | None = None) -> Path:
     """Write a PNG of n evenly spaced rendered frames side by side.
+
+    Drawn by the render processes where they are running (`workers.start_render_workers`,
+    the app's choice: the app process keeps its cores for the short stages), else here.
 
     Args:
         joints: (T, NUM_JOINTS, 3) joint positions, metres, Y up, at `fps`.
@@ -65,21 +88,37 @@ def filmstrip_png(joints: np.ndarray, path: str | os.PathLike, n: int = 8, size:
     Raises:
         InputError: bad joints, n, size or path.
     """
-    from PIL import Image
-
-    from smoogpt.render.skeleton_video import render_frames
+    from smoogpt.render import skeleton_video
 
     config = config or RenderConfig()
     joints = geometry.validate_joints(joints)
     n = _check_count(n)
-    path = _check_png_path(path)
-    indices = strip_indices(len(joints), n)
-    tiles = render_frames(joints, fps=fps, size=size, trail=trail, config=config, frame_indices=indices)
+    size = geometry.validate_size(size)
+    fps = skeleton_video._check_fps(fps)
+    request = FilmstripRequest(joints, _check_png_path(path), n, size, fps, bool(trail), config)
+    pool = skeleton_video._video_pool
+    if pool is not None:
+        return pool.write_filmstrip(request)
+    return write_filmstrip_request(request)
+
+
+def write_filmstrip_request(request: FilmstripRequest) -> Path:
+    """Render the request's tiles (on this process's render thread) and write the PNG."""
+    from PIL import Image
+
+    from smoogpt.render.skeleton_video import render_frames
+
+    config, fps, size = request.config, request.fps, request.size
+    indices = strip_indices(len(request.joints), request.n)
+    tiles = render_frames(request.joints, fps=fps, size=size, trail=request.trail, config=config,
+                          frame_indices=indices)
     height_px = max(11, size[1] // 22)
     for tile, index in zip(tiles, indices):
         stamp(tile, text_patch(f"{index / fps:.1f} s", height_px, config.text_color), 6, 6)
         tile[:, -1] = (tile[:, -1] * 0.8).astype(np.uint8)  # a hairline between tiles
-    Image.fromarray(np.concatenate(list(tiles), axis=1)).save(path)
+    path = Path(request.path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(np.concatenate(list(tiles), axis=1)).save(path, compress_level=PNG_COMPRESS_LEVEL)
     return path
 
 

@@ -388,6 +388,16 @@ class FloorImage:
         self._lut = rgb8.astype(np.uint8).view("V3").ravel()   # one 3-byte RGB item per level pair
         self._fade_index = (np.round(fade * (FADE_LEVELS - 1)).astype(np.int32) * DARK_LEVELS)
         self._tile = config.tile_size
+        # Rows where the checker has faded into the background entirely (towards the horizon and
+        # above it) are the same every frame: `image` draws only the band of rows between.
+        faded = (FADE_LEVELS - 1) * DARK_LEVELS
+        live = np.flatnonzero((self._fade_index != faded).any(axis=1))
+        self._rows = slice(int(live[0]), int(live[-1]) + 1) if len(live) else slice(0, 0)
+        self._background = self._lut[faded]   # every dark level at full fade is the background colour
+        band = self._rows
+        self._band = tuple(np.ascontiguousarray(a[band]) for a in (self._x_hi, self._x_lo, self._x_gain,
+                                                                   self._z_hi, self._z_lo, self._z_gain))
+        self._band_fade_index = np.ascontiguousarray(self._fade_index[band])
         # Scratch buffers reused every frame: fresh megabyte-sized temporaries cost page faults.
         self._int_a = np.empty_like(self._x_hi)
         self._int_b = np.empty_like(self._x_hi)
@@ -402,7 +412,9 @@ class FloorImage:
         """
         mask, one = np.int16(2 * FIXED - 1), np.int16(FIXED)
         shift = np.int16(shift % (2 * FIXED))   # hi, lo and shift < 2·FIXED: their sum fits in int16
-        a, b = self._int_a, self._int_b
+        # The scratch buffers' first hi.size items (the whole frame, or image()'s band of rows).
+        a = self._int_a.reshape(-1)[: hi.size].reshape(hi.shape)
+        b = self._int_b.reshape(-1)[: hi.size].reshape(hi.shape)
         np.add(hi, shift, out=a)
         np.bitwise_and(a, mask, out=a)
         np.subtract(a, one, out=a)
@@ -414,29 +426,44 @@ class FloorImage:
         np.subtract(b, a, out=a)
         np.multiply(a, gain, out=out, dtype=np.float32)
 
+    def _dark(self, eye: np.ndarray, tables: tuple, wave_x: np.ndarray, wave_z: np.ndarray) -> np.ndarray:
+        sx = int(round(float(eye[0]) / self._tile * FIXED))
+        sz = int(round(float(eye[2]) / self._tile * FIXED))
+        x_hi, x_lo, x_gain, z_hi, z_lo, z_gain = tables
+        self._filtered_wave(x_hi, x_lo, x_gain, sx, wave_x)
+        self._filtered_wave(z_hi, z_lo, z_gain, sz, wave_z)
+        out = wave_x
+        out *= wave_z
+        out *= np.float32(-0.5)
+        out += np.float32(0.5)
+        return out
+
     def dark_fraction(self, eye: np.ndarray) -> np.ndarray:
         """How much of each pixel's footprint lies on dark tiles: (H, W) float32 in [0, 1].
 
         The result lives in a scratch buffer that the next call overwrites.
         """
-        sx = int(round(float(eye[0]) / self._tile * FIXED))
-        sz = int(round(float(eye[2]) / self._tile * FIXED))
-        self._filtered_wave(self._x_hi, self._x_lo, self._x_gain, sx, self._wave_x)
-        self._filtered_wave(self._z_hi, self._z_lo, self._z_gain, sz, self._wave_z)
-        out = self._wave_x
-        out *= self._wave_z
-        out *= np.float32(-0.5)
-        out += np.float32(0.5)
-        return out
+        return self._dark(eye, (self._x_hi, self._x_lo, self._x_gain, self._z_hi, self._z_lo, self._z_gain),
+                          self._wave_x, self._wave_z)
 
     def image(self, eye: np.ndarray) -> np.ndarray:
         """The floor for an eye at `eye` (3,): a new (H, W, 3) uint8 RGB image."""
-        dark = self.dark_fraction(eye)
-        dark *= np.float32(DARK_LEVELS - 1)
-        dark += np.float32(0.5)
-        index = dark.astype(np.int32)
-        index += self._fade_index
-        packed = np.take(self._lut, index)      # gathering whole RGB triples beats per-channel work
+        height, width = self._fade_index.shape
+        packed = np.empty((height, width), dtype=self._lut.dtype)
+        rows = self._rows
+        packed[: rows.start] = self._background
+        packed[rows.stop:] = self._background
+        band_shape = self._band_fade_index.shape
+        if band_shape[0]:
+            size = band_shape[0] * band_shape[1]
+            wave_x = self._wave_x.reshape(-1)[:size].reshape(band_shape)
+            wave_z = self._wave_z.reshape(-1)[:size].reshape(band_shape)
+            dark = self._dark(eye, self._band, wave_x, wave_z)
+            dark *= np.float32(DARK_LEVELS - 1)
+            dark += np.float32(0.5)
+            index = dark.astype(np.int32)
+            index += self._band_fade_index
+            np.take(self._lut, index, out=packed[rows])   # gathering whole RGB triples beats per-channel work
         return packed.view(np.uint8).reshape(packed.shape + (3,))
 
 

@@ -4,15 +4,18 @@ Each frame is ONE merged mesh: the ball-and-stick skeleton (left limbs, right li
 spine/head in three colours, lit per vertex in numpy by `geometry.shade_vertices`), its
 flat ground shadow and the root trail. Rebuilding one merged mesh per frame ran at about
 24 fps on two CPU cores, where moving dozens of scene nodes ran at 1–4 fps (see
-/work/shared/NOTES.md). OpenGL only interpolates vertex colours (pyrender's FLAT mode) and
-draws over a transparent background; the checker floor (`geometry.FloorImage`, numpy) is
-composited underneath using OpenGL's depth, so body parts below the ground stay hidden.
-Measured on llvmpipe: pyrender's PBR fragment shader doubled the cost of a frame, and a
-floor drawn by OpenGL (half the picture) cost about as much again.
+/work/shared/NOTES.md). OpenGL only interpolates vertex colours (lean versions of pyrender's
+FLAT shaders, `_LEAN_SHADERS`) and draws over a transparent background; the checker floor
+(`geometry.FloorImage`, numpy) is composited underneath. Body parts below the ground are cut
+away by a clip plane at the ground in the vertex shader (before: the depth buffer was read
+back and compared with the floor's depth). Measured on llvmpipe: pyrender's PBR fragment
+shader doubled the cost of a frame, and a floor drawn by OpenGL (half the picture) cost
+about as much again.
 
 With EGL, each frame's vertices are projected in numpy first and OpenGL clears, resolves
-and reads back only that box (a scissor): the whole-frame multisample resolve and read-back
-were the largest cost of a frame on llvmpipe, and a skeleton covers a fraction of it.
+and reads back only that box (a scissor), colour only: the whole-frame multisample resolve
+and read-back were the largest cost of a frame on llvmpipe, and a skeleton covers a
+fraction of it. One pyrender mesh serves every frame; only its buffers' contents change.
 
 Threads: all OpenGL work runs on one dedicated thread (`_RenderThread`), which keeps its
 pyrender renderers alive between calls (making one costs about half a second: context,
@@ -33,6 +36,7 @@ import contextlib
 import logging
 import math
 import os
+import tempfile
 import threading
 import time
 from collections import OrderedDict
@@ -55,13 +59,16 @@ logger = logging.getLogger(__name__)
 DEFAULT_SIZE = (640, 480)
 VIDEO_MACRO_BLOCK = 16
 MAX_PANELS = 4
-# x264 settings, measured on a 6-s 512x384 walk against the rendered frames: "superfast" at
-# CRF 22 costs 2.9 ms of CPU a frame (veryfast at CRF 20: 4.8–5.9) at the same fidelity
-# (PSNR 38.7 against 38.4 dB) in a file 1.4x larger (464 against 332 kB). One encoder thread:
-# it still outpaces the renderer several times, and x264's frame threads cost CPU the
-# renderer needs on two cores.
-X264_CRF = 22
-X264_PRESET = "superfast"
+# x264 settings, measured on a 6-s 512x384 walk against the rendered frames (CPU of the
+# ffmpeg process per frame, file, PSNR): "ultrafast" with CABAC and the deblocking filter
+# put back, CRF 24: 2.2 ms, 680 kB, 38.9 dB; "superfast" CRF 22 (session 20): 3.0 ms, 468 kB,
+# 38.8 dB; "veryfast" CRF 20 (before): 4.8–5.9 ms, 332 kB, 38.4 dB. The same fidelity for a
+# quarter less encoder CPU in a file 1.45x larger (H.264 Main instead of High; browsers play
+# both). One encoder thread: it still outpaces the renderer several times, and x264's frame
+# threads cost CPU the renderer needs on two cores.
+X264_CRF = 24
+X264_PRESET = "ultrafast"
+X264_PARAMS = "cabac=1:deblock=0,0"
 X264_THREADS = 1
 # Lifts above the ground so the shadow and trail do not z-fight with each other (metres).
 TRAIL_LIFT = 0.004
@@ -126,6 +133,50 @@ def _make_panels(motions: Sequence[np.ndarray], labels: Sequence[str] | None, si
     return panels
 
 
+# pyrender's flat shaders, made lean for llvmpipe (which runs them on the CPU): the vertex
+# shader drops pyrender's per-vertex normal matrix (a 4x4 inverse for a normal that FLAT
+# mode never uses) and writes the vertex's height above the ground as a clip distance, so
+# OpenGL cuts away whatever lies below the ground (feet that dip under it) exactly, with
+# anti-aliased edges; before, the depth buffer was read back and compared with the floor's.
+_LEAN_SHADERS = {
+    "flat.vert": """#version 330 core
+layout(location = 0) in vec3 position;
+layout(location = COLOR_0_LOC) in vec4 color_0;
+layout(location = INST_M_LOC) in mat4 inst_m;
+uniform mat4 M;
+uniform mat4 V;
+uniform mat4 P;
+out vec4 color_multiplier;
+void main()
+{
+    gl_Position = P * V * M * inst_m * vec4(position, 1.0);
+    gl_ClipDistance[0] = position.y;   // the mesh is given relative to the ground (its node stands on it)
+    color_multiplier = color_0;
+}
+""",
+    "flat.frag": """#version 330 core
+in vec4 color_multiplier;
+out vec4 frag_color;
+void main()
+{
+    frag_color = clamp(color_multiplier, 0.0, 1.0);
+}
+""",
+}
+_lean_shader_folder: tempfile.TemporaryDirectory | None = None
+
+
+def _lean_shader_dir() -> str:
+    """A folder holding `_LEAN_SHADERS` (pyrender loads shaders from files), made once per process."""
+    global _lean_shader_folder
+    if _lean_shader_folder is None:
+        folder = tempfile.TemporaryDirectory(prefix="smoogpt_shaders_")
+        for name, source in _LEAN_SHADERS.items():
+            (Path(folder.name) / name).write_text(source, encoding="utf-8")
+        _lean_shader_folder = folder
+    return _lean_shader_folder.name
+
+
 class _FrameRenderer:
     """A pyrender renderer and scene living in the calling thread."""
 
@@ -143,7 +194,12 @@ class _FrameRenderer:
         camera = pyrender.PerspectiveCamera(yfov=math.radians(config.yfov_deg), aspectRatio=size[0] / size[1],
                                             znear=config.znear, zfar=config.zfar)
         self.camera_node = self.scene.add(camera)
+        # One mesh for every frame: made (and its buffers created by pyrender) on the first
+        # frame, then only its buffers' contents change; a new pyrender mesh per frame cost
+        # its vertex array, three buffers and their deletion each time.
         self.body_node = None
+        self._primitive = None
+        self._upload: tuple[np.ndarray, np.ndarray] | None = None
         self._trail_rgba = np.append(np.asarray(config.trail_color, dtype=np.float32), np.float32(1.0))
         # (top, bottom, left, right) image rows/columns that this frame's vertices can cover.
         self._box = (0, size[1], 0, size[0])
@@ -151,21 +207,47 @@ class _FrameRenderer:
         # back can be limited to the box (a scissor). OSMesa reads the whole window buffer,
         # where a scissor would leave the last frame's pixels outside the box.
         self.clip_to_box = os.environ.get("PYOPENGL_PLATFORM") == "egl"   # False: the whole frame, as before
-        if self.clip_to_box:
-            inner = self.renderer._renderer
-            self._configure_viewport = inner._configure_forward_pass_viewport
-            inner._configure_forward_pass_viewport = self._configure_viewport_with_scissor
+        inner = self.renderer._renderer
+        # The lean flat shaders (`_LEAN_SHADERS`): the ground clips what lies below it.
+        inner._program_cache = pyrender.shader_program.ShaderProgramCache(shader_dir=_lean_shader_dir())
+        self._box_reads = self.clip_to_box
+        self._configure_viewport = inner._configure_forward_pass_viewport
+        inner._configure_forward_pass_viewport = self._configure_viewport_with_scissor
+        self._update_context = inner._update_context
+        inner._update_context = self._update_context_and_upload
+        if self._box_reads:
             inner._read_main_framebuffer = self._read_framebuffer_box
+
+    def _update_context_and_upload(self, scene, flags) -> None:
+        """pyrender's context update, then this frame's vertices and faces into the mesh's buffers."""
+        from OpenGL import GL
+
+        self._update_context(scene, flags)
+        if self._upload is None:
+            return
+        vertices, indices = self._upload
+        self._upload = None
+        vertex_buffer, _, element_buffer = self._primitive._buffers   # pyrender's order: vertices, poses, faces
+        GL.glBindVertexArray(self._primitive._vaid)
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, vertex_buffer)
+        GL.glBufferData(GL.GL_ARRAY_BUFFER, vertices.nbytes, vertices, GL.GL_STREAM_DRAW)
+        GL.glBindBuffer(GL.GL_ELEMENT_ARRAY_BUFFER, element_buffer)
+        GL.glBufferData(GL.GL_ELEMENT_ARRAY_BUFFER, indices.nbytes, indices, GL.GL_STREAM_DRAW)
+        GL.glBindVertexArray(0)
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
 
     def _configure_viewport_with_scissor(self, flags) -> None:
         """pyrender's viewport set-up, then a scissor on the box: its glClear and our resolve
-        touch only the pixels this frame can cover (a skeleton covers a fraction of the frame)."""
+        touch only the pixels this frame can cover (a skeleton covers a fraction of the frame);
+        and the clip plane at the ground on."""
         from OpenGL import GL
 
         self._configure_viewport(flags)
-        top, bottom, left, right = self._box
-        GL.glEnable(GL.GL_SCISSOR_TEST)
-        GL.glScissor(left, self.size[1] - bottom, right - left, bottom - top)
+        GL.glEnable(GL.GL_CLIP_DISTANCE0)
+        if self._box_reads:
+            top, bottom, left, right = self._box
+            GL.glEnable(GL.GL_SCISSOR_TEST)
+            GL.glScissor(left, self.size[1] - bottom, right - left, bottom - top)
 
     def _screen_box(self, positions: np.ndarray, camera: CameraPath, t: int) -> tuple[int, int, int, int]:
         """(top, bottom, left, right) pixel box holding every vertex's projection, padded for
@@ -188,14 +270,14 @@ class _FrameRenderer:
             return 0, 1, 0, 1
         return top, bottom, left, right
 
-    def _read_framebuffer_box(self, scene, flags) -> tuple[np.ndarray, np.ndarray]:
-        """pyrender's read-back of the multisampled framebuffer, limited to `self._box`
-        (pyrender resolves, reads and linearises every pixel's colour and depth, the largest
-        cost of a frame on llvmpipe).
+    def _read_framebuffer_box(self, scene, flags) -> tuple[np.ndarray, None]:
+        """pyrender's read-back of the multisampled framebuffer, limited to `self._box` and to
+        colour (pyrender resolves, reads and linearises every pixel's colour and depth, the
+        largest cost of a frame on llvmpipe; the ground's clip plane made the depth unneeded).
 
         Returns:
-            the box's (h, w, 4) uint8 colour, top row first, and (h, w) float32 linear depth
-            in metres, 0 where nothing was drawn (pyrender's conventions, cut to the box).
+            the box's (h, w, 4) uint8 premultiplied colour, top row first (alpha: coverage),
+            and None where pyrender returns the depth.
         """
         from OpenGL import GL
 
@@ -206,17 +288,9 @@ class _FrameRenderer:
         GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, inner._main_fb_ms)
         GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, inner._main_fb)
         GL.glBlitFramebuffer(x0, y0, x1, y1, x0, y0, x1, y1, GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
-        GL.glBlitFramebuffer(x0, y0, x1, y1, x0, y0, x1, y1, GL.GL_DEPTH_BUFFER_BIT, GL.GL_NEAREST)
         GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, inner._main_fb)
-        shape = (bottom - top, right - left)
         raw = GL.glReadPixels(x0, y0, x1 - x0, y1 - y0, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
-        color = np.frombuffer(raw, dtype=np.uint8).reshape(shape + (4,))[::-1]
-        raw = GL.glReadPixels(x0, y0, x1 - x0, y1 - y0, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
-        window = np.frombuffer(raw, dtype=np.float32).reshape(shape)[::-1]
-        near, far = scene.main_camera_node.camera.znear, scene.main_camera_node.camera.zfar
-        ndc = 2.0 * window - 1.0
-        linear = (2.0 * near * far) / (far + near - ndc * (far - near))
-        return color, np.where(window < 1.0, linear, 0.0).astype(np.float32)
+        return np.frombuffer(raw, dtype=np.uint8).reshape((bottom - top, right - left, 4))[::-1], None
 
     def render(self, panel: _Panel, t: int, floor_rgb: np.ndarray) -> np.ndarray:
         """Frame t of `panel` as (H, W, 3) uint8, over `floor_rgb` = panel.floor.image(eye[t]) (reused)."""
@@ -235,33 +309,47 @@ class _FrameRenderer:
             parts_col.append(np.broadcast_to(self._trail_rgba, (4 * t, 4)))
             parts_faces.append(geometry.trail_faces(panel.trail_one_side, t) + np.uint32(offset))
         all_positions = np.concatenate(parts_pos)
-        primitive = pr.Primitive(positions=all_positions, color_0=np.concatenate(parts_col),
-                                 indices=np.concatenate(parts_faces), material=self.material)
-        if self.body_node is not None:
-            self.scene.remove_node(self.body_node)
-        self.body_node = self.scene.add(pr.Mesh([primitive]))
-        self.scene.set_pose(self.camera_node, panel.camera.pose(t))
         self._box = (self._screen_box(all_positions, panel.camera, t) if self.clip_to_box
                      else (0, self.size[1], 0, self.size[0]))
+        # OpenGL sees the world with the ground at y = 0 (vertices and camera lowered by its
+        # height): the lean vertex shader's clip distance is then a vertex's own y, so what
+        # lies below the ground is cut away.
+        all_positions[:, 1] -= np.float32(panel.ground)
+        indices = np.concatenate(parts_faces)
+        if self._primitive is None:
+            self._primitive = pr.Primitive(positions=all_positions, color_0=np.concatenate(parts_col),
+                                           indices=indices, material=self.material)
+            self.body_node = self.scene.add(pr.Mesh([self._primitive]))
+        else:
+            # The mesh stays in the scene; its buffers get this frame's vertices (uploaded by
+            # `_update_context_and_upload` inside the render call, where the context is current).
+            vertices = np.empty((len(all_positions), 7), dtype=np.float32)   # pyrender's layout: xyz, rgba
+            vertices[:, :3] = all_positions
+            np.concatenate(parts_col, out=vertices[:, 3:])
+            self._upload = (vertices, indices)
+            self._primitive._positions = all_positions
+            self._primitive._indices = indices        # pyrender draws indices.size of them
+        camera_pose = panel.camera.pose(t)
+        camera_pose[1, 3] -= panel.ground
+        self.scene.set_pose(self.camera_node, camera_pose)
         rgba, depth = self.renderer.render(self.scene, flags=pr.RenderFlags.RGBA | pr.RenderFlags.FLAT)
         top, bottom, left, right = self._box
-        box = (slice(top, bottom), slice(left, right))
-        _composite(rgba, depth, panel.floor.depth[box], floor_rgb[box])
+        _composite(rgba, depth, floor_rgb[top:bottom, left:right])
         return floor_rgb
 
     def close(self) -> None:
         self.renderer.delete()
 
 
-def _composite(rgba: np.ndarray, depth: np.ndarray, floor_depth: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Premultiplied OpenGL colour over the floor; fragments below the ground are dropped.
+def _composite(rgba: np.ndarray, depth: np.ndarray | None, out: np.ndarray) -> np.ndarray:
+    """Premultiplied OpenGL colour over the floor image `out` (a view, blended in place).
 
     `rgba` is (H, W, 4) from a framebuffer with 4x MSAA (EGL), whose alpha is the
-    coverage; with OSMesa pyrender draws into the window buffer, without MSAA or alpha,
-    (H, W, 3), so coverage comes from the depth buffer instead (hard edges).
-    `floor_depth` (H, W) is the ground's linear depth and `out` (H, W, 3) uint8 the floor
-    image, both cut to the same region as `rgba` (views, so `out` is blended in place).
-    Only the bounding box of what OpenGL drew is blended; elsewhere the floor shows as is.
+    coverage (`depth` None); with OSMesa pyrender draws into the window buffer, without
+    MSAA or alpha, (H, W, 3), so coverage comes from its depth buffer (> 0 where drawn: hard
+    edges). Nothing below the ground reaches here (the vertex shader clips it). Only the
+    bounding box of what OpenGL drew is blended, in integers: out·(255 − a)/255 + colour,
+    rounded.
 
     Returns:
         `out`.
@@ -274,28 +362,16 @@ def _composite(rgba: np.ndarray, depth: np.ndarray, floor_depth: np.ndarray, out
     if len(rows):
         cols = np.flatnonzero(coverage[rows[0]: rows[-1] + 1].any(axis=0))
         box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
-        color = rgba[box][..., :3].astype(np.float32)
-        alpha = coverage[box].astype(np.float32) * np.float32(1.0 / 255.0)
-        below = depth[box] > floor_depth[box]   # background pixels have depth 0, so they never count
-        if below.any():
-            # MSAA edge pixels can carry a background depth sample (0) beside a hidden
-            # fragment; they take the verdict of their neighbours.
-            unknown = (depth[box] <= 0) & (alpha > 0)
-            if unknown.any():
-                grown = below.copy()
-                grown[1:] |= below[:-1]
-                grown[:-1] |= below[1:]
-                grown[:, 1:] |= below[:, :-1]
-                grown[:, :-1] |= below[:, 1:]
-                below |= unknown & grown
-            color[below] = 0.0
-            alpha[below] = 0.0
-        region = out[box].astype(np.float32)
-        region *= (1.0 - alpha)[..., None]
-        region += color
-        region += 0.5
-        np.minimum(region, 255.0, out=region)
-        out[box] = region.astype(np.uint8)
+        keep = np.uint16(255) - coverage[box].astype(np.uint16)
+        blended = out[box].astype(np.uint16)
+        blended *= keep[..., None]
+        blended += np.uint16(127)
+        # x // 255 for x < 2**16, exactly: (x + 1 + (x >> 8)) >> 8
+        blended += (blended >> np.uint16(8)) + np.uint16(1)
+        blended >>= np.uint16(8)
+        blended += rgba[box][..., :3]
+        np.minimum(blended, np.uint16(255), out=blended)
+        out[box] = blended
     return out
 
 
@@ -453,7 +529,8 @@ def _mp4_writer(path: Path, size: tuple[int, int], fps: float) -> Iterator[objec
     writer = imageio_ffmpeg.write_frames(
         str(partial), size, fps=fps, codec="libx264", pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
         quality=None, macro_block_size=VIDEO_MACRO_BLOCK, ffmpeg_log_level="error",
-        output_params=["-crf", str(X264_CRF), "-preset", X264_PRESET, "-threads", str(X264_THREADS),
+        output_params=["-crf", str(X264_CRF), "-preset", X264_PRESET, "-x264-params", X264_PARAMS,
+                       "-threads", str(X264_THREADS),
                        "-movflags", "+faststart"],
     )
     writer.send(None)

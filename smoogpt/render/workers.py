@@ -10,15 +10,19 @@ shared with the app) and
   without re-encoding (ffmpeg's concat demuxer, `-c copy`, faststart), so one user's video
   uses both cores;
 - serves requests first come, first served: segments queue in order, so several users'
-  videos share the processes instead of waiting for one render thread.
+  videos share the processes instead of waiting for one render thread; with jobs already
+  waiting (every process busy) a video is not split, which saves the second segment's
+  set-up, encoder start and the join;
+- draws filmstrips (`filmstrip.FilmstripRequest`) in the same queue, so the app process
+  keeps its cores for the short stages.
 
 The workers run at the render niceness (`skeleton_video.RENDER_NICENESS`), behind the
 app's short stages. Each is a `python -m smoogpt.render.workers` child that reads
-pickled `VideoRequest`s on stdin and answers on a private pipe (our own trusted data,
-local only).
+pickled `VideoRequest`s and `FilmstripRequest`s on stdin and answers on a private pipe
+(our own trusted data, local only).
 
     from smoogpt.render.workers import RenderWorkers
-    workers = RenderWorkers(processes=2).install()   # render_video / render_side_by_side now use them
+    workers = RenderWorkers(processes=2).install()   # render_video, render_side_by_side, filmstrip_png
     ...
     workers.close()
 """
@@ -40,6 +44,7 @@ from concurrent.futures import Future
 from pathlib import Path
 
 from smoogpt.render import skeleton_video
+from smoogpt.render.filmstrip import FilmstripRequest, write_filmstrip_request
 from smoogpt.render.skeleton_video import VideoRequest
 
 logger = logging.getLogger(__name__)
@@ -144,6 +149,8 @@ class RenderWorkers:
         self._jobs: queue.Queue = queue.Queue()
         self._workers = [_Worker(i, self._jobs, niceness) for i in range(processes)]
         self._closed = False
+        self._in_flight = 0          # jobs submitted and not finished
+        self._count_lock = threading.Lock()
 
     def install(self) -> RenderWorkers:
         """Make render_video and render_side_by_side use these processes; returns self."""
@@ -168,8 +175,20 @@ class RenderWorkers:
         if self._closed:
             raise RuntimeError("the render processes were closed")
         future: Future = Future()
+        with self._count_lock:
+            self._in_flight += 1
+        future.add_done_callback(self._finished)
         self._jobs.put((request, future))
         return future
+
+    def _finished(self, _future: Future) -> None:
+        with self._count_lock:
+            self._in_flight -= 1
+
+    def backlog(self) -> int:
+        """Jobs waiting for a free process (submitted ones beyond those the processes are drawing)."""
+        with self._count_lock:
+            return max(0, self._in_flight - self.processes)
 
     def segments(self, frames: int) -> list[tuple[int, int]]:
         """[start, stop) frame ranges, one per process, at least MIN_SEGMENT_FRAMES long."""
@@ -178,8 +197,11 @@ class RenderWorkers:
         return list(zip(bounds[:-1], bounds[1:]))
 
     def write_video(self, request: VideoRequest) -> Path:
-        """The whole video at request.path: its segments rendered in parallel, then joined."""
-        parts = self.segments(request.frames)
+        """The whole video at request.path: its segments rendered in parallel, then joined.
+        With jobs already waiting for a process (several users at once) it is not split: every
+        process is busy anyway, and a segment costs its own camera, floor and encoder set-up
+        and the join."""
+        parts = self.segments(request.frames) if self.backlog() == 0 else [(0, request.frames)]
         if len(parts) == 1:
             return self._submit(request).result()
         path = Path(request.path)
@@ -190,6 +212,10 @@ class RenderWorkers:
             files = [future.result() for future in futures]
             join_segments(files, path)
         return path
+
+    def write_filmstrip(self, request) -> Path:
+        """A `filmstrip.FilmstripRequest` drawn by the next free process (first come, first served)."""
+        return self._submit(request).result()
 
     def close(self) -> None:
         """Stop the processes (after the jobs already queued); render_video renders in-process again."""
@@ -274,7 +300,10 @@ def _worker_main() -> None:
         if request is _STOP:
             return
         try:
-            answer = (True, skeleton_video.write_video_request(request))
+            if isinstance(request, FilmstripRequest):
+                answer = (True, write_filmstrip_request(request))
+            else:
+                answer = (True, skeleton_video.write_video_request(request))
         except Exception as error:  # handed back to the caller, who raises it
             answer = (False, error)
         try:
