@@ -1208,9 +1208,13 @@ class SMooGPT:
                                                else None),
                                    style_name=None if content_only else self._style_hint(style_texts),
                                    content_hint=content_texts.grounded_to,
-                                   # retrieval reads the style from the clauses it brought (a text style's)
+                                   # without the style prior, retrieval reads the style from the clauses it
+                                   # brought (a text style's). With it, a held-out style (no memory windows)
+                                   # gained nothing from them (bench all text-heldout SRA-L 0.73 either way)
+                                   # and lost content (R-P top-3 0.43 -> 0.33).
                                    style_clauses=(brought_clauses(composed, content_texts.parts, style_texts.parts)
-                                                  if style is not None and not content_only else None),
+                                                  if style is not None and not content_only and not config.style_prior
+                                                  else None),
                                    config=config)
         timings.update(generation.timings)
         timings["total"] = round(sum(v for k, v in timings.items() if k != "total"), 4)

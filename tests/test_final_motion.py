@@ -73,11 +73,8 @@ def test_every_suite_request_is_one_motion_in_its_bvh(model, tmp_path):
 
 
 def test_a_lean_the_constraints_enforce_survives_the_fit_and_round_trips(model, tmp_path):
-    from smoogpt.text.composition import style_clauses
-
-    # a request whose decoded motion leans in under a third of its frames (the old style asks half;
-    # the left-hand wave's retrieved backbone leans already since retrieval weighs the style's clauses)
-    result = model.stylize(content="a person waves with the right hand", style="old", seconds=6.0, seed=0)
+    # a request whose decoded motion leans in under a third of its frames (the old style asks half)
+    result = model.stylize(content="a person waves with the left hand", style="old", seconds=6.0, seed=0)
     generation = result.generation
     lean = next(row for row in generation.constraints["claims"] if row["quantity"] == "lean_deg")
     assert lean["enforced"] and lean["before"] < lean["share"] <= lean["after"]
@@ -91,8 +88,7 @@ def test_a_lean_the_constraints_enforce_survives_the_fit_and_round_trips(model, 
     # about the pelvis; its BVH moved the legs by centimetres); finalised it is, and leans.
     again = model.generate(result.composed, seconds=6.0, seed=0, constraints=False,
                            style_hint=model.memory_style(result.style.grounded_to),
-                           content_hint=result.content.grounded_to,
-                           style_clauses=style_clauses(result.composed, result.content.parts, result.style.parts))
+                           content_hint=result.content.grounded_to)
     assert all(np.array_equal(again.tokens[p], generation.tokens[p]) for p in sk.PART_NAMES)   # the same motion
     unconstrained = again.joints
     edited, _ = enforce_claims(unconstrained, result.composed)

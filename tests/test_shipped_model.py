@@ -143,8 +143,8 @@ def test_the_pipeline_names_upload_styles_with_its_own_recogniser_not_the_judge(
 
 
 def test_the_app_steps_make_the_motion_stylize_makes_for_a_held_out_text_style(model, tmp_path):
-    """Reason → compose → generate in the app weighs the clauses the style brought as stylize
-    does (retrieval's emphasis), so the step-by-step result is the one "Do it all" promised."""
+    """Reason → compose → generate in the app asks retrieval what stylize asks (the same texts,
+    style and content hints), so the step-by-step result is the one the API gives."""
     from ui.handlers import AppHandlers, new_session
     from ui.workspace import Workspace
 

@@ -337,18 +337,6 @@ class AppHandlers:
         nearest = ((style.get("understanding") or {}).get("details") or {}).get("nearest_style")
         return self.pipeline.memory_style(nearest[0][0]) if nearest else None
 
-    @staticmethod
-    def _style_clauses(session: dict, parts: dict, config: GenerationConfig) -> dict | None:
-        """The clauses of `parts` a text style brought, as SMooGPT.stylize marks them (retrieval
-        weighs them above the content's), so the steps and "Do it all" make stylize's motion."""
-        from smoogpt.text.composition import style_clauses
-
-        content, style = session.get("content") or {}, session.get("style") or {}
-        if session.get("style_motion") or not content.get("parts") or not style.get("parts") \
-                or config.style_strength == 0:
-            return None
-        return style_clauses(parts, content["parts"], style["parts"])
-
     # Step 1 ---------------------------------------------------------------------------------
     def reason(self, session: dict, content_from: str, content_text: str | None, content_motion,
                style_from: str, style_text: str | None, style_motion, seed, progress=None) -> tuple[dict, dict, dict]:
@@ -466,7 +454,6 @@ class AppHandlers:
         generation = self.pipeline.generate(parts, style_motion=self._style_reference(session),
                                             style_hint=self._style_hint(session),
                                             content_hint=(session.get("content") or {}).get("grounded_to"),
-                                            style_clauses=self._style_clauses(session, parts, config),
                                             config=config, **settings)
         for name, value in generation.timings.items():
             timings[name] = round(timings.get(name, 0.0) + value, 3)
