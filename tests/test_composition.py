@@ -124,6 +124,27 @@ def test_word_limit_drops_qualities_first_and_keeps_each_part_s_action():
     assert "strong bounce" not in fitted["root"] and "elbow bent" not in fitted["left_arm"]
 
 
+# Describer texts of a whole real CMU boxing take (cmu-m21/box-1, the box template's): 84 words.
+BOX = {"root": "moves forward slowly, stops and starts, turns one way and the other several times, strong bounce",
+       "backbone": "bows forward several times then straightens, rounded back, head up, shoulders rotate",
+       "left_arm": "raises the left hand to shoulder height and lowers it several times, punches forward several times, "
+                   "elbow bent",
+       "right_arm": "throws overhand twice, raises the right hand to shoulder height and lowers it several times, "
+                    "punches forward several times, elbow bent",
+       "left_leg": "walks with very short steps, steps quickly, knee bent, wide stance",
+       "right_leg": "walks with very short steps, steps quickly, knee bent, wide stance"}
+
+
+def test_word_limit_keeps_the_punches_a_boxing_take_throws():
+    # Among actions an event goes last: cut as the last clause, the punches had left the box template.
+    fitted = fit_word_limit(BOX)
+    assert word_count(fitted) < SET_WORD_LIMIT
+    for arm in ("left_arm", "right_arm"):
+        assert "punches forward several times" in fitted[arm], fitted[arm]
+        kept, every = _texts(arm, fitted[arm]), _texts(arm, BOX[arm])
+        assert kept[0] == every[0] and [c for c in every if c in kept] == kept
+
+
 def test_word_limit_keeps_a_symmetric_set_symmetric_and_a_short_set_unchanged():
     from smoogpt.text.describer import swap_sides
 

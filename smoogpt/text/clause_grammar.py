@@ -120,6 +120,9 @@ _ACTION_SLOTS = frozenset({"travel", "stay", "turn", "hop", "bow", "twist", "ges
                            "locomotion"})
 
 
+_EVENT = re.compile(r"^(?:then )?(?:punches|kicks)\b")
+
+
 def _clause_groups(part: str, text: str) -> list[Clause]:
     # A "then …" clause continues the one before it (a path, a turn sequence): never cut apart.
     groups: list[Clause] = []
@@ -150,6 +153,9 @@ def fit_word_limit(parts: dict, limit: int = SET_WORD_LIMIT) -> dict[str, str]:
 
     def last_droppable(part: str, actions: bool) -> int | None:
         later = [i for i in range(1, len(groups[part])) if actions or groups[part][i].slot not in _ACTION_SLOTS]
+        # Among actions, an event (a punch, a kick) goes last: it is what the content is
+        # (a whole boxing take's arms kept "raises the hand ... several times" and lost the punches).
+        later.sort(key=lambda i: _EVENT.search(groups[part][i].text) is None)
         return later[-1] if later else None
 
     while sum(words(p) for p in PART_NAMES) >= limit:
