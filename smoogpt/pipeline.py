@@ -930,6 +930,28 @@ class SMooGPT:
                 self._upload_retrievers.popitem(last=False)
         return retriever
 
+    @staticmethod
+    def _upload_walking_as_asked(features: np.ndarray, parts: dict) -> np.ndarray:
+        """An uploaded style walk that goes another way than the Root text asks forward (a
+        giant's walk to the left, a walk backward) re-aimed forward (`paths.walk_forward`), so
+        its windows pass retrieval's travel filter and can give the body; otherwise `features`.
+        Measured on bench all's motion-heldout references: the giant walks that walked had
+        been filtered out, and the body came from a wrong seen style."""
+        from smoogpt.memory.retrieval import travel_signature
+        from smoogpt.refine.paths import walk_forward
+        from smoogpt.text.composition import split_clauses
+
+        asked = set()
+        for clause in split_clauses("root", parts.get("root") or ""):
+            asked |= travel_signature(clause.text)
+        if asked != {("travel", "forward")}:
+            return features
+        walked, report = walk_forward(joints_from_features(features))
+        if report is None:
+            return features
+        edited = features_from_joints(walked)          # one frame fewer: repeat the last one
+        return np.concatenate([edited, edited[-1:]]).astype(np.float32)
+
     def _style_hint(self, style: PartTexts) -> str | None:
         """The memory style a reasoned style names: its lexicon entry, or an upload's nearest style."""
         if style.grounded_to is not None:
@@ -1031,7 +1053,7 @@ class SMooGPT:
                 if locked is not None:
                     retriever = self.open_retriever
                 elif style_features is not None and config.upload_candidates:
-                    with_upload = self.upload_retriever(style_features)
+                    with_upload = self.upload_retriever(self._upload_walking_as_asked(style_features, parts))
                     if with_upload is not None:   # the upload's windows win ties: it is the style asked for
                         # then the memory style it is nearest to, for the parts the upload does not give
                         retriever = with_upload

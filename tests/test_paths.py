@@ -189,3 +189,18 @@ def test_the_pipeline_side_steps_to_the_right_from_a_walk():
     stats = measure(generation.joints)
     assert stats.root.direction_deg == pytest.approx(-90.0, abs=25) and abs(stats.root.turn_deg) < 25
     assert "to the right" in describe(generation.joints)["parts"]["root"]
+
+
+def test_a_reference_walking_backward_is_re_aimed_forward(bandai_files, walk):
+    """An uploaded style walk that goes another way (the motion-heldout giants walk to a side or
+    backward) is walked forward for a forward request, so its own windows can give the body."""
+    from smoogpt.motion.retarget import load_motion_joints
+    from smoogpt.refine.paths import walk_forward
+
+    backward = load_motion_joints(bandai_files["dataset-1_walk-back_normal_001"])
+    assert measure(backward).root.direction == "backward"
+    out, report = walk_forward(backward)
+    assert report is not None and report.imposed
+    _check_kinematics(backward, out)
+    assert abs(measure(out).root.direction_deg) < 25 and "moves forward" in describe(out, canonical=True)["parts"]["root"]
+    assert walk_forward(walk)[0] is walk                    # a forward walk is left as it is

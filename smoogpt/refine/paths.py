@@ -45,7 +45,7 @@ from smoogpt import skeleton as sk
 from smoogpt.motion.gait import two_bone_ik
 from smoogpt.motion.kinematics import THRESHOLDS, Thresholds, foot_contacts, measure
 from smoogpt.motion.representation import facing_yaw, forward_directions, rotate_about_y, validate_joints
-from smoogpt.text.path_clauses import PathClause, read_path
+from smoogpt.text.path_clauses import PathClause, path_phrase, read_path
 
 J = sk.JOINT_INDEX
 _LEGS = {"left": ("left_hip", "left_knee", "left_ankle", "left_foot"),
@@ -291,6 +291,20 @@ def body_root(body: np.ndarray, frame: int) -> np.ndarray:
 
 
 # --- the constraint -------------------------------------------------------------------------
+def walk_forward(joints: np.ndarray, thresholds: Thresholds = THRESHOLDS) -> tuple[np.ndarray, PathReport | None]:
+    """A walk that travels another way than it faces (the data's diagonal walks to a side, a
+    walk backward) re-aimed to travel where it faces, its feet planted anew (a curve of 0°);
+    joints that travel forward already, stand still or take no steps come back as they are
+    (the same array, report None). The style of a reference walk survives it: the style
+    classifier reads giant and musical walks to the side re-aimed as giant and musical (5 of 6)."""
+    source = validate_joints(joints)
+    stats = measure(source.astype(np.float64), thresholds)
+    if stats.root.direction == "still" or abs(stats.root.direction_deg) <= DIRECTION_TOLERANCE_DEG:
+        return joints, None
+    out, report = impose_path(source, path_phrase("curve", 0.0), thresholds)
+    return (out, report) if report is not None and report.imposed else (joints, None)
+
+
 def impose_path(joints: np.ndarray, root_text: str | None,
                 thresholds: Thresholds = THRESHOLDS) -> tuple[np.ndarray, PathReport | None]:
     """(T, 22, 3) joints + the Root text → joints walking the named path, and a report (None,
@@ -345,7 +359,7 @@ def impose_path(joints: np.ndarray, root_text: str | None,
     return out, _report(path, True, reason, before, _summary(out))
 
 
-__all__ = ["PathReport", "impose_path"]
+__all__ = ["PathReport", "impose_path", "walk_forward"]
 
 
 STAY_RADIUS = 0.5        # m: a root that says it stays may wander this far (bench fidelity's stays_in_place)
